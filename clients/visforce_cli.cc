@@ -7,6 +7,10 @@
 //                                           a unary RPC, request and reply as
 //                                           proto JSON (grpcurl -d style);
 //                                           @FILE reads the request from FILE
+//   visforce store backup DB_FILE DEST_FILE a consistent copy of a service's
+//                                           SQLite store, safe while the
+//                                           service runs
+//   visforce store check DB_FILE            integrity check; exit 0 if ok
 //
 // Talks gRPC health and server reflection only, so it works with any
 // visforce service (and with any gRPC server that serves reflection).
@@ -29,6 +33,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/reflection_client.h"
 #include "libs/service_kit/rpc_interceptor.h"
+#include "libs/store/sqlite_db.h"
 
 namespace {
 
@@ -39,7 +44,9 @@ int Usage() {
                "usage: visforce health HOST:PORT [SERVICE]\n"
                "       visforce wait HOST:PORT [SECONDS]\n"
                "       visforce services HOST:PORT\n"
-               "       visforce call HOST:PORT pkg.Service/Method ['{json}' | @FILE]\n");
+               "       visforce call HOST:PORT pkg.Service/Method ['{json}' | @FILE]\n"
+               "       visforce store backup DB_FILE DEST_FILE\n"
+               "       visforce store check DB_FILE\n");
   return 2;
 }
 
@@ -196,12 +203,37 @@ int Call(const std::string& address, const std::string& full_method,
   return 0;
 }
 
+// The operator's backup and check of a store (calibration, metrology,
+// coordinator): exit 0 on success, 1 with one line on failure.
+int Store(const std::string& verb, int argc, char** argv) {
+  if (verb == "backup" && argc == 5) {
+    const absl::Status s = visforce::store::BackupFile(argv[3], argv[4]);
+    if (!s.ok()) {
+      std::fprintf(stderr, "%s\n", std::string(s.message()).c_str());
+      return 1;
+    }
+    std::printf("backed up %s to %s\n", argv[3], argv[4]);
+    return 0;
+  }
+  if (verb == "check" && argc == 4) {
+    const absl::StatusOr<std::string> s = visforce::store::CheckFile(argv[3]);
+    if (!s.ok()) {
+      std::fprintf(stderr, "%s\n", std::string(s.status().message()).c_str());
+      return 1;
+    }
+    std::printf("%s: %s\n", argv[3], s->c_str());
+    return 0;
+  }
+  return Usage();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 3) return Usage();
   const std::string command = argv[1];
   const std::string address = argv[2];
+  if (command == "store") return Store(argv[2], argc, argv);
   if (command == "health") return Health(address, argc > 3 ? argv[3] : "");
   if (command == "wait") return Wait(address, argc > 3 ? std::atof(argv[3]) : 10);
   if (command == "services" && argc == 3) return Services(address);

@@ -1,4 +1,6 @@
-// The versioned calibration store: one SQLite file (WAL mode).
+// The versioned calibration store: one SQLite file, kept by the rules of
+// libs/store/sqlite_db.h (WAL + synchronous=FULL, checkpointed after every
+// write, checked at open, backed up online).
 //
 // Records are immutable once written: id "<kind>-<version, 6 digits>" (e.g.
 // "hand_eye-000007"), a per-kind version counting from 1, created_at,
@@ -23,10 +25,10 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "absl/synchronization/mutex.h"
+#include "libs/store/sqlite_db.h"
 #include "visforce/v1/calibration.pb.h"
 #include "visforce/v1/common.pb.h"
 
-struct sqlite3;
 
 namespace visforce::calibration {
 
@@ -90,17 +92,20 @@ class CalibrationStore {
                                        uint32_t page_size,
                                        absl::string_view page_token) const;
 
+  // A consistent copy of the whole store into `dest_path` (overwritten),
+  // while it keeps serving.
+  absl::Status Backup(const std::string& dest_path) const;
+
   // Records of `kind` (UNSPECIFIED = all).
   absl::StatusOr<int64_t> Count(v1::CalibrationKind kind) const;
 
  private:
-  CalibrationStore(std::string path, sqlite3* db)
-      : path_(std::move(path)), db_(db) {}
-  absl::Status InitSchema();
+  CalibrationStore(std::string path, std::unique_ptr<store::SqliteDb> db)
+      : path_(std::move(path)), db_(std::move(db)) {}
 
   const std::string path_;
   mutable absl::Mutex mu_;
-  sqlite3* db_ ABSL_GUARDED_BY(mu_);
+  std::unique_ptr<store::SqliteDb> db_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace visforce::calibration
