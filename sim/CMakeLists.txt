@@ -23,6 +23,16 @@ visforce_library(visforce_sim_realtime_cell
        visforce_service_kit absl::synchronization absl::strings
        Threads::Threads)
 
+# The operator's hand with the probe (PlaceProbe, PivotProbe), pure.
+visforce_library(visforce_sim_probe_motion
+  SOURCES probe_motion.cc
+  HEADERS probe_motion.h
+  DEPS Eigen3::Eigen)
+
+visforce_test(probe_motion_test
+  SOURCES probe_motion_test.cc
+  DEPS visforce_sim_probe_motion)
+
 # Lockstep cell: physics + device models, no sockets, no threads.
 visforce_library(visforce_sim_lockstep
   SOURCES lockstep.cc
@@ -52,7 +62,8 @@ visforce_library(visforce_cellsim_service
   HEADERS cellsim_service.h
   DEPS visforce_service_options_proto visforce_api_proto visforce_service_kit
        visforce_sim_realtime_cell visforce_sim_scenario visforce_geometry_proto
-       absl::synchronization absl::time absl::strings)
+       visforce_sim_probe_motion absl::synchronization absl::time
+       absl::strings)
 # The built-in default scenario (kDefaultScenarioPath) lives in the source
 # tree.
 target_compile_definitions(visforce_cellsim_service PRIVATE

@@ -12,6 +12,7 @@
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/config.h"
 #include "libs/service_kit/status.h"
+#include "sim/probe_motion.h"
 #include "sim/scenario_loader.h"
 
 namespace visforce::cellsim {
@@ -33,21 +34,6 @@ grpc::Status Grpc(const absl::Status& s) {
 
 absl::Duration FromProtoDuration(const google::protobuf::Duration& d) {
   return absl::Seconds(d.seconds()) + absl::Nanoseconds(d.nanos());
-}
-
-// Probe body pose with the tip at p_world_tip and the shaft (tip -> body
-// origin) along `shaft_world`.
-Eigen::Isometry3d ProbePose(const Eigen::Vector3d& p_probebody_tip,
-                            const Eigen::Vector3d& p_world_tip,
-                            const Eigen::Vector3d& shaft_world) {
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  const Eigen::Vector3d shaft_body = -p_probebody_tip;
-  if (shaft_body.norm() > 1e-9 && shaft_world.norm() > 1e-9) {
-    X.linear() = Eigen::Quaterniond::FromTwoVectors(shaft_body, shaft_world)
-                     .toRotationMatrix();
-  }
-  X.translation() = p_world_tip - X.linear() * p_probebody_tip;
-  return X;
 }
 
 }  // namespace
@@ -319,37 +305,45 @@ grpc::Status CellSimServiceImpl::PlaceProbe(grpc::ServerContext*,
   if (!cell_) {
     return Grpc(absl::FailedPreconditionError("no scenario running; load one"));
   }
-  bool found = false;
+  std::optional<Eigen::Vector3d> hole_axis_world;
   std::string names;
   cell_->WithPhysics([&](sim::CellPhysics& p) {
     for (const auto& h :
          workpiece ? p.WorkpieceHolesWorld() : p.MountHolesWorld()) {
-      if (h.name == name) found = true;
+      if (h.name == name) hole_axis_world = h.axis_world;
       absl::StrAppend(&names, names.empty() ? "" : ", ", h.name);
     }
   });
-  if (!found) {
+  if (!hole_axis_world.has_value()) {
     return Grpc(absl::NotFoundError(
         absl::StrCat("hole: no ", workpiece ? "workpiece" : "mount",
                      " hole \"", name, "\" in this scenario (", names, ")")));
   }
+  const sim::Scenario& scenario = cell_->scenario();
   const Eigen::Vector3d p_tip = *geometry::FromProto(
-      cell_->scenario().probe().p_probebody_tip(), "probe.p_probebody_tip");
-  auto rng = std::make_shared<std::mt19937>(
-      static_cast<uint32_t>(cell_->scenario().seed() * 2654435761u + 17));
-  const double tremor = request->tremor_m();
+      scenario.probe().p_probebody_tip(), "probe.p_probebody_tip");
+  std::vector<Eigen::Vector3d> markers;
+  for (const auto& m : scenario.probe().markers().markers()) {
+    markers.push_back(*geometry::FromProto(m, "probe.markers"));
+  }
+  const Eigen::Vector3d depth = *geometry::FromProto(
+      scenario.tracker().depth_axis_world(), "tracker.depth_axis_world");
+  // Each hole held its own way (seeded by the scenario and the hole), the
+  // orientation taken in world when the probe is put in.
+  const uint32_t seed = sim::HoldSeed(scenario.seed(), request->hole());
+  std::mt19937 hold_rng(seed);
+  const Eigen::Matrix3d R =
+      sim::HoldOrientation(markers, p_tip, *hole_axis_world, depth, hold_rng);
+  auto hand = std::make_shared<sim::HandTremor>(request->tremor_m(), seed + 1);
   cell_->SetProbeMotion(
-      [=](const sim::CellPhysics& p,
-          double) -> std::optional<Eigen::Isometry3d> {
+      [=](const sim::CellPhysics& p, double t) -> std::optional<Eigen::Isometry3d> {
         for (const auto& h :
              workpiece ? p.WorkpieceHolesWorld() : p.MountHolesWorld()) {
           if (h.name != name) continue;
-          Eigen::Vector3d noise = Eigen::Vector3d::Zero();
-          if (tremor > 0) {
-            std::normal_distribution<double> n(0, tremor);
-            noise = Eigen::Vector3d(n(*rng), n(*rng), n(*rng));
-          }
-          return ProbePose(p_tip, h.p_world + noise, h.axis_world);
+          Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+          X.linear() = R;
+          X.translation() = h.p_world + hand->At(t) - R * p_tip;
+          return X;
         }
         return std::nullopt;
       });
@@ -403,20 +397,10 @@ grpc::Status CellSimServiceImpl::PivotProbe(grpc::ServerContext*,
   // Cone about the probe's current shaft direction (or +z world when away).
   Eigen::Vector3d axis = X_now.linear() * (-p_tip);
   if (probe_state_ == "away" || axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitZ();
-  axis.normalize();
-  const Eigen::Matrix3d R0 =
-      ProbePose(p_tip, pivot, axis).linear();
-  Eigen::Vector3d e1 = axis.unitOrthogonal();
-  Eigen::Vector3d e2 = axis.cross(e1);
+  const sim::PivotCone cone(p_tip, pivot, axis, amplitude, period, t0);
   cell_->SetProbeMotion(
-      [=](const sim::CellPhysics&, double t) -> std::optional<Eigen::Isometry3d> {
-        const double phi = 2 * M_PI * (t - t0) / period;
-        const Eigen::Vector3d tilt_axis = std::cos(phi) * e1 + std::sin(phi) * e2;
-        Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-        X.linear() = Eigen::AngleAxisd(amplitude, tilt_axis).toRotationMatrix() * R0;
-        X.translation() = pivot - X.linear() * p_tip;
-        return X;
-      });
+      [cone](const sim::CellPhysics&,
+             double t) -> std::optional<Eigen::Isometry3d> { return cone.At(t); });
   cell_->motive()->SetBodyHidden("probe_body", false).IgnoreError();
   probe_state_ = "pivoting";
   FillProbeState(response);

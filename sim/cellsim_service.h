@@ -13,11 +13,13 @@
 // Hole names for PlaceProbe: "mount/hole_03" (a mount hole of the scenario,
 // fixed in world) and "workpiece/hole_03" (a workpiece hole, following the
 // workpiece as the robot moves); "mount_hole_03" / "workpiece_hole_03" are
-// accepted too. The probe's shaft (tip to body origin) stands along the
-// hole's axis, out of its face, towards the side the cameras look from.
-// Hand tremor: an independent N(0, tremor_m^2) offset per axis of the tip,
-// drawn every physics chunk (2 ms) from a generator seeded by the scenario
-// seed. RemoveProbe moves the probe 100 m away and hides it from the tracker
+// accepted too. The probe is held as an operator holds it
+// (sim/probe_motion.h): the shaft (tip to body origin) out of the hole's
+// face along its axis, tilted up to 10 deg, the marker tree turned to face
+// the cameras (the tracker's depth axis) give or take 15 deg of yaw, seeded
+// by the scenario seed and the hole name. Hand tremor of tremor_m (the
+// steady standard deviation per axis of the tip): the ball settling into
+// the hole (0.3 s), a slow drift (1.5 s) and 8-12 Hz tremor. RemoveProbe moves the probe 100 m away and hides it from the tracker
 // (the start-up state); PlaceProbe and PivotProbe show it again.
 //
 // Faults run on a scheduler thread (20 ms resolution):
