@@ -19,7 +19,7 @@
 // the cameras (the tracker's depth axis) give or take 15 deg of yaw, seeded
 // by the scenario seed and the hole name. Hand tremor of tremor_m (the
 // steady standard deviation per axis of the tip): the ball settling into
-// the hole (0.3 s), a slow drift (1.5 s) and 8-12 Hz tremor. RemoveProbe moves the probe 100 m away and hides it from the tracker
+// the hole (0.2 s), a slow drift (1.5 s) and 8-12 Hz tremor. RemoveProbe moves the probe 100 m away and hides it from the tracker
 // (the start-up state); PlaceProbe and PivotProbe show it again.
 //
 // Faults run on a scheduler thread (20 ms resolution):

@@ -171,9 +171,9 @@ TEST_F(CellSimServiceTest, PlaceProbePutsTheTipInTheMountHole) {
   v1::ProbeState state;
   ASSERT_TRUE(stub_->PlaceProbe(&c, request, &state).ok());
   EXPECT_EQ(state.state(), "in_hole");
-  // The ball still settling into the hole: 8 sigma of tremor, decaying
-  // with 0.3 s (sim/probe_motion.h), plus the sway.
-  EXPECT_LT((Vec(state.p_world_tip()) - hole).norm(), 12 * 1e-4);
+  // The ball still settling into the hole: 5 sigma of tremor, decaying
+  // with 0.2 s (sim/probe_motion.h), plus the sway.
+  EXPECT_LT((Vec(state.p_world_tip()) - hole).norm(), 8 * 1e-4);
   EXPECT_GT((Vec(state.p_world_tip()) - hole).norm(), 0);
 
   grpc::ClientContext c2;

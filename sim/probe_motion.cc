@@ -8,8 +8,8 @@ namespace visforce::sim {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kSettleSigmas = 8.0;
-constexpr double kSettleTauS = 0.3;
+constexpr double kSettleSigmas = 5.0;
+constexpr double kSettleTauS = 0.2;
 constexpr double kDriftSigmas = 0.8;
 constexpr double kDriftTauS = 1.5;
 constexpr double kTremorSigmas = 0.6;

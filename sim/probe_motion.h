@@ -12,8 +12,8 @@
 //
 // Hand tremor at the tip, per world axis, with a spectrum of three parts
 // (sigma = tremor_m, the steady-state standard deviation per axis):
-//  - settling: the ball finding its seat, an offset of 8 sigma in a random
-//    direction decaying with 0.3 s;
+//  - settling: the ball finding its seat, an offset of 5 sigma in a random
+//    direction decaying with 0.2 s;
 //  - drift: an Ornstein-Uhlenbeck process of 0.8 sigma with a 1.5 s time
 //    constant (the arm's slow sway);
 //  - tremor: physiological tremor, three sinusoids of random phase between

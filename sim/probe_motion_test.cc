@@ -83,10 +83,10 @@ TEST(HandTremorTest, SettlesThenSwaysWithTheAskedSigma) {
   const double sigma = 0.05 * kMm;
   HandTremor hand(sigma, 11);
   const double rate = 240;
-  EXPECT_NEAR(hand.At(10).norm(), 8 * sigma, 2.5 * sigma);  // just put in
+  EXPECT_NEAR(hand.At(10).norm(), 5 * sigma, 2.5 * sigma);  // just put in
   std::vector<Eigen::Vector3d> x;
   for (int i = 1; i < 600 * rate; ++i) x.push_back(hand.At(10 + i / rate));
-  EXPECT_LT(x[static_cast<int>(1.5 * rate)].norm(), 4 * sigma);
+  EXPECT_LT(x[static_cast<int>(1.0 * rate)].norm(), 4 * sigma);
   // Steady state (after 3 s): sigma per axis.
   Eigen::Vector3d sum = Eigen::Vector3d::Zero(), sq = Eigen::Vector3d::Zero();
   const int from = 3 * rate;

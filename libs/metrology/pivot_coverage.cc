@@ -2,8 +2,10 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -41,10 +43,20 @@ absl::Status CheckPivotCoverageOptions(const PivotCoverageOptions& o) {
     return bad("max_bucket_fraction", o.max_bucket_fraction, "(0, 1]");
   }
   if (o.min_samples < 3) return bad("min_samples", o.min_samples, "[3, inf)");
+  if (!(o.max_tip_stddev_m >= 0) || !std::isfinite(o.max_tip_stddev_m)) {
+    return bad("max_tip_stddev_m", o.max_tip_stddev_m, "[0, inf)");
+  }
   return absl::OkStatus();
 }
 
-void PivotCoverage::Add(const Eigen::Matrix3d& R_world_probebody) {
+void PivotCoverage::Add(const Eigen::Isometry3d& X_world_probebody) {
+  const Eigen::Matrix3d R_world_probebody = X_world_probebody.linear();
+  Eigen::Matrix<double, 3, 6> A;
+  A << R_world_probebody, -Eigen::Matrix3d::Identity();
+  const Eigen::Vector3d b = -X_world_probebody.translation();
+  normal_ += A.transpose() * A;
+  rhs_ += A.transpose() * b;
+  bb_ += b.squaredNorm();
   if (samples_ == 0) R_first_ = R_world_probebody;
   ++samples_;
   const Eigen::Vector3d v =
@@ -94,17 +106,32 @@ PivotCoverageReport PivotCoverage::Evaluate() const {
     // Ascending: l(2) the largest.
     if (l(2) > 0) r.axis_spread = std::sqrt(std::max(0.0, l(1)) / l(2));
   }
-  r.enough = r.samples >= options_.min_samples &&
+  // The tip's predicted precision from the normal equations.
+  r.tip_stddev_m = std::numeric_limits<double>::infinity();
+  const Eigen::FullPivLU<Eigen::Matrix<double, 6, 6>> lu(normal_);
+  if (samples_ > 2 && lu.isInvertible()) {
+    const Eigen::Matrix<double, 6, 1> x = lu.solve(rhs_);
+    const double sse = std::max(0.0, bb_ - x.dot(rhs_));
+    const double variance = sse / (3.0 * samples_ - 6);
+    const Eigen::Matrix3d tip_block = lu.inverse().topLeftCorner<3, 3>();
+    const double l_max =
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(tip_block)
+            .eigenvalues()(2);
+    r.tip_stddev_m = std::sqrt(variance * std::max(0.0, l_max));
+  }
+  r.usable = r.samples >= options_.min_samples &&
              r.rotation_range_rad >= options_.min_rotation_range_rad &&
              r.axis_spread >= options_.min_axis_spread &&
              r.buckets >= options_.min_buckets &&
              r.largest_bucket_fraction <= options_.max_bucket_fraction;
+  r.enough = r.usable && (options_.max_tip_stddev_m == 0 ||
+                          r.tip_stddev_m <= options_.max_tip_stddev_m);
   return r;
 }
 
 absl::Status PivotCoverage::Check() const {
   const PivotCoverageReport r = Evaluate();
-  if (r.enough) return absl::OkStatus();
+  if (r.usable) return absl::OkStatus();
   const PivotCoverageOptions& o = options_;
   std::vector<std::string> short_of;
   if (r.samples < o.min_samples) {
@@ -139,6 +166,20 @@ absl::Status PivotCoverage::Check() const {
       "deg"));
 }
 
+std::vector<Eigen::Isometry3d> ThinForDifferences(
+    const std::vector<Eigen::Isometry3d>& X_world_probebody,
+    double min_angle_rad) {
+  std::vector<Eigen::Isometry3d> kept;
+  for (const Eigen::Isometry3d& X : X_world_probebody) {
+    if (kept.empty() ||
+        geometry::AngleBetween(kept.back().linear(), X.linear()) >=
+            min_angle_rad) {
+      kept.push_back(X);
+    }
+  }
+  return kept;
+}
+
 bool PivotRecorder::Add(const BodyPose& pose) {
   if (pose.body != probe_body_) return enough_;
   if (!pose.valid) {
@@ -146,7 +187,7 @@ bool PivotRecorder::Add(const BodyPose& pose) {
     return enough_;
   }
   poses_.push_back(pose.X_world_body);
-  coverage_.Add(pose.X_world_body.linear());
+  coverage_.Add(pose.X_world_body);
   if (!enough_ && poses_.size() % 12 == 0) enough_ = coverage_.Evaluate().enough;
   return enough_;
 }

@@ -22,6 +22,17 @@
 //    session in one pose weights the fit towards it).
 // Every statistic is computed over the buckets' first samples (at most one
 // per cell), so Evaluate costs O(buckets^2) whatever the session length.
+//
+// And the precision: the least-squares pivot system [R_i -I][p_tip; p_pivot]
+// = -t_i is accumulated as the poses come (normal equations, O(1) per
+// pose), and its tip standard deviation predicted as sqrt(s^2 l_max) with
+// s^2 the residual variance per axis and l_max the largest eigenvalue of
+// the tip block of the inverse normal matrix. The tracker's noise on the
+// tip of one frame is about a millimetre, so it takes thousands of frames
+// (seconds of pivoting at 240 Hz) to bring the tip to a few hundredths.
+// A session is `usable` once the geometry is right (the solver will not
+// refuse it) and `enough` once the predicted tip deviation is also at most
+// max_tip_stddev_m.
 #ifndef VISFORCE_LIBS_METROLOGY_PIVOT_COVERAGE_H_
 #define VISFORCE_LIBS_METROLOGY_PIVOT_COVERAGE_H_
 
@@ -46,14 +57,16 @@ struct PivotCoverageOptions {
   double bucket_size_rad = 0.0872664625997165;  // 5 deg
   int min_buckets = 20;
   double max_bucket_fraction = 0.5;
-  // Valid samples needed whatever the coverage (the tip's noise averages
-  // down with them).
+  // Valid samples needed whatever the coverage.
   int min_samples = 200;
+  // Predicted tip standard deviation (largest axis) to stop at, m; 0 = stop
+  // as soon as the geometry is right.
+  double max_tip_stddev_m = 0.03e-3;
 };
 
 // InvalidArgument naming the field: ranges in (0, pi], spread in [0, 1],
 // bucket size in (0, pi/4], min_buckets >= 1, fraction in (0, 1],
-// min_samples >= 3.
+// min_samples >= 3, max_tip_stddev_m >= 0.
 absl::Status CheckPivotCoverageOptions(const PivotCoverageOptions& options);
 
 struct PivotCoverageReport {
@@ -63,7 +76,12 @@ struct PivotCoverageReport {
   int buckets = 0;
   // Samples in the fullest bucket / samples.
   double largest_bucket_fraction = 0;
-  // Every criterion met.
+  // Predicted tip standard deviation, largest axis, m (infinite while the
+  // system is singular).
+  double tip_stddev_m = 0;
+  // The geometry criteria met (samples, range, axes, buckets).
+  bool usable = false;
+  // And the tip's precision.
   bool enough = false;
 };
 
@@ -72,12 +90,12 @@ class PivotCoverage {
   explicit PivotCoverage(const PivotCoverageOptions& options)
       : options_(options) {}
 
-  // One valid orientation R_world_probebody (orthonormal; not checked).
-  void Add(const Eigen::Matrix3d& R_world_probebody);
+  // One valid pose X_world_probebody (orthonormal; not checked).
+  void Add(const Eigen::Isometry3d& X_world_probebody);
 
   PivotCoverageReport Evaluate() const;
 
-  // OK when enough; else FailedPrecondition saying which criterion fails
+  // OK when usable; else FailedPrecondition saying which criterion fails
   // and by how much, e.g. "the pivot did not cover enough orientations:
   // rotation range 8.1 deg of the 15.0 deg needed; orientations in 4
   // buckets of 5 deg of the 20 needed. Keep the tip in the divot and tilt
@@ -97,7 +115,22 @@ class PivotCoverage {
   int samples_ = 0;
   Eigen::Matrix3d R_first_ = Eigen::Matrix3d::Identity();
   std::map<Cell, Bucket> buckets_;
+  // Normal equations of the least-squares pivot: N = sum A^T A,
+  // g = sum A^T b, bb = sum b^T b with A = [R -I], b = -t.
+  Eigen::Matrix<double, 6, 6> normal_ = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> rhs_ = Eigen::Matrix<double, 6, 1>::Zero();
+  double bb_ = 0;
 };
+
+// The poses the paper's difference formulation is given (eq. 18-21
+// subtract consecutive samples): in recording order, each kept pose at
+// least min_angle_rad from the last kept one. Consecutive tracker frames
+// differ by a fraction of a degree, so their differences R_i - R_j are all
+// noise (on the twin the tip comes out ~0.1 m off); the paper takes its
+// samples "at intervals".
+std::vector<Eigen::Isometry3d> ThinForDifferences(
+    const std::vector<Eigen::Isometry3d>& X_world_probebody,
+    double min_angle_rad);
 
 // A CalibrateProbe session: the probe body's poses from the pose stream,
 // with their coverage.
@@ -110,11 +143,13 @@ class PivotRecorder {
   // tracked is counted. True once the coverage is enough (judged every
   // 12 valid poses).
   bool Add(const BodyPose& pose);
+  bool enough() const { return enough_; }
 
   const std::vector<Eigen::Isometry3d>& poses() const { return poses_; }
   int64_t invalid_frames() const { return invalid_frames_; }
   PivotCoverageReport Evaluate() const { return coverage_.Evaluate(); }
-  // OK when enough. FailedPrecondition: `probe_body "probe" was not
+  // OK when usable (the tip's precision may fall short of the target; the
+  // solve reports it). FailedPrecondition: `probe_body "probe" was not
   // tracked in any of the 4800 frames recorded` when never valid, else
   // PivotCoverage::Check's message with the valid and invalid frame counts.
   absl::Status Check() const;

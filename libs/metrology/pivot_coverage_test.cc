@@ -27,10 +27,22 @@ Eigen::Matrix3d Tilted(const Eigen::Matrix3d& R0, double tilt, double phi) {
 }
 
 const Eigen::Matrix3d kR0 = Rot(0.7, Eigen::Vector3d(1, 2, 3));
+const Eigen::Vector3d kTip(0.004, -0.003, -0.152);
+const Eigen::Vector3d kPivot(1.2, -0.4, 0.9);
+
+// The probe at orientation R with its tip in the divot, the tracker's
+// position error `noise` on the body origin.
+Eigen::Isometry3d At(const Eigen::Matrix3d& R,
+                     const Eigen::Vector3d& noise = Eigen::Vector3d::Zero()) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = R;
+  X.translation() = kPivot - R * kTip + noise;
+  return X;
+}
 
 TEST(PivotCoverageTest, AConeSweptAllRoundIsEnough) {
   PivotCoverage c({});
-  for (int i = 0; i < 480; ++i) c.Add(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480));
+  for (int i = 0; i < 480; ++i) c.Add(At(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480)));
   const PivotCoverageReport r = c.Evaluate();
   EXPECT_TRUE(r.enough);
   EXPECT_EQ(r.samples, 480);
@@ -45,8 +57,9 @@ TEST(PivotCoverageTest, AConeSweptAllRoundIsEnough) {
 TEST(PivotCoverageTest, RockingInOnePlaneIsOneAxis) {
   PivotCoverage c({});
   for (int i = 0; i < 960; ++i) {
-    c.Add(Rot(30 * kDeg * std::sin(2 * M_PI * i / 480), Eigen::Vector3d::UnitX()) *
-          kR0);
+    c.Add(At(Rot(30 * kDeg * std::sin(2 * M_PI * i / 480),
+                 Eigen::Vector3d::UnitX()) *
+             kR0));
   }
   const PivotCoverageReport r = c.Evaluate();
   EXPECT_FALSE(r.enough);
@@ -60,7 +73,7 @@ TEST(PivotCoverageTest, RockingInOnePlaneIsOneAxis) {
 
 TEST(PivotCoverageTest, ASmallConeSaysHowFarShortItIs) {
   PivotCoverage c({});
-  for (int i = 0; i < 480; ++i) c.Add(Tilted(kR0, 5 * kDeg, 2 * M_PI * i / 480));
+  for (int i = 0; i < 480; ++i) c.Add(At(Tilted(kR0, 5 * kDeg, 2 * M_PI * i / 480)));
   const PivotCoverageReport r = c.Evaluate();
   EXPECT_FALSE(r.enough);
   EXPECT_NEAR(r.rotation_range_rad, 10 * kDeg, 3 * kDeg);
@@ -71,8 +84,8 @@ TEST(PivotCoverageTest, ASmallConeSaysHowFarShortItIs) {
 
 TEST(PivotCoverageTest, PosesPiledInOneBucketAreNotASpread) {
   PivotCoverage c({});
-  for (int i = 0; i < 2000; ++i) c.Add(kR0);  // resting
-  for (int i = 0; i < 480; ++i) c.Add(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480));
+  for (int i = 0; i < 2000; ++i) c.Add(At(kR0));  // resting
+  for (int i = 0; i < 480; ++i) c.Add(At(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480)));
   const PivotCoverageReport r = c.Evaluate();
   EXPECT_GT(r.largest_bucket_fraction, 0.8);
   EXPECT_FALSE(r.enough);
@@ -80,15 +93,53 @@ TEST(PivotCoverageTest, PosesPiledInOneBucketAreNotASpread) {
               HasSubstr("% of the poses in one bucket (at most 50%)"));
   // The same sweep without the rest is enough.
   PivotCoverage sweep({});
-  for (int i = 0; i < 480; ++i) sweep.Add(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480));
+  for (int i = 0; i < 480; ++i) sweep.Add(At(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480)));
   EXPECT_TRUE(sweep.Evaluate().enough);
+}
+
+TEST(PivotCoverageTest, ThePredictedTipPrecisionNeedsThousandsOfFrames) {
+  // 0.6 mm per axis on the body origin, as the twin's tip scatters.
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n(0, 0.6e-3);
+  PivotCoverage c({});
+  int i = 0;
+  for (; i < 480; ++i) {
+    c.Add(At(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480),
+             Eigen::Vector3d(n(rng), n(rng), n(rng))));
+  }
+  PivotCoverageReport r = c.Evaluate();
+  EXPECT_TRUE(r.usable);
+  EXPECT_FALSE(r.enough);
+  EXPECT_TRUE(c.Check().ok());  // the solver would not refuse it
+  // One sweep of 480 frames: ~0.09 mm.
+  EXPECT_GT(r.tip_stddev_m, 0.06e-3);
+  EXPECT_LT(r.tip_stddev_m, 0.15e-3);
+  for (; i < 480 * 200 && !r.enough; ++i) {
+    c.Add(At(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480),
+             Eigen::Vector3d(n(rng), n(rng), n(rng))));
+    if (i % 480 == 0) r = c.Evaluate();
+  }
+  EXPECT_TRUE(r.enough);
+  EXPECT_LE(r.tip_stddev_m, 0.03e-3);
+  // As 1 / sqrt(n): (0.09 / 0.03)^2 = 9 sweeps.
+  EXPECT_GE(i, 480 * 7);
+  EXPECT_LE(i, 480 * 12 + 1);
+  // No precision asked: enough as soon as usable.
+  PivotCoverageOptions any;
+  any.max_tip_stddev_m = 0;
+  PivotCoverage d(any);
+  for (int k = 0; k < 480; ++k) {
+    d.Add(At(Tilted(kR0, 25 * kDeg, 2 * M_PI * k / 480),
+             Eigen::Vector3d(n(rng), n(rng), n(rng))));
+  }
+  EXPECT_TRUE(d.Evaluate().enough);
 }
 
 TEST(PivotCoverageTest, TooFewPosesWhateverTheirSpread) {
   PivotCoverageOptions o;
   o.min_samples = 500;
   PivotCoverage c(o);
-  for (int i = 0; i < 480; ++i) c.Add(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480));
+  for (int i = 0; i < 480; ++i) c.Add(At(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480)));
   EXPECT_FALSE(c.Evaluate().enough);
   EXPECT_THAT(std::string(c.Check().message()),
               HasSubstr("480 valid probe poses of the 500 needed"));
@@ -110,6 +161,21 @@ TEST(PivotCoverageTest, OptionsAreChecked) {
               HasSubstr("min_samples"));
 }
 
+TEST(ThinForDifferencesTest, KeepsPosesAtLeastTheAngleApart) {
+  std::vector<Eigen::Isometry3d> X;
+  for (int i = 0; i < 480; ++i) X.push_back(At(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480)));
+  const std::vector<Eigen::Isometry3d> kept = ThinForDifferences(X, 10 * kDeg);
+  ASSERT_GT(kept.size(), 5u);
+  EXPECT_LT(kept.size(), 40u);
+  EXPECT_TRUE(kept.front().isApprox(X.front()));
+  for (size_t i = 1; i < kept.size(); ++i) {
+    EXPECT_GE(Eigen::AngleAxisd(kept[i - 1].linear().transpose() * kept[i].linear())
+                  .angle(),
+              10 * kDeg - 1e-9);
+  }
+  EXPECT_TRUE(ThinForDifferences({}, 0.1).empty());
+}
+
 BodyPose Pose(const std::string& body, int64_t frame, bool valid,
               const Eigen::Matrix3d& R) {
   BodyPose p;
@@ -117,7 +183,7 @@ BodyPose Pose(const std::string& body, int64_t frame, bool valid,
   p.frame = frame;
   p.time_s = frame / 240.0;
   p.valid = valid;
-  p.X_world_body.linear() = R;
+  p.X_world_body = At(R);
   return p;
 }
 
