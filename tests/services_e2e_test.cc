@@ -87,8 +87,10 @@ TEST_P(ServiceBinaryTest, ServesHealthReflectionMetricsAndStopsOnSigterm) {
   std::string config = absl::StrCat(
       VISFORCE_SOURCE_DIR, "/deploy/config/local/", binary.name, ".textproto");
   // Motion's RSI port too, so a demo or another test keeps 49152, and the
-  // calibration store in the test's temporary directory, not the cwd.
-  if (binary.name == "motion" || binary.name == "calibration") {
+  // calibration and point-set stores in the test's temporary directory, not
+  // the cwd.
+  if (binary.name == "motion" || binary.name == "calibration" ||
+      binary.name == "metrology") {
     std::stringstream text;
     text << std::ifstream(config).rdbuf();
     config = WriteTemp(
@@ -98,7 +100,10 @@ TEST_P(ServiceBinaryTest, ServesHealthReflectionMetricsAndStopsOnSigterm) {
             {{"127.0.0.1:49152", "127.0.0.1:0"},
              {"\"visforce-calibration.db\"",
               absl::StrCat("\"", ::testing::TempDir(), "/", getpid(),
-                           "_calibration.db\"")}}));
+                           "_calibration.db\"")},
+             {"\"visforce-metrology.db\"",
+              absl::StrCat("\"", ::testing::TempDir(), "/", getpid(),
+                           "_metrology.db\"")}}));
   }
   auto process = Subprocess::Start(
       {BinaryPath(binary.name), "--config=" + config,
@@ -295,7 +300,14 @@ class HeldPort {
 
 TEST(ServiceStartup, GrpcPortInUseExitsWithOneLine) {
   HeldPort held;
+  // (Its point-set store in the temporary directory: the store opens
+  // before the port is bound.)
+  const std::string config = WriteTemp(
+      "metrology_port.textproto",
+      absl::StrCat("database_path: \"", ::testing::TempDir(), "/", getpid(),
+                   "_port_metrology.db\""));
   const auto [code, err] = RunRefused({BinaryPath("metrology"),
+                                       "--config=" + config,
                                        "--listen=" + held.address(),
                                        "--metrics_listen=127.0.0.1:0"});
   EXPECT_EQ(code, 1);
