@@ -72,7 +72,12 @@ absl::StatusOr<bool> PointMeasurement::Add(const BodyPose& pose) {
   absl::StatusOr<FrameEvent> event = frames_.Add(pose);
   if (!event.ok()) return event.status();
   if (event->kind == FrameEvent::kInvalid) dwell_.Restart();
-  if (event->kind == FrameEvent::kTip && dwell_.Add(event->tip)) return true;
+  if (event->kind == FrameEvent::kTip) {
+    if (dwell_.Add(event->tip)) return true;
+    // The probe is at the point (it has left the previous one): from now
+    // on, losing it is an error.
+    if (dwell_.first_time_s().has_value()) frames_.Arm();
+  }
   const double waited = pose.time_s - *start_s_;
   if (waited > options_.timeout_s) return TimedOut(waited);
   return false;

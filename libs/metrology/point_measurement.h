@@ -83,7 +83,8 @@ class PointMeasurement {
                    std::optional<Eigen::Vector3d> previous = std::nullopt);
 
   // True once the point is taken (Result()). Errors: FailedPrecondition
-  // when a body is lost (ProbeTipFrames); DeadlineExceeded when the
+  // when a body is lost (ProbeTipFrames) once the probe has been seen at
+  // the point (past the travel from `previous`); DeadlineExceeded when the
   // stream's time passed timeout_s since the first sample (TimedOut()).
   absl::StatusOr<bool> Add(const BodyPose& pose);
 

@@ -46,7 +46,6 @@ absl::StatusOr<FrameEvent> ProbeTipFrames::Add(const BodyPose& pose) {
   const bool is_probe = pose.body == probe_body_;
   const bool is_body = !reference_body_.empty() && pose.body == reference_body_;
   if (!is_probe && !is_body) return FrameEvent{};
-  if (!first_time_s_.has_value()) first_time_s_ = pose.time_s;
   (is_probe ? probe_seen_valid_ : body_seen_valid_) = pose.valid;
 
   FrameEvent event;
@@ -72,22 +71,18 @@ absl::StatusOr<FrameEvent> ProbeTipFrames::Add(const BodyPose& pose) {
 }
 
 absl::Status ProbeTipFrames::CheckLost(double now_s) const {
-  const double since = last_tip_time_s_.value_or(*first_time_s_);
-  const double lost_s = now_s - since;
+  if (!armed_ || !last_tip_time_s_.has_value()) return absl::OkStatus();
+  const double lost_s = now_s - *last_tip_time_s_;
   if (lost_s <= lost_timeout_s_) return absl::OkStatus();
   // Name the body that is not tracked now (the probe if both are not).
   const bool probe_lost = !probe_seen_valid_ || reference_body_.empty() ||
                           body_seen_valid_;
   const std::string& name = probe_lost ? probe_body_ : reference_body_;
   const std::string field = probe_lost ? "probe_body" : "relative_to_body";
-  const std::string when =
-      last_tip_time_s_.has_value()
-          ? absl::StrCat("since frame ", last_tip_frame_)
-          : std::string("never seen in this measurement");
   return absl::FailedPreconditionError(absl::StrFormat(
-      "%s \"%s\" lost: not tracked for %.2f s (%s); keep its markers in the "
-      "cameras' view",
-      field, name, lost_s, when));
+      "%s \"%s\" lost: not tracked for %.2f s (since frame %d); keep its "
+      "markers in the cameras' view",
+      field, name, lost_s, last_tip_frame_));
 }
 
 }  // namespace visforce::metrology

@@ -8,9 +8,11 @@
 // every body has a sample of that frame number; a body sample of a newer
 // frame ends the older frames, and those left incomplete count as invalid
 // (a pose is never paired with another frame's). A frame in which a body
-// is not valid gives no tip; once no tip has come for longer than
-// lost_timeout_s (in the stream's own time) the body is lost, and that is
-// an error naming it and since when.
+// is not valid gives no tip. Once armed (the measurement has begun: the
+// probe is where it is to measure), no tip for longer than lost_timeout_s
+// (in the stream's own time) means a body is lost, and that is an error
+// naming it and since when. Before that (the operator still on the way to
+// the point) an untracked body is only counted.
 #ifndef VISFORCE_LIBS_METROLOGY_PROBE_SAMPLES_H_
 #define VISFORCE_LIBS_METROLOGY_PROBE_SAMPLES_H_
 
@@ -63,12 +65,13 @@ class ProbeTipFrames {
   ProbeTipFrames(std::string probe_body, const Eigen::Vector3d& p_probebody_tip,
                  std::string reference_body, double lost_timeout_s);
 
-  // Samples of other bodies are ignored. FailedPrecondition when a body
-  // has been lost longer than lost_timeout_s: `probe_body "probe_body"
-  // lost: not tracked for 1.02 s (since frame 1234); keep its markers in
-  // the cameras' view`. Invalid frames count towards it from the first
-  // sample on, so a body never seen is lost too.
+  // Samples of other bodies are ignored. FailedPrecondition, once armed,
+  // when a body has been lost longer than lost_timeout_s: `probe_body
+  // "probe_body" lost: not tracked for 1.02 s (since frame 1234); keep its
+  // markers in the cameras' view`.
   absl::StatusOr<FrameEvent> Add(const BodyPose& pose);
+  // From the last tip on, losing a body is an error.
+  void Arm() { armed_ = true; }
 
   int64_t tips() const { return tips_; }
   int64_t invalid_frames() const { return invalid_frames_; }
@@ -86,7 +89,7 @@ class ProbeTipFrames {
   const std::string reference_body_;
   const double lost_timeout_s_;
   std::map<int64_t, Pending> pending_;
-  std::optional<double> first_time_s_;
+  bool armed_ = false;
   std::optional<double> last_tip_time_s_;
   int64_t last_tip_frame_ = 0;
   // Per body: was it valid in the newest frame that had it.

@@ -90,6 +90,7 @@ TEST(ProbeTipFramesTest, PairsWithTheReferenceBodyByFrameNumber) {
 
 TEST(ProbeTipFramesTest, ALostBodyIsAnErrorNamingItAndSinceWhen) {
   ProbeTipFrames frames("probe_body", kTip, "ee_body", 0.5);
+  frames.Arm();
   int64_t frame = 1;
   for (; frame <= 24; ++frame) {
     ASSERT_TRUE(frames.Add(Sample("ee_body", frame, true)).ok());
@@ -109,18 +110,27 @@ TEST(ProbeTipFramesTest, ALostBodyIsAnErrorNamingItAndSinceWhen) {
                     HasSubstr("since frame 24"), HasSubstr("cameras' view")));
 }
 
-TEST(ProbeTipFramesTest, AProbeNeverSeenIsLostToo) {
+TEST(ProbeTipFramesTest, UntrackedBeforeArmingIsOnlyCounted) {
   ProbeTipFrames frames("probe_body", kTip, "", 0.25);
+  // On the way to the point, out of view for 2 s: no error.
+  for (int64_t frame = 0; frame < 480; ++frame) {
+    auto e = frames.Add(Sample("probe_body", frame, false));
+    ASSERT_TRUE(e.ok()) << e.status();
+    EXPECT_EQ(e->kind, FrameEvent::kInvalid);
+  }
+  EXPECT_EQ(frames.invalid_frames(), 480);
+  ASSERT_TRUE(frames.Add(Sample("probe_body", 480, true)).ok());
+  frames.Arm();
   absl::Status lost;
-  int64_t frame = 0;
-  for (; frame < 240 && lost.ok(); ++frame) {
+  int64_t frame = 481;
+  for (; frame < 960 && lost.ok(); ++frame) {
     lost = frames.Add(Sample("probe_body", frame, false)).status();
   }
   EXPECT_EQ(lost.code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(std::string(lost.message()),
               AllOf(HasSubstr("probe_body \"probe_body\" lost"),
-                    HasSubstr("never seen in this measurement")));
-  EXPECT_NEAR(frame, 0.25 * 240 + 1, 2);
+                    HasSubstr("since frame 480")));
+  EXPECT_NEAR(frame, 480 + 0.25 * 240 + 1, 2);
 }
 
 }  // namespace

@@ -362,11 +362,17 @@ TEST_F(MetrologyServiceTest, MeasurePointNeverAveragesALostProbeOrAnUnsettledOne
   grpc::Status s = Measure(request, &r);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   EXPECT_THAT(s.error_message(), HasSubstr("probe_body \"probe_body\" lost"));
+  // Never seen: waited for (the operator may still be on the way), then
+  // said so.
+  tracking_.SetScript([](int, int) { return std::nullopt; });
+  request.mutable_dwell()->mutable_timeout()->set_seconds(3);
+  s = Measure(request, &r);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_THAT(s.error_message(), HasSubstr("no unbroken 1.0 s of tracked frames"));
   // Drifting 5 mm/s.
   tracking_.SetScript([](int, int i) {
     return std::optional(ProbeAt(Eigen::Vector3d(1 + 5 * kMm * i / kRate, 0, 1)));
   });
-  request.mutable_dwell()->mutable_timeout()->set_seconds(3);
   s = Measure(request, &r);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
   EXPECT_THAT(s.error_message(), AllOf(HasSubstr("not still for 1.0 s within 0.20 mm"),
@@ -385,7 +391,7 @@ TEST_F(MetrologyServiceTest, MeasurePointNeverAveragesALostProbeOrAnUnsettledOne
   EXPECT_THAT(Measure(request, &r).error_message(), HasSubstr("name: \"hole 1\" has ' '"));
   const std::string metrics = Metrics();
   EXPECT_THAT(metrics, HasSubstr("visforce_metrology_failures_total{reason=\"body_lost\"} 1"));
-  EXPECT_THAT(metrics, HasSubstr("visforce_metrology_failures_total{reason=\"not_still\"} 1"));
+  EXPECT_THAT(metrics, HasSubstr("visforce_metrology_failures_total{reason=\"not_still\"} 2"));
 }
 
 // Three holes: the probe is in hole k for stream k (MeasurePointSet opens
@@ -504,9 +510,9 @@ TEST_F(MetrologyServiceTest, MeasurePointSetStoresNothingUnlessItCompletes) {
          absl::Now() < until) {
     absl::SleepFor(absl::Milliseconds(10));
   }
-  // The second point lost.
-  tracking_.SetScript([](int stream, int) -> std::optional<Eigen::Isometry3d> {
-    if (stream == 1) return std::nullopt;
+  // The probe lost at the second point (seen there for 0.5 s).
+  tracking_.SetScript([](int stream, int i) -> std::optional<Eigen::Isometry3d> {
+    if (stream == 1 && i > kRate / 2) return std::nullopt;
     return ProbeAt(kHoles[std::min<int>(stream, 2)]);
   });
   RunSet(*stub_, request, &s);
