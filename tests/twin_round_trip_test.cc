@@ -2,15 +2,10 @@
 // tracking (NatNet) and sensor (RDT) read what visforce-cellsim sends, and
 // their values match the twin's ground truth within the scenario's noise;
 // motion (RSI) reads the twin's robot and moves it.
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <future>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <thread>
 
@@ -23,6 +18,7 @@
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/client/http_get.h"
 #include "tests/subprocess.h"
+#include "tests/twin_processes.h"
 #include "visforce/v1/cellsim.grpc.pb.h"
 #include "visforce/v1/motion.grpc.pb.h"
 #include "visforce/v1/sensor.grpc.pb.h"
@@ -31,89 +27,7 @@
 namespace visforce::testing {
 namespace {
 
-std::string Read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-std::string WriteTemp(const std::string& name, const std::string& text) {
-  const std::string path =
-      absl::StrCat(::testing::TempDir(), "/", getpid(), "_twin_", name);
-  std::ofstream(path) << text;
-  return path;
-}
-
-// A UDP port free right now (bound then released).
-uint16_t FreeUdpPort() {
-  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t len = sizeof a;
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  close(fd);
-  return ntohs(a.sin_port);
-}
-
-struct Running {
-  std::unique_ptr<Subprocess> process;
-  std::shared_ptr<grpc::Channel> channel;
-  ServingEndpoints endpoints;
-};
-
-void StopAll(std::initializer_list<Running*> running) {
-  for (Running* r : running) {
-    r->process->Signal(SIGTERM);
-    auto status = r->process->Wait(absl::Seconds(20));
-    ASSERT_TRUE(status.ok());
-    EXPECT_TRUE(WIFEXITED(*status) && WEXITSTATUS(*status) == 0)
-        << r->process->Stderr();
-  }
-}
-
-// Polls `f` every 20 ms until it returns true or `seconds` pass.
-template <typename F>
-bool WaitFor(F f, double seconds = 10) {
-  const auto until = std::chrono::steady_clock::now() +
-                     std::chrono::milliseconds(static_cast<int>(seconds * 1e3));
-  while (std::chrono::steady_clock::now() < until) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return f();
-}
-
-// The value of one series in a Prometheus text exposition (-1 if absent).
-double MetricValue(const std::string& body, const std::string& series) {
-  const size_t at = body.find("\n" + series + " ");
-  if (at == std::string::npos) return -1;
-  return std::stod(body.substr(at + series.size() + 2));
-}
-
-Running StartService(const std::string& name, const std::string& config) {
-  Running r;
-  auto p = Subprocess::Start({absl::StrCat(VISFORCE_BIN_DIR, "/visforce-", name),
-                              "--config=" + WriteTemp(name + ".textproto", config),
-                              "--listen=127.0.0.1:0",
-                              "--metrics_listen=127.0.0.1:0"});
-  EXPECT_TRUE(p.ok()) << p.status();
-  if (!p.ok()) return r;
-  r.process = std::move(*p);
-  auto line = r.process->WaitForLine("serving grpc=", absl::Seconds(30));
-  EXPECT_TRUE(line.ok()) << line.status();
-  if (!line.ok()) return r;
-  r.endpoints = ParseServingLine(*line);
-  r.channel = grpc::CreateChannel(r.endpoints.grpc,
-                                  grpc::InsecureChannelCredentials());
-  return r;
-}
-
 TEST(TwinRoundTrip, TrackingAndSensorMatchTheTwinsTruth) {
-  const std::string config_dir =
-      absl::StrCat(VISFORCE_SOURCE_DIR, "/deploy/config/local/");
   const std::string natnet = absl::StrCat(FreeUdpPort());
   const std::string netft = absl::StrCat(FreeUdpPort());
   const std::string rsi = absl::StrCat(FreeUdpPort());
@@ -121,18 +35,18 @@ TEST(TwinRoundTrip, TrackingAndSensorMatchTheTwinsTruth) {
   // can run beside others.
   Running cellsim = StartService(
       "cellsim",
-      absl::StrReplaceAll(Read(config_dir + "cellsim.textproto"),
+      absl::StrReplaceAll(LocalConfig("cellsim"),
                           {{"127.0.0.1:49152", "127.0.0.1:" + rsi},
                            {"127.0.0.1:49153", "127.0.0.1:" + netft},
                            {"127.0.0.1:1510", "127.0.0.1:" + natnet}}));
   ASSERT_NE(cellsim.channel, nullptr);
   Running tracking = StartService(
-      "tracking", absl::StrReplaceAll(Read(config_dir + "tracking.textproto"),
+      "tracking", absl::StrReplaceAll(LocalConfig("tracking"),
                                       {{"command_port: 1510",
                                         "command_port: " + natnet}}));
   ASSERT_NE(tracking.channel, nullptr);
   Running sensor = StartService(
-      "sensor", absl::StrReplaceAll(Read(config_dir + "sensor.textproto"),
+      "sensor", absl::StrReplaceAll(LocalConfig("sensor"),
                                     {{"127.0.0.1:49153", "127.0.0.1:" + netft}}));
   ASSERT_NE(sensor.channel, nullptr);
 
@@ -140,19 +54,8 @@ TEST(TwinRoundTrip, TrackingAndSensorMatchTheTwinsTruth) {
   auto tracker = v1::TrackingService::NewStub(tracking.channel);
   auto ft = v1::SensorService::NewStub(sensor.channel);
 
-  // Wait until tracking receives frames of a tracked ee_body.
-  bool tracked = false;
-  for (int i = 0; i < 200 && !tracked; ++i) {
-    grpc::ClientContext c;
-    v1::ListRigidBodiesResponse list;
-    if (tracker->ListRigidBodies(&c, {}, &list).ok()) {
-      for (const auto& b : list.bodies()) {
-        tracked |= b.definition().name() == "ee_body" && b.tracked();
-      }
-    }
-    if (!tracked) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  ASSERT_TRUE(tracked) << "tracking never saw ee_body from the twin";
+  ASSERT_TRUE(TrackingSees(tracking, "ee_body"))
+      << "tracking never saw ee_body from the twin";
 
   // The robot holds still (nobody answers its RSI), so the truth is fixed.
   grpc::ClientContext tc;
@@ -199,11 +102,9 @@ TEST(TwinRoundTrip, TrackingAndSensorMatchTheTwinsTruth) {
 }
 
 TEST(TwinRoundTrip, MotionReadsAndMovesTheTwinsRobotOverRsi) {
-  const std::string config_dir =
-      absl::StrCat(VISFORCE_SOURCE_DIR, "/deploy/config/local/");
   // Motion first, on a free RSI port: the controller sends to it.
   Running motion = StartService(
-      "motion", absl::StrReplaceAll(Read(config_dir + "motion.textproto"),
+      "motion", absl::StrReplaceAll(LocalConfig("motion"),
                                     {{"127.0.0.1:49152", "127.0.0.1:0"}}));
   ASSERT_NE(motion.channel, nullptr);
   auto robot = v1::MotionService::NewStub(motion.channel);
@@ -231,7 +132,7 @@ TEST(TwinRoundTrip, MotionReadsAndMovesTheTwinsRobotOverRsi) {
 
   Running cellsim = StartService(
       "cellsim",
-      absl::StrReplaceAll(Read(config_dir + "cellsim.textproto"),
+      absl::StrReplaceAll(LocalConfig("cellsim"),
                           {{"127.0.0.1:49152", rsi},
                            {"127.0.0.1:49153",
                             absl::StrCat("127.0.0.1:", FreeUdpPort())},

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <random>
 #include <vector>
 
@@ -182,19 +183,35 @@ TEST(PointMeasurementTest, TheTipCalibrationsUncertaintyIsIncluded) {
             0.02 * expected.norm());
 }
 
+// Feeds frames of the probe at pose(frame), tracked while tracked(frame),
+// until the measurement refuses; it must not take the point.
+absl::Status FeedUntilRefused(
+    PointMeasurement& m, uint32_t seed,
+    const std::function<Eigen::Isometry3d(int64_t)>& pose,
+    const std::function<bool(int64_t)>& tracked = [](int64_t) { return true; }) {
+  Tracker tracker(seed);
+  for (int64_t frame = 0; frame < 10 * kRate; ++frame) {
+    absl::StatusOr<bool> done = m.Add(
+        Sample("probe_body", frame, tracker.Measure(pose(frame)), tracked(frame)));
+    if (!done.ok()) return done.status();
+    EXPECT_FALSE(*done) << "took the point at frame " << frame;
+  }
+  return absl::OkStatus();
+}
+
+Eigen::Isometry3d At(const Eigen::Vector3d& t) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.translation() = t;
+  return X;
+}
+
 TEST(PointMeasurementTest, ADriftingHandTimesOutSayingHowStillItGot) {
   PointMeasurementOptions o;
   o.timeout_s = 3;
   PointMeasurement m({"t", "probe_body", kTip, {}}, "", o);
-  Tracker tracker(8);
-  absl::Status status;
-  for (int64_t frame = 0; frame < 10 * kRate && status.ok(); ++frame) {
-    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-    X.translation() = Eigen::Vector3d(3 * kMm * frame / kRate, 0, 1);
-    auto done = m.Add(Sample("probe_body", frame, tracker.Measure(X)));
-    status = done.status();
-    ASSERT_FALSE(done.ok() && *done);
-  }
+  const absl::Status status = FeedUntilRefused(m, 8, [](int64_t frame) {
+    return At(Eigen::Vector3d(3 * kMm * frame / kRate, 0, 1));
+  });
   EXPECT_EQ(status.code(), absl::StatusCode::kDeadlineExceeded);
   EXPECT_THAT(std::string(status.message()),
               AllOf(HasSubstr("not still for 1.0 s within 0.20 mm in 3.0"),
@@ -205,16 +222,10 @@ TEST(PointMeasurementTest, ALostProbeIsAnErrorNotAnAverage) {
   PointMeasurementOptions o;
   o.lost_timeout_s = 0.5;
   PointMeasurement m({"t", "probe_body", kTip, {}}, "", o);
-  Tracker tracker(9);
-  absl::Status status;
-  for (int64_t frame = 0; frame < 5 * kRate && status.ok(); ++frame) {
-    // Visible for 0.8 s, then occluded.
-    auto done = m.Add(Sample("probe_body", frame,
-                             tracker.Measure(Eigen::Isometry3d::Identity()),
-                             frame < 0.8 * kRate));
-    status = done.status();
-    ASSERT_FALSE(done.ok() && *done);
-  }
+  // Visible for 0.8 s, then occluded.
+  const absl::Status status = FeedUntilRefused(
+      m, 9, [](int64_t) { return At({0, 0, 0}); },
+      [](int64_t frame) { return frame < 0.8 * kRate; });
   EXPECT_EQ(status.code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(std::string(status.message()),
               HasSubstr("probe_body \"probe_body\" lost"));
@@ -227,15 +238,8 @@ TEST(PointMeasurementTest, ThePreviousPointIsNotTakenAgain) {
   o.min_travel_m = 10 * kMm;
   const Eigen::Vector3d previous = Eigen::Vector3d(0, 0, 1) + kTip;
   PointMeasurement m({"t", "probe_body", kTip, {}}, "", o, previous);
-  Tracker tracker(10);
-  absl::Status status;
-  for (int64_t frame = 0; frame < 5 * kRate && status.ok(); ++frame) {
-    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-    X.translation() = Eigen::Vector3d(0, 0, 1);
-    auto done = m.Add(Sample("probe_body", frame, tracker.Measure(X)));
-    status = done.status();
-    ASSERT_FALSE(done.ok() && *done);
-  }
+  const absl::Status status =
+      FeedUntilRefused(m, 10, [](int64_t) { return At({0, 0, 1}); });
   EXPECT_EQ(status.code(), absl::StatusCode::kDeadlineExceeded);
   EXPECT_THAT(std::string(status.message()),
               HasSubstr("it never left the previous point (by more than 10 mm)"));

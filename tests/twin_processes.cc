@@ -1,0 +1,107 @@
+#include "tests/twin_processes.h"
+
+#include <grpcpp/create_channel.h>
+#include <grpcpp/security/credentials.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/str_cat.h"
+#include "libs/service_kit/client/http_get.h"
+#include "visforce/v1/tracking.grpc.pb.h"
+
+namespace visforce::testing {
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string WriteTempFile(const std::string& name, const std::string& text) {
+  const std::string path =
+      absl::StrCat(::testing::TempDir(), "/", getpid(), "_twin_", name);
+  std::ofstream(path) << text;
+  return path;
+}
+
+uint16_t FreeUdpPort() {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
+std::string LocalConfig(const std::string& name) {
+  return ReadFile(absl::StrCat(VISFORCE_SOURCE_DIR, "/deploy/config/local/",
+                               name, ".textproto"));
+}
+
+Running StartService(const std::string& name, const std::string& config) {
+  Running r;
+  auto p = Subprocess::Start(
+      {absl::StrCat(VISFORCE_BIN_DIR, "/visforce-", name),
+       "--config=" + WriteTempFile(name + ".textproto", config),
+       "--listen=127.0.0.1:0", "--metrics_listen=127.0.0.1:0"});
+  EXPECT_TRUE(p.ok()) << p.status();
+  if (!p.ok()) return r;
+  r.process = std::move(*p);
+  auto line = r.process->WaitForLine("serving grpc=", absl::Seconds(30));
+  EXPECT_TRUE(line.ok()) << name << ": " << line.status() << "\n"
+                         << r.process->Stderr();
+  if (!line.ok()) return r;
+  r.endpoints = ParseServingLine(*line);
+  r.channel = grpc::CreateChannel(r.endpoints.grpc,
+                                  grpc::InsecureChannelCredentials());
+  return r;
+}
+
+void StopAll(std::initializer_list<Running*> running) {
+  for (Running* r : running) {
+    r->process->Signal(SIGTERM);
+    auto status = r->process->Wait(absl::Seconds(20));
+    ASSERT_TRUE(status.ok());
+    EXPECT_TRUE(WIFEXITED(*status) && WEXITSTATUS(*status) == 0)
+        << r->process->Stderr();
+  }
+}
+
+bool TrackingSees(const Running& tracking, const std::string& body) {
+  auto stub = v1::TrackingService::NewStub(tracking.channel);
+  return WaitFor([&] {
+    grpc::ClientContext c;
+    v1::ListRigidBodiesResponse list;
+    if (!stub->ListRigidBodies(&c, {}, &list).ok()) return false;
+    for (const auto& b : list.bodies()) {
+      if (b.definition().name() == body && b.tracked()) return true;
+    }
+    return false;
+  });
+}
+
+double MetricValue(const std::string& body, const std::string& series) {
+  const size_t at = body.find("\n" + series + " ");
+  if (at == std::string::npos) return -1;
+  return std::stod(body.substr(at + series.size() + 2));
+}
+
+double ServiceMetric(const Running& service, const std::string& series) {
+  auto body = service_kit::client::HttpGet(service.endpoints.metrics_host,
+                                           service.endpoints.metrics_port,
+                                           "/metrics");
+  return body.ok() ? MetricValue(*body, series) : -1;
+}
+
+}  // namespace visforce::testing
