@@ -10,6 +10,14 @@
 
 namespace visforce::tracking {
 
+bool SampleValid(bool tracking_valid, double mean_marker_error_m,
+                 double max_mean_marker_error_m) {
+  const double limit = max_mean_marker_error_m > 0
+                           ? max_mean_marker_error_m
+                           : kDefaultMaxMeanMarkerError_m;
+  return tracking_valid && mean_marker_error_m <= limit;
+}
+
 void PoseWindow::Add(const PoseSample& sample) {
   samples_.push_back(sample);
   while (!samples_.empty() &&

@@ -44,6 +44,15 @@ struct AverageCriteria {
   double max_rotation_stddev_rad = 0.002;
 };
 
+// Marker error limit of a body whose definition sets none, metres.
+constexpr double kDefaultMaxMeanMarkerError_m = 2e-3;
+
+// Whether a tracker's frame of a body counts as a valid sample: the tracker
+// tracked it and its mean marker error is within `max_mean_marker_error_m`
+// (0 = kDefaultMaxMeanMarkerError_m).
+bool SampleValid(bool tracking_valid, double mean_marker_error_m,
+                 double max_mean_marker_error_m);
+
 // Keeps the samples of the last `capacity_s` seconds.
 class PoseWindow {
  public:

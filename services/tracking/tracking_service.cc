@@ -2,6 +2,7 @@
 
 #include <arpa/inet.h>
 
+#include <optional>
 #include <set>
 #include <vector>
 #include <string>
@@ -160,6 +161,7 @@ v1::SampleTime Stamp(double receive_s, int64_t frame_number) {
 TrackingServiceImpl::TrackingServiceImpl(const TrackingOptions& options,
                                          service_kit::Metrics& metrics)
     : options_(options),
+      link_(LinkMonitorOptions{options.frame_timeout_s(), kReconnectAfter_s}),
       frames_total_(metrics
                         .AddCounter("frames_total",
                                     "NatNet frames received from the tracker.")
@@ -212,22 +214,16 @@ void TrackingServiceImpl::LinkLoop() {
     bool connected;
     std::unique_ptr<drivers::natnet::NatNetClient> stale;
     {
+      const double now = service_kit::MonotonicSeconds();
       absl::MutexLock lock(&mu_);
       connected = client_ != nullptr;
-      if (connected &&
-          service_kit::MonotonicSeconds() - last_frame_time_s_ >
-              kReconnectAfter_s &&
-          frames_received_ > 0) {
+      if (connected && link_.ShouldReconnect(now)) {
         spdlog::warn("tracker: no frame for {:.1f} s, reconnecting",
-                     service_kit::MonotonicSeconds() - last_frame_time_s_);
+                     link_.last_frame_age_s(now));
         stale = std::move(client_);
         connected = false;
       }
-      connected_.Set(connected && service_kit::MonotonicSeconds() -
-                                          last_frame_time_s_ <
-                                      options_.frame_timeout_s()
-                         ? 1
-                         : 0);
+      connected_.Set(connected && link_.Live(now) ? 1 : 0);
     }
     // Outside the lock (see Shutdown).
     if (stale != nullptr) stale->Stop();
@@ -256,8 +252,7 @@ void TrackingServiceImpl::LinkLoop() {
                      (*client)->codec_options().version.minor);
         absl::MutexLock lock(&mu_);
         client_ = std::move(*client);
-        last_frame_time_s_ = service_kit::MonotonicSeconds();
-        frames_received_ = 0;
+        link_.OnConnected(service_kit::MonotonicSeconds());
       } else {
         spdlog::debug("tracker: {}", std::string(client.status().message()));
       }
@@ -273,26 +268,17 @@ void TrackingServiceImpl::OnFrame(const FrameOfData& frame) {
   auto copy = std::make_shared<const FrameOfData>(frame);
   absl::MutexLock lock(&mu_);
   frames_total_.Increment();
-  ++frames_received_;
-  if (last_frame_number_ >= 0 && frame.frame_number > last_frame_number_ + 1) {
-    const uint64_t gap = frame.frame_number - last_frame_number_ - 1;
-    frames_missing_ += gap;
+  const std::optional<double> latency =
+      client_ == nullptr
+          ? std::nullopt
+          : FrameLatencySeconds(
+                frame.camera_mid_exposure_ticks, frame.transmit_ticks,
+                client_->server_info().high_res_clock_frequency);
+  if (const uint64_t gap = link_.OnFrame(frame.frame_number, now, latency);
+      gap > 0) {
     frames_missing_total_.Increment(static_cast<double>(gap));
   }
-  last_frame_number_ = frame.frame_number;
-  last_frame_time_s_ = now;
-  frame_times_.push_back(now);
-  while (!frame_times_.empty() && frame_times_.front() < now - 1.0) {
-    frame_times_.pop_front();
-  }
-  if (client_ != nullptr &&
-      client_->server_info().high_res_clock_frequency > 0 &&
-      frame.transmit_ticks > frame.camera_mid_exposure_ticks) {
-    latency_s_ = static_cast<double>(frame.transmit_ticks -
-                                     frame.camera_mid_exposure_ticks) /
-                 static_cast<double>(client_->server_info().high_res_clock_frequency);
-    latency_.Observe(latency_s_);
-  }
+  if (latency.has_value()) latency_.Observe(*latency);
   for (const auto& rb : frame.rigid_bodies) {
     const auto it = by_streaming_id_.find(rb.id);
     if (it == by_streaming_id_.end()) continue;
@@ -300,10 +286,8 @@ void TrackingServiceImpl::OnFrame(const FrameOfData& frame) {
     PoseSample s;
     s.receive_time_s = now;
     s.frame_number = frame.frame_number;
-    const double max_error = body.definition.max_mean_marker_error_m() > 0
-                                 ? body.definition.max_mean_marker_error_m()
-                                 : 2e-3;
-    s.valid = rb.tracking_valid && rb.mean_marker_error <= max_error;
+    s.valid = SampleValid(rb.tracking_valid, rb.mean_marker_error,
+                          body.definition.max_mean_marker_error_m());
     s.X_world_body = geometry::MakeTransform(rb.q_world_body, rb.p_world);
     s.mean_marker_error_m = rb.mean_marker_error;
     body.window.Add(s);
@@ -473,14 +457,15 @@ grpc::Status TrackingServiceImpl::StreamPoses(
           continue;
         }
         const PoseSample* last = body.window.Latest();
-        if (last == nullptr || last->frame_number != last_frame_number_) {
+        if (last == nullptr ||
+            last->frame_number != link_.last_frame_number()) {
           PoseSample missing;
-          missing.receive_time_s = last_frame_time_s_;
-          missing.frame_number = last_frame_number_;
+          missing.receive_time_s = link_.last_frame_time_s();
+          missing.frame_number = link_.last_frame_number();
           out.push_back(ToSample(body, missing));
         } else {
           out.push_back(ToSample(body, *last));
-          out.back().set_latency_s(latency_s_);
+          out.back().set_latency_s(link_.latency_s());
         }
       }
     }
@@ -500,7 +485,8 @@ grpc::Status TrackingServiceImpl::StreamMarkers(
     {
       absl::MutexLock lock(&mu_);
       if (last_frame_ == nullptr) continue;
-      *out.mutable_time() = Stamp(last_frame_time_s_, last_frame_->frame_number);
+      *out.mutable_time() =
+          Stamp(link_.last_frame_time_s(), last_frame_->frame_number);
       for (const auto& m : last_frame_->labeled_markers) {
         auto* marker = out.add_markers();
         marker->set_id(m.id);
@@ -520,9 +506,7 @@ grpc::Status TrackingServiceImpl::GetStatus(
     v1::TrackingStatus* response) {
   const double now = service_kit::MonotonicSeconds();
   absl::MutexLock lock(&mu_);
-  const double age = now - last_frame_time_s_;
-  response->set_connected(client_ != nullptr &&
-                          age < options_.frame_timeout_s());
+  response->set_connected(client_ != nullptr && link_.Live(now));
   if (client_ != nullptr) {
     const auto& info = client_->server_info();
     const auto& a = info.sender.app_version;
@@ -533,11 +517,11 @@ grpc::Status TrackingServiceImpl::GetStatus(
                                               v.build, ".", v.revision));
     response->set_packets_rejected(client_->counters().parse_errors);
   }
-  response->set_frame_rate_hz(static_cast<double>(frame_times_.size()));
-  response->set_frames_received(frames_received_);
-  response->set_frames_missing(frames_missing_);
-  response->set_last_frame_age_s(age);
-  response->set_latency_s(latency_s_);
+  response->set_frame_rate_hz(link_.frame_rate_hz());
+  response->set_frames_received(link_.frames_received());
+  response->set_frames_missing(link_.frames_missing());
+  response->set_last_frame_age_s(link_.last_frame_age_s(now));
+  response->set_latency_s(link_.latency_s());
   return grpc::Status::OK;
 }
 

@@ -16,6 +16,7 @@
 #include "libs/service_kit/metrics.h"
 #include "libs/service_kit/service_host.h"
 #include "libs/service_kit/service_main.h"
+#include "libs/tracking/link_monitor.h"
 #include "libs/tracking/pose_window.h"
 #include "services/tracking/tracking_options.pb.h"
 #include "visforce/v1/tracking.grpc.pb.h"
@@ -86,12 +87,7 @@ class TrackingServiceImpl final : public visforce::v1::TrackingService::Service 
   std::shared_ptr<const drivers::natnet::FrameOfData> last_frame_
       ABSL_GUARDED_BY(mu_);
   uint64_t frame_generation_ ABSL_GUARDED_BY(mu_) = 0;
-  double last_frame_time_s_ ABSL_GUARDED_BY(mu_) = -1e9;
-  int64_t last_frame_number_ ABSL_GUARDED_BY(mu_) = -1;
-  uint64_t frames_received_ ABSL_GUARDED_BY(mu_) = 0;
-  uint64_t frames_missing_ ABSL_GUARDED_BY(mu_) = 0;
-  double latency_s_ ABSL_GUARDED_BY(mu_) = 0;
-  std::deque<double> frame_times_ ABSL_GUARDED_BY(mu_);  // last second
+  LinkMonitor link_ ABSL_GUARDED_BY(mu_);
 
   service_kit::Counter frames_total_;
   service_kit::Counter frames_missing_total_;
