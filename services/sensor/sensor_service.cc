@@ -1,5 +1,6 @@
 #include "services/sensor/sensor_service.h"
 
+#include <optional>
 #include <string>
 
 #include <algorithm>
@@ -99,12 +100,9 @@ void SensorServiceImpl::Shutdown() {
 void SensorServiceImpl::OnSample(const drivers::netft::WrenchSample& sample) {
   const double now = service_kit::MonotonicSeconds();
   absl::MutexLock lock(&mu_);
-  samples_.push_back(Sample{
-      ++sample_count_, now, geometry::Wrench{sample.wrench.F_sensor, sample.wrench.T_sensor},
-      sample.rdt_sequence, sample.status});
-  while (!samples_.empty() && samples_.front().receive_s < now - 2.0) {
-    samples_.pop_front();
-  }
+  samples_.Add(now,
+               geometry::Wrench{sample.wrench.F_sensor, sample.wrench.T_sensor},
+               sample.rdt_sequence, sample.status);
   ++generation_;
   samples_total_.Increment();
   force_norm_.Set((sample.wrench.F_sensor - host_bias_.force).norm());
@@ -116,7 +114,7 @@ bool SensorServiceImpl::WaitForSample(grpc::ServerContext* context,
                                     until_s);
 }
 
-absl::StatusOr<SensorServiceImpl::WindowStats> SensorServiceImpl::Collect(
+absl::StatusOr<force::WrenchStats> SensorServiceImpl::Collect(
     grpc::ServerContext* context, double window_s) {
   const double start = service_kit::MonotonicSeconds();
   uint64_t seen = 0;
@@ -127,42 +125,23 @@ absl::StatusOr<SensorServiceImpl::WindowStats> SensorServiceImpl::Collect(
     }
   }
   absl::MutexLock lock(&mu_);
-  WindowStats out;
-  Eigen::Matrix<double, 6, 1> sum = Eigen::Matrix<double, 6, 1>::Zero();
-  Eigen::Matrix<double, 6, 1> sq = Eigen::Matrix<double, 6, 1>::Zero();
-  for (const Sample& s : samples_) {
-    if (s.receive_s < start) continue;
-    Eigen::Matrix<double, 6, 1> v;
-    v << s.raw.force, s.raw.torque;
-    sum += v;
-    sq += v.cwiseProduct(v);
-    ++out.samples;
-    out.last = s;
-  }
-  if (out.samples == 0) {
+  std::optional<force::WrenchStats> stats = samples_.Stats(start);
+  if (!stats.has_value()) {
     return absl::UnavailableError(absl::StrCat(
         "no F/T sample in the last ", window_s, " s from netft.address ",
         options_.netft().address(), "; is the sensor on and streaming?"));
   }
-  const double n = out.samples;
-  const Eigen::Matrix<double, 6, 1> mean = sum / n;
-  const Eigen::Matrix<double, 6, 1> var =
-      (sq / n - mean.cwiseProduct(mean)).cwiseMax(0.0);
-  out.mean.force = mean.head<3>();
-  out.mean.torque = mean.tail<3>();
-  out.force_stddev = var.head<3>().cwiseSqrt();
-  out.torque_stddev = var.tail<3>().cwiseSqrt();
-  return out;
+  return *stats;
 }
 
-v1::WrenchSample SensorServiceImpl::ToProto(const Sample& s) const {
+v1::WrenchSample SensorServiceImpl::ToProto(const force::TimedWrench& s) const {
   v1::WrenchSample out;
   geometry::Wrench w = s.raw;
   w.force -= host_bias_.force;
   w.torque -= host_bias_.torque;
   *out.mutable_f_sensor() = geometry::ToProto(w, "sensor");
   out.set_status_word(s.status);
-  *out.mutable_time() = service_kit::ToSampleTime(s.receive_s, s.rdt_sequence);
+  *out.mutable_time() = service_kit::ToSampleTime(s.receive_time_s, s.sequence);
   return out;
 }
 
@@ -177,11 +156,13 @@ grpc::Status SensorServiceImpl::StreamWrench(
     std::vector<v1::WrenchSample> out;
     {
       absl::MutexLock lock(&mu_);
-      for (const Sample& s : samples_) {
-        if (s.index <= last_sent) continue;  // sent already
-        last_sent = s.index;
-        if (count++ % every == 0) out.push_back(ToProto(s));
-      }
+      // Under mu_ (ForEachAfter calls it before returning).
+      auto take = [&](const force::TimedWrench& s)
+                      ABSL_NO_THREAD_SAFETY_ANALYSIS {
+                        last_sent = s.index;
+                        if (count++ % every == 0) out.push_back(ToProto(s));
+                      };
+      samples_.ForEachAfter(last_sent, take);
     }
     for (const auto& sample : out) {
       if (!writer->Write(sample)) return grpc::Status::OK;
@@ -201,12 +182,13 @@ grpc::Status SensorServiceImpl::GetWrench(grpc::ServerContext* context,
   auto stats = Collect(context, window);
   if (!stats.ok()) return service_kit::ToGrpcStatus(stats.status());
   absl::MutexLock lock(&mu_);
-  Sample mean = stats->last;
+  force::TimedWrench mean = stats->last;
   mean.raw = stats->mean;
   *response->mutable_mean() = ToProto(mean);
-  *response->mutable_force_stddev_n() = geometry::ToProto(stats->force_stddev);
+  *response->mutable_force_stddev_n() =
+      geometry::ToProto(stats->force_stddev_n);
   *response->mutable_torque_stddev_nm() =
-      geometry::ToProto(stats->torque_stddev);
+      geometry::ToProto(stats->torque_stddev_nm);
   response->set_samples(stats->samples);
   return grpc::Status::OK;
 }
@@ -240,15 +222,15 @@ grpc::Status SensorServiceImpl::Tare(grpc::ServerContext* context,
   }
   auto stats = Collect(context, window);
   if (!stats.ok()) return service_kit::ToGrpcStatus(stats.status());
-  if (stats->force_stddev.maxCoeff() > kStillForceStddev_n ||
-      stats->torque_stddev.maxCoeff() > kStillTorqueStddev_nm) {
+  if (stats->force_stddev_n.maxCoeff() > kStillForceStddev_n ||
+      stats->torque_stddev_nm.maxCoeff() > kStillTorqueStddev_nm) {
     return grpc::Status(
         grpc::StatusCode::FAILED_PRECONDITION,
         absl::StrFormat("the sensor is not still (force stddev %.2f N, "
                         "torque %.3f N·m over %.2f s; limits %.1f N, %.2f "
                         "N·m); stop the robot and retry",
-                        stats->force_stddev.maxCoeff(),
-                        stats->torque_stddev.maxCoeff(), window,
+                        stats->force_stddev_n.maxCoeff(),
+                        stats->torque_stddev_nm.maxCoeff(), window,
                         kStillForceStddev_n, kStillTorqueStddev_nm));
   }
   absl::MutexLock lock(&mu_);
@@ -329,15 +311,10 @@ grpc::Status SensorServiceImpl::GetStatus(grpc::ServerContext*,
   const double now = service_kit::MonotonicSeconds();
   const auto counters = client_->counters();
   absl::MutexLock lock(&mu_);
-  const double age =
-      samples_.empty() ? 1e9 : now - samples_.back().receive_s;
+  const double age = samples_.LatestAge(now).value_or(1e9);
   response->set_connected(age < options_.netft().sample_timeout_s() * 10);
-  uint64_t last_second = 0;
-  for (auto it = samples_.rbegin(); it != samples_.rend(); ++it) {
-    if (it->receive_s < now - 1.0) break;
-    ++last_second;
-  }
-  response->set_sample_rate_hz(static_cast<double>(last_second));
+  response->set_sample_rate_hz(
+      static_cast<double>(samples_.CountSince(now - 1.0)));
   response->set_samples_received(counters.stream.received);
   response->set_samples_lost(counters.stream.lost);
   response->set_latched_status_word(counters.stream.latched_status);

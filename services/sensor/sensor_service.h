@@ -3,7 +3,6 @@
 #define VISFORCE_SERVICES_SENSOR_SENSOR_SERVICE_H_
 
 #include <atomic>
-#include <deque>
 #include <memory>
 #include <optional>
 
@@ -13,6 +12,7 @@
 #include "absl/synchronization/mutex.h"
 #include "libs/drivers/netft/rdt_client.h"
 #include "libs/force/payload.h"
+#include "libs/force/wrench_window.h"
 #include "libs/service_kit/metrics.h"
 #include "libs/service_kit/service_host.h"
 #include "libs/service_kit/service_main.h"
@@ -63,29 +63,14 @@ class SensorServiceImpl final : public visforce::v1::SensorService::Service {
                          v1::SensorStatus* response) override;
 
  private:
-  struct Sample {
-    uint64_t index = 0;  // arrival order, from 1
-    double receive_s = 0;
-    geometry::Wrench raw;  // as the sensor reports it, in "sensor"
-    uint32_t rdt_sequence = 0;
-    uint32_t status = 0;
-  };
-  struct WindowStats {
-    geometry::Wrench mean;
-    Eigen::Vector3d force_stddev = Eigen::Vector3d::Zero();
-    Eigen::Vector3d torque_stddev = Eigen::Vector3d::Zero();
-    uint32_t samples = 0;
-    Sample last;
-  };
-
   // Raw readings (host bias not removed) over the coming `window_s`.
-  absl::StatusOr<WindowStats> Collect(grpc::ServerContext* context,
-                                      double window_s);
+  absl::StatusOr<force::WrenchStats> Collect(grpc::ServerContext* context,
+                                             double window_s);
   // Waits for a sample newer than `*seen`; false on shutdown, cancel or
   // when the monotonic clock passes `until_s`.
   bool WaitForSample(grpc::ServerContext* context, uint64_t* seen,
                      double until_s = 1e300);
-  v1::WrenchSample ToProto(const Sample& s) const
+  v1::WrenchSample ToProto(const force::TimedWrench& s) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const SensorOptions options_;
@@ -93,9 +78,8 @@ class SensorServiceImpl final : public visforce::v1::SensorService::Service {
   std::atomic<bool> stop_{false};
 
   mutable absl::Mutex mu_;
-  std::deque<Sample> samples_ ABSL_GUARDED_BY(mu_);  // last 2 s
+  force::WrenchWindow samples_ ABSL_GUARDED_BY(mu_){2.0};  // last 2 s
   uint64_t generation_ ABSL_GUARDED_BY(mu_) = 0;
-  uint64_t sample_count_ ABSL_GUARDED_BY(mu_) = 0;
   geometry::Wrench host_bias_ ABSL_GUARDED_BY(mu_);
   std::optional<force::Payload> payload_ ABSL_GUARDED_BY(mu_);
 
