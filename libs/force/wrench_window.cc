@@ -1,6 +1,22 @@
 #include "libs/force/wrench_window.h"
 
+#include "absl/strings/str_format.h"
+
 namespace visforce::force {
+
+absl::Status CheckStill(const WrenchStats& stats, double window_s,
+                        const StillLimits& limits) {
+  if (stats.force_stddev_n.maxCoeff() > limits.force_stddev_n ||
+      stats.torque_stddev_nm.maxCoeff() > limits.torque_stddev_nm) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "the sensor is not still (force stddev %.2f N, "
+        "torque %.3f N·m over %.2f s; limits %.1f N, %.2f "
+        "N·m); stop the robot and retry",
+        stats.force_stddev_n.maxCoeff(), stats.torque_stddev_nm.maxCoeff(),
+        window_s, limits.force_stddev_n, limits.torque_stddev_nm));
+  }
+  return absl::OkStatus();
+}
 
 const TimedWrench& WrenchWindow::Add(double receive_time_s,
                                      const geometry::Wrench& raw,

@@ -10,6 +10,7 @@
 #include <optional>
 
 #include "absl/functional/function_ref.h"
+#include "absl/status/status.h"
 #include "libs/geometry/proto_conversions.h"
 
 namespace visforce::force {
@@ -29,6 +30,17 @@ struct WrenchStats {
   uint32_t samples = 0;
   TimedWrench last;  // newest sample in the window
 };
+
+// Spread under which the sensor counts as still (taring needs it still).
+struct StillLimits {
+  double force_stddev_n = 1.0;    // on any axis
+  double torque_stddev_nm = 0.1;  // on any axis
+};
+
+// OK if no axis of `stats` spreads more than `limits`; otherwise
+// FailedPrecondition giving the measured spread over `window_s` seconds.
+absl::Status CheckStill(const WrenchStats& stats, double window_s,
+                        const StillLimits& limits = {});
 
 // Keeps the samples of the last `capacity_s` seconds before the newest.
 // Not thread-safe: the owner guards it.

@@ -1,12 +1,16 @@
 #include "libs/force/wrench_window.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <random>
+#include <string>
 #include <vector>
 
 namespace visforce::force {
 namespace {
+
+using ::testing::HasSubstr;
 
 geometry::Wrench W(double fx, double fy, double fz, double tx = 0,
                    double ty = 0, double tz = 0) {
@@ -97,6 +101,24 @@ TEST(WrenchWindow, ForEachAfterVisitsTheNewerSamplesInOrder) {
   window.ForEachAfter(5,
                       [&](const TimedWrench& s) { seen.push_back(s.index); });
   EXPECT_TRUE(seen.empty());
+}
+
+TEST(CheckStill, RefusesASpreadAboveEitherLimitSayingHowMuch) {
+  WrenchStats stats;
+  stats.force_stddev_n = Eigen::Vector3d(0.2, 0.9, 0.4);
+  stats.torque_stddev_nm = Eigen::Vector3d(0.01, 0.02, 0.09);
+  EXPECT_TRUE(CheckStill(stats, 0.5).ok());  // limits 1 N, 0.1 N·m
+  stats.force_stddev_n.y() = 1.25;
+  const absl::Status moving = CheckStill(stats, 0.5);
+  EXPECT_EQ(moving.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(moving.message()),
+              HasSubstr("force stddev 1.25 N, torque 0.090 N·m over 0.50 s"));
+  stats.force_stddev_n.y() = 0.5;
+  stats.torque_stddev_nm.x() = 0.15;
+  EXPECT_FALSE(CheckStill(stats, 0.5).ok());
+  StillLimits loose;
+  loose.torque_stddev_nm = 0.2;
+  EXPECT_TRUE(CheckStill(stats, 0.5, loose).ok());
 }
 
 }  // namespace

@@ -7,7 +7,6 @@
 #include <chrono>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_format.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/clock.h"
 #include "libs/service_kit/sample_time.h"
@@ -52,10 +51,6 @@ absl::Status ValidateOptions(const SensorOptions& options) {
 }
 
 namespace {
-
-// Tare needs the sensor still: spread limits over the window.
-constexpr double kStillForceStddev_n = 1.0;
-constexpr double kStillTorqueStddev_nm = 0.1;
 
 v1::PayloadModel PayloadToProto(const force::Payload& p, double force_rms,
                                 double torque_rms) {
@@ -176,8 +171,8 @@ grpc::Status SensorServiceImpl::GetWrench(grpc::ServerContext* context,
                                           v1::GetWrenchResponse* response) {
   const double window = service_kit::DurationSeconds(request->window(), 0.1);
   if (window > 2.0) {
-    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
-                        "window: at most 2 s");
+    return service_kit::ToGrpcStatus(
+        absl::InvalidArgumentError("window: at most 2 s"));
   }
   auto stats = Collect(context, window);
   if (!stats.ok()) return service_kit::ToGrpcStatus(stats.status());
@@ -198,17 +193,16 @@ grpc::Status SensorServiceImpl::Tare(grpc::ServerContext* context,
                                      v1::TareResponse* response) {
   const double window = service_kit::DurationSeconds(request->window(), 0.5);
   if (window > 2.0) {
-    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
-                        "window: at most 2 s");
+    return service_kit::ToGrpcStatus(
+        absl::InvalidArgumentError("window: at most 2 s"));
   }
   {
     absl::MutexLock lock(&mu_);
     if (payload_.has_value()) {
-      return grpc::Status(
-          grpc::StatusCode::FAILED_PRECONDITION,
+      return service_kit::ToGrpcStatus(absl::FailedPreconditionError(
           "a payload model is set: taring now would fold the payload's "
           "gravity into the bias; clear it or use IdentifyPayload, which "
-          "fits the bias with the payload");
+          "fits the bias with the payload"));
     }
   }
   if (request->device_bias()) {
@@ -222,16 +216,8 @@ grpc::Status SensorServiceImpl::Tare(grpc::ServerContext* context,
   }
   auto stats = Collect(context, window);
   if (!stats.ok()) return service_kit::ToGrpcStatus(stats.status());
-  if (stats->force_stddev_n.maxCoeff() > kStillForceStddev_n ||
-      stats->torque_stddev_nm.maxCoeff() > kStillTorqueStddev_nm) {
-    return grpc::Status(
-        grpc::StatusCode::FAILED_PRECONDITION,
-        absl::StrFormat("the sensor is not still (force stddev %.2f N, "
-                        "torque %.3f N·m over %.2f s; limits %.1f N, %.2f "
-                        "N·m); stop the robot and retry",
-                        stats->force_stddev_n.maxCoeff(),
-                        stats->torque_stddev_nm.maxCoeff(), window,
-                        kStillForceStddev_n, kStillTorqueStddev_nm));
+  if (auto s = force::CheckStill(*stats, window); !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
   }
   absl::MutexLock lock(&mu_);
   host_bias_ = stats->mean;
@@ -257,8 +243,8 @@ grpc::Status SensorServiceImpl::IdentifyPayload(
   }
   const double g = request->gravity_mps2() > 0 ? request->gravity_mps2() : 9.80665;
   if (request->gravity_mps2() < 0) {
-    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
-                        "gravity_mps2: must be positive (0 = 9.80665)");
+    return service_kit::ToGrpcStatus(absl::InvalidArgumentError(
+        "gravity_mps2: must be positive (0 = 9.80665)"));
   }
   auto fit = force::IdentifyPayload(samples, g);
   if (!fit.ok()) return service_kit::ToGrpcStatus(fit.status());
@@ -278,9 +264,8 @@ grpc::Status SensorServiceImpl::SetPayload(grpc::ServerContext*,
                                            v1::PayloadModel* response) {
   const auto& p = request->payload();
   if (!(p.mass_kg() > 0) || p.mass_kg() > 500) {
-    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
-                        absl::StrCat("payload.mass_kg: ", p.mass_kg(),
-                                     " kg is outside (0, 500]"));
+    return service_kit::ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat(
+        "payload.mass_kg: ", p.mass_kg(), " kg is outside (0, 500]")));
   }
   auto com = geometry::FromProto(p.p_sensor_com(), "payload.p_sensor_com");
   if (!com.ok()) return service_kit::ToGrpcStatus(com.status());
@@ -297,9 +282,9 @@ grpc::Status SensorServiceImpl::GetPayload(grpc::ServerContext*,
                                            v1::PayloadModel* response) {
   absl::MutexLock lock(&mu_);
   if (!payload_.has_value()) {
-    return grpc::Status(grpc::StatusCode::NOT_FOUND,
-                        "no payload model set; IdentifyPayload with apply "
-                        "or SetPayload");
+    return service_kit::ToGrpcStatus(
+        absl::NotFoundError("no payload model set; IdentifyPayload with apply "
+                            "or SetPayload"));
   }
   *response = PayloadToProto(*payload_, 0, 0);
   return grpc::Status::OK;

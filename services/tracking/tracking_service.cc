@@ -350,15 +350,15 @@ grpc::Status TrackingServiceImpl::GetPose(grpc::ServerContext* context,
   AverageCriteria criteria;
   criteria.window_s = service_kit::DurationSeconds(request->window(), 1.0);
   if (criteria.window_s > 10) {
-    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
-                        "window: at most 10 s");
+    return service_kit::ToGrpcStatus(
+        absl::InvalidArgumentError("window: at most 10 s"));
   }
   criteria.min_samples = request->min_samples() > 0 ? request->min_samples() : 30;
   if (request->max_position_stddev_m() < 0 ||
       request->max_rotation_stddev_rad() < 0) {
-    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
-                        "max_position_stddev_m / max_rotation_stddev_rad: "
-                        "must be >= 0 (0 = default)");
+    return service_kit::ToGrpcStatus(absl::InvalidArgumentError(
+        "max_position_stddev_m / max_rotation_stddev_rad: "
+        "must be >= 0 (0 = default)"));
   }
   if (request->max_position_stddev_m() > 0) {
     criteria.max_position_stddev_m = request->max_position_stddev_m();
@@ -370,17 +370,15 @@ grpc::Status TrackingServiceImpl::GetPose(grpc::ServerContext* context,
   {
     absl::MutexLock lock(&mu_);
     if (bodies_.count(request->body()) == 0) {
-      return grpc::Status(grpc::StatusCode::NOT_FOUND,
-                          absl::StrCat("body: no rigid body named \"",
-                                       request->body(),
-                                       "\"; see ListRigidBodies"));
+      return service_kit::ToGrpcStatus(absl::NotFoundError(
+          absl::StrCat("body: no rigid body named \"", request->body(),
+                       "\"; see ListRigidBodies")));
     }
     if (client_ == nullptr) {
-      return grpc::Status(
-          grpc::StatusCode::UNAVAILABLE,
+      return service_kit::ToGrpcStatus(absl::UnavailableError(
           absl::StrCat("tracker not connected (natnet.server_address ",
                        options_.natnet().server_address(), ":",
-                       options_.natnet().command_port(), ")"));
+                       options_.natnet().command_port(), ")")));
     }
   }
   // Measure over the coming window: the caller asks for the pose now.
@@ -388,7 +386,7 @@ grpc::Status TrackingServiceImpl::GetPose(grpc::ServerContext* context,
   while (service_kit::MonotonicSeconds() - start < criteria.window_s) {
     if (!WaitForFrame(context, &seen, start + criteria.window_s) &&
         (stop_ || context->IsCancelled())) {
-      return grpc::Status(grpc::StatusCode::CANCELLED, "cancelled");
+      return service_kit::ToGrpcStatus(absl::CancelledError("cancelled"));
     }
   }
   absl::MutexLock lock(&mu_);
@@ -437,9 +435,8 @@ grpc::Status TrackingServiceImpl::StreamPoses(
     absl::MutexLock lock(&mu_);
     for (const std::string& name : request->bodies()) {
       if (bodies_.count(name) == 0) {
-        return grpc::Status(
-            grpc::StatusCode::NOT_FOUND,
-            absl::StrCat("bodies: no rigid body named \"", name, "\""));
+        return service_kit::ToGrpcStatus(absl::NotFoundError(
+            absl::StrCat("bodies: no rigid body named \"", name, "\"")));
       }
     }
   }
