@@ -1,15 +1,15 @@
-# Benchmarks and accuracy harnesses (not tests: run them by hand).
+# Benchmarks and accuracy harnesses (not tests: scripts/bench runs them),
+# every one here, built into build/bench/.
 
 # OpenCV (Debian: libopencv-dev, which carries OpenCVConfig.cmake) adds its
 # hand-eye solvers as comparison rows; without it the bench still builds.
 find_package(OpenCV QUIET COMPONENTS core calib3d)
 
-add_executable(hand_eye_bench hand_eye_bench.cc)
-target_include_directories(hand_eye_bench PRIVATE ${PROJECT_SOURCE_DIR})
-target_compile_options(hand_eye_bench PRIVATE ${VISFORCE_WARNINGS})
-target_link_libraries(hand_eye_bench PRIVATE visforce_calibration
-  visforce_geometry Eigen3::Eigen absl::status absl::statusor absl::strings
-  absl::str_format)
+# Hand-eye accuracy and solve time against the truth (and OpenCV's).
+visforce_bench(hand_eye_bench
+  SOURCES hand_eye_bench.cc
+  DEPS visforce_calibration visforce_geometry Eigen3::Eigen absl::status
+       absl::statusor absl::strings absl::str_format)
 if(OpenCV_FOUND)
   message(STATUS "hand_eye_bench: OpenCV ${OpenCV_VERSION} rows enabled")
   target_compile_definitions(hand_eye_bench PRIVATE VISFORCE_HAVE_OPENCV=1)
@@ -17,3 +17,19 @@ if(OpenCV_FOUND)
 else()
   message(STATUS "hand_eye_bench: OpenCV not found, its rows are left out")
 endif()
+
+# The twin's physics alone in lockstep, with contact: simulated seconds per
+# wall second.
+visforce_bench(physics_bench
+  SOURCES physics_bench.cc
+  DEPS visforce_sim_physics)
+
+# Lockstep speed of the whole twin with motion's RSI control, with contact.
+visforce_bench(lockstep_bench
+  SOURCES lockstep_bench.cc
+  DEPS visforce_sim_lockstep visforce_sim_scenario visforce_motion)
+
+# Regularity of the emulated KUKA controller's RSI telegrams in real time.
+visforce_bench(rsi_interval_bench
+  SOURCES rsi_interval_bench.cc
+  DEPS visforce_sim_wire)

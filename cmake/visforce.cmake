@@ -1,4 +1,5 @@
-# Project-wide helpers: warnings, libraries, tests, proto generation.
+# Project-wide helpers: warnings, libraries, tests, benchmarks, proto
+# generation.
 
 # Developer convenience while several people edit the tree at once: with
 # -DVISFORCE_SKIP_INCOMPLETE=ON a target whose sources are not all there yet
@@ -56,6 +57,22 @@ function(visforce_test name)
   endif()
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
     PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 300)
+endfunction()
+
+# visforce_bench(NAME SOURCES ... [DEPS ...])
+# A benchmark or accuracy harness (bench/; run by scripts/bench, not by
+# ctest), built into ${CMAKE_BINARY_DIR}/bench. VISFORCE_SOURCE_DIR lets it
+# find the scenarios in the source tree.
+function(visforce_bench name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  set_target_properties(${name} PROPERTIES
+    RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/bench")
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_options(${name} PRIVATE ${VISFORCE_WARNINGS})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS})
+  target_compile_definitions(${name} PRIVATE
+    VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endfunction()
 
 # visforce_proto_library(NAME PROTOS ... IMPORT_DIRS ... [GRPC] [DEPS ...])

@@ -36,17 +36,6 @@ visforce_test(lockstep_test
 target_compile_definitions(lockstep_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# Lockstep speed of the whole twin with motion's RSI control, with contact.
-add_executable(lockstep_bench lockstep_bench.cc)
-set_target_properties(lockstep_bench PROPERTIES
-  RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/bench")
-target_include_directories(lockstep_bench PRIVATE ${PROJECT_SOURCE_DIR})
-target_compile_options(lockstep_bench PRIVATE ${VISFORCE_WARNINGS})
-target_link_libraries(lockstep_bench PRIVATE visforce_sim_lockstep
-  visforce_sim_scenario visforce_motion)
-target_compile_definitions(lockstep_bench PRIVATE
-  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-
 visforce_library(visforce_cellsim_service
   SOURCES cellsim_service.cc
   HEADERS cellsim_service.h

@@ -39,11 +39,3 @@ visforce_test(physics_test
   DEPS visforce_sim_physics)
 target_compile_definitions(physics_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-
-# Lockstep speed with contact: simulated seconds per wall second.
-add_executable(physics_bench physics_bench.cc)
-target_include_directories(physics_bench PRIVATE ${PROJECT_SOURCE_DIR})
-target_compile_options(physics_bench PRIVATE ${VISFORCE_WARNINGS})
-target_link_libraries(physics_bench PRIVATE visforce_sim_physics)
-target_compile_definitions(physics_bench PRIVATE
-  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -14,9 +14,3 @@ visforce_test(sim_wire_test
   SOURCES kuka_rsi_emulator_test.cc netft_emulator_test.cc
           motive_emulator_test.cc realtime_test.cc
   DEPS visforce_sim_wire)
-
-add_executable(rsi_interval_bench rsi_interval_bench.cc)
-set_target_properties(rsi_interval_bench PROPERTIES
-  RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/bench")
-target_compile_options(rsi_interval_bench PRIVATE ${VISFORCE_WARNINGS})
-target_link_libraries(rsi_interval_bench PRIVATE visforce_sim_wire)
