@@ -1,4 +1,5 @@
-# Options messages of every service binary (and the cell twin), one library.
+# Options messages of every service binary, one library (the cell twin's
+# are sim/'s).
 visforce_proto_library(visforce_service_options_proto
   PROTOS services/tracking/tracking_options.proto
          services/sensor/sensor_options.proto
@@ -7,7 +8,6 @@ visforce_proto_library(visforce_service_options_proto
          services/planning/planning_options.proto
          services/motion/motion_options.proto
          services/coordinator/coordinator_options.proto
-         sim/cellsim_options.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/protos
   DEPS visforce_server_options_proto visforce_api_proto)
 

@@ -36,10 +36,16 @@ visforce_test(lockstep_test
 target_compile_definitions(lockstep_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
+# Options of the cellsim binary (--config=FILE).
+visforce_proto_library(visforce_cellsim_options_proto
+  PROTOS sim/cellsim_options.proto
+  IMPORT_DIRS ${PROJECT_SOURCE_DIR}
+  DEPS visforce_server_options_proto)
+
 visforce_library(visforce_cellsim_service
   SOURCES cellsim_service.cc
   HEADERS cellsim_service.h
-  DEPS visforce_service_options_proto visforce_api_proto visforce_service_kit
+  DEPS visforce_cellsim_options_proto visforce_api_proto visforce_service_kit
        visforce_sim_realtime_cell visforce_sim_scenario visforce_geometry_proto
        absl::synchronization absl::time absl::strings)
 # The built-in default scenario (kDefaultScenarioPath) lives in the source
