@@ -20,7 +20,7 @@ visforce_library(visforce_sim_realtime_cell
   SOURCES realtime_cell.cc
   HEADERS realtime_cell.h
   DEPS visforce_sim_physics visforce_sim_wire visforce_sim_devices
-       visforce_service_kit absl::synchronization absl::strings
+       visforce_service_kit_core absl::synchronization absl::strings
        Threads::Threads)
 
 # Lockstep cell: physics + device models, no sockets, no threads.

@@ -2,13 +2,21 @@ visforce_proto_library(visforce_server_options_proto
   PROTOS libs/service_kit/server_options.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR})
 
+# What needs no gRPC: options files and addresses, the host clock. The
+# twin's real-time core uses these without linking gRPC.
+visforce_library(visforce_service_kit_core
+  SOURCES config.cc
+  HEADERS clock.h config.h
+  DEPS protobuf::libprotobuf absl::status absl::statusor absl::strings)
+
 visforce_library(visforce_service_kit
-  SOURCES config.cc health_service.cc metrics.cc rpc_interceptor.cc
+  SOURCES health_service.cc metrics.cc rpc_interceptor.cc
           service_host.cc service_main.cc status.cc
-  HEADERS clock.h config.h grpc_client_env.h health_service.h metrics.h
+  HEADERS grpc_client_env.h health_service.h metrics.h
           rpc_interceptor.h wait_for_update.h
           service_host.h service_main.h status.h
-  DEPS visforce_server_options_proto visforce_health_proto
+  DEPS visforce_service_kit_core visforce_server_options_proto
+       visforce_health_proto
        gRPC::grpc++ gRPC::grpc++_reflection
        prometheus-cpp::core prometheus-cpp::pull
        spdlog::spdlog absl::status absl::statusor absl::strings
