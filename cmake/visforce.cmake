@@ -78,6 +78,10 @@ endfunction()
 # visforce_proto_library(NAME PROTOS ... IMPORT_DIRS ... [GRPC] [DEPS ...])
 # Runs protoc (and the gRPC C++ plugin with GRPC) on the listed files, each
 # given relative to the first IMPORT_DIR, into ${CMAKE_BINARY_DIR}/gen.
+# With GRPC the message code is also a library of its own, NAME_messages,
+# which needs protobuf only: code that uses the messages but no service
+# (libs/, the twin's real-time core) links that and stays free of gRPC.
+# DEPS of a GRPC library should then be other libraries' _messages.
 function(visforce_proto_library name)
   cmake_parse_arguments(ARG "GRPC" "" "PROTOS;IMPORT_DIRS;DEPS" ${ARGN})
   set(gen_dir "${CMAKE_BINARY_DIR}/gen")
@@ -87,13 +91,17 @@ function(visforce_proto_library name)
   foreach(dir ${ARG_IMPORT_DIRS})
     list(APPEND import_flags "-I${dir}")
   endforeach()
-  set(srcs)
+  set(message_srcs)
+  set(grpc_srcs)
   foreach(rel ${ARG_PROTOS})
     string(REGEX REPLACE "\\.proto$" "" stem "${rel}")
     set(outs "${gen_dir}/${stem}.pb.cc" "${gen_dir}/${stem}.pb.h")
+    list(APPEND message_srcs ${outs})
     set(plugin_flags)
     if(ARG_GRPC)
-      list(APPEND outs "${gen_dir}/${stem}.grpc.pb.cc" "${gen_dir}/${stem}.grpc.pb.h")
+      set(grpc_outs "${gen_dir}/${stem}.grpc.pb.cc" "${gen_dir}/${stem}.grpc.pb.h")
+      list(APPEND outs ${grpc_outs})
+      list(APPEND grpc_srcs ${grpc_outs})
       set(plugin_flags "--grpc_out=${gen_dir}"
         "--plugin=protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>")
     endif()
@@ -104,13 +112,17 @@ function(visforce_proto_library name)
       DEPENDS "${root}/${rel}" protobuf::protoc
       COMMENT "protoc ${rel}"
       VERBATIM)
-    list(APPEND srcs ${outs})
   endforeach()
-  add_library(${name} STATIC ${srcs})
-  # Generated code is not ours to warn about: include it as a system path.
-  target_include_directories(${name} SYSTEM PUBLIC "${gen_dir}")
-  target_link_libraries(${name} PUBLIC protobuf::libprotobuf ${ARG_DEPS})
+  set(messages ${name})
   if(ARG_GRPC)
-    target_link_libraries(${name} PUBLIC gRPC::grpc++)
+    set(messages ${name}_messages)
+  endif()
+  add_library(${messages} STATIC ${message_srcs})
+  # Generated code is not ours to warn about: include it as a system path.
+  target_include_directories(${messages} SYSTEM PUBLIC "${gen_dir}")
+  target_link_libraries(${messages} PUBLIC protobuf::libprotobuf ${ARG_DEPS})
+  if(ARG_GRPC)
+    add_library(${name} STATIC ${grpc_srcs})
+    target_link_libraries(${name} PUBLIC ${messages} gRPC::grpc++)
   endif()
 endfunction()

@@ -4,7 +4,7 @@
 visforce_proto_library(visforce_scenario_proto
   PROTOS sim/scenario.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/protos
-  DEPS visforce_api_proto)
+  DEPS visforce_api_proto_messages)
 
 add_library(visforce_cell_truth INTERFACE)
 target_include_directories(visforce_cell_truth INTERFACE ${PROJECT_SOURCE_DIR})

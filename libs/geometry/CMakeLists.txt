@@ -11,7 +11,7 @@ visforce_test(geometry_test
 visforce_library(visforce_geometry_proto
   SOURCES proto_conversions.cc
   HEADERS proto_conversions.h
-  DEPS visforce_geometry visforce_api_proto)
+  DEPS visforce_geometry visforce_api_proto_messages)
 
 visforce_test(geometry_proto_test
   SOURCES proto_conversions_test.cc

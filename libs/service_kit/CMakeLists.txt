@@ -27,7 +27,7 @@ visforce_library(visforce_service_kit
 visforce_library(visforce_sample_time
   SOURCES sample_time.cc
   HEADERS sample_time.h
-  DEPS visforce_api_proto absl::time)
+  DEPS visforce_api_proto_messages absl::time)
 
 # Test support: our own reflection client and an HTTP GET for /metrics.
 visforce_library(visforce_service_kit_client
