@@ -1,4 +1,5 @@
-// proto <-> Eigen, in one place for the geometry domain (DESIGN.md §5).
+// proto <-> Eigen, in one place for the geometry domain
+// (docs/ARCHITECTURE.md §4).
 //
 // FromProto functions check what a request can get wrong: non-finite
 // values, a quaternion that is not unit (or unset), frames that are not the

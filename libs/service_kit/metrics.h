@@ -1,5 +1,5 @@
 // The metrics facade. Services count and time through these types; only
-// metrics.cc touches prometheus-cpp. Names follow DESIGN.md §5:
+// metrics.cc touches prometheus-cpp. Names follow docs/ARCHITECTURE.md §3:
 // visforce_<service>_<what>_<unit>, base units, _total for counters.
 #ifndef VISFORCE_LIBS_SERVICE_KIT_METRICS_H_
 #define VISFORCE_LIBS_SERVICE_KIT_METRICS_H_

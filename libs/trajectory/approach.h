@@ -1,7 +1,8 @@
-// The approach to a pin-contact target (DESIGN.md §1 step 5): a stand-off
-// pose on the insertion axis before the target, the joint solutions of the
-// current, stand-off and contact poses, and a joint trajectory from the
-// current joints to the stand-off within the KR210 limits.
+// The approach to a pin-contact target (docs/ARCHITECTURE.md §1 step 5): a
+// stand-off pose on the insertion axis before the target, the joint
+// solutions of the current, stand-off and contact poses, and a joint
+// trajectory from the current joints to the stand-off within the KR210
+// limits.
 //
 // The stand-off is the target moved back along the insertion axis, which is
 // given in the tool frame (so the tool keeps the target orientation):

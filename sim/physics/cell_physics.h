@@ -1,4 +1,5 @@
-// MuJoCo physics of the cell twin (DESIGN.md §3 "The cell twin").
+// MuJoCo physics of the cell twin (docs/ARCHITECTURE.md §5 "The twin at the
+// wire").
 //
 // Model (built as MJCF text from the scenario, see model_xml.h):
 //  - The robot is not simulated link by link. Its joint state (SetJoints)
