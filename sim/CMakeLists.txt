@@ -4,7 +4,7 @@
 visforce_proto_library(visforce_scenario_proto
   PROTOS sim/scenario.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/protos
-  DEPS visforce_api_proto)
+  DEPS visforce_api_proto_messages)
 
 add_library(visforce_cell_truth INTERFACE)
 target_include_directories(visforce_cell_truth INTERFACE ${PROJECT_SOURCE_DIR})
@@ -20,7 +20,7 @@ visforce_library(visforce_sim_realtime_cell
   SOURCES realtime_cell.cc
   HEADERS realtime_cell.h
   DEPS visforce_sim_physics visforce_sim_wire visforce_sim_devices
-       visforce_service_kit absl::synchronization absl::strings
+       visforce_service_kit_core absl::synchronization absl::strings
        Threads::Threads)
 
 # Lockstep cell: physics + device models, no sockets, no threads.
@@ -36,21 +36,16 @@ visforce_test(lockstep_test
 target_compile_definitions(lockstep_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# Lockstep speed of the whole twin with motion's RSI control, with contact.
-add_executable(lockstep_bench lockstep_bench.cc)
-set_target_properties(lockstep_bench PROPERTIES
-  RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/bench")
-target_include_directories(lockstep_bench PRIVATE ${PROJECT_SOURCE_DIR})
-target_compile_options(lockstep_bench PRIVATE ${VISFORCE_WARNINGS})
-target_link_libraries(lockstep_bench PRIVATE visforce_sim_lockstep
-  visforce_sim_scenario visforce_motion)
-target_compile_definitions(lockstep_bench PRIVATE
-  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# Options of the cellsim binary (--config=FILE).
+visforce_proto_library(visforce_cellsim_options_proto
+  PROTOS sim/cellsim_options.proto
+  IMPORT_DIRS ${PROJECT_SOURCE_DIR}
+  DEPS visforce_server_options_proto)
 
 visforce_library(visforce_cellsim_service
   SOURCES cellsim_service.cc
   HEADERS cellsim_service.h
-  DEPS visforce_service_options_proto visforce_api_proto visforce_service_kit
+  DEPS visforce_cellsim_options_proto visforce_api_proto visforce_service_kit
        visforce_sim_realtime_cell visforce_sim_scenario visforce_geometry_proto
        absl::synchronization absl::time absl::strings)
 # The built-in default scenario (kDefaultScenarioPath) lives in the source
