@@ -1,5 +1,6 @@
 #include "libs/calibration/hand_eye.h"
 
+#include <Eigen/SVD>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -7,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 #include <random>
 #include <vector>
 
@@ -21,6 +23,12 @@ constexpr double kDeg = M_PI / 180.0;
 constexpr double kMm = 1e-3;
 
 // ---- Test-local geometry (independent of the code under test). ----
+
+Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d K;
+  K << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return K;
+}
 
 Eigen::Matrix3d Rot(const Eigen::Vector3d& v) {
   const double a = v.norm();
@@ -308,6 +316,108 @@ TEST(HandEyeTest, RefinedBeatsClosedFormsOverSeeds) {
   // raise (almost) no flags.
   EXPECT_NEAR(Median(chi2), 1.0, 0.3);
   EXPECT_LE(flagged, 1);
+}
+
+// ---- A noise model the user did not characterise (issue 10). ----
+
+// The tracker of issue 10: 0.12 mm lateral, 0.74 mm depth noise per marker
+// along random camera axes. The ee_body pose is fitted (Kabsch, test-local)
+// to four noisy markers of a ~100 mm tree centred on its origin, so its
+// rotation noise is the depth noise over the marker levers (several mrad),
+// and its position noise the marker noise / 2. The robot noise is as above.
+struct MarkerScenario {
+  Scenario scenario;
+  HandEyeNoise true_model;  // tracker position and mean rotation sigma
+};
+
+MarkerScenario MakeMarkerScenario(uint32_t seed, int num_poses,
+                                  double lateral_m = 0.12 * kMm,
+                                  double depth_m = 0.74 * kMm) {
+  NoiseLevels robot_only = NoNoise();
+  robot_only.robot_translation_m = 0.05 * kMm;
+  robot_only.robot_rotation_rad = 0.01 * kDeg;
+  MarkerScenario out;
+  out.scenario = MakeScenario(seed, robot_only, num_poses);
+  Scenario& s = out.scenario;
+  std::vector<Eigen::Vector3d> markers_eebody = {
+      {0.05, 0.0, 0.0}, {-0.04, 0.03, 0.0}, {-0.02, -0.05, 0.01},
+      {0.03, 0.04, 0.02}};
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& m : markers_eebody) centroid += m / 4;
+  for (Eigen::Vector3d& m : markers_eebody) m -= centroid;
+
+  std::mt19937 rng(seed * 31u + 7u);
+  std::normal_distribution<double> g(0, 1);
+  const Eigen::Matrix3d R_world_camera = RandomRotation(rng);
+  const Eigen::Vector3d sigma_camera(lateral_m, lateral_m, depth_m);
+  const Eigen::Matrix3d marker_cov = R_world_camera *
+                                     sigma_camera.cwiseAbs2().asDiagonal() *
+                                     R_world_camera.transpose();
+  double rotation_variance = 0;  // mean over poses of trace(cov) / 3
+  for (size_t i = 0; i < s.samples.size(); ++i) {
+    const Eigen::Isometry3d D =
+        s.X_world_base * s.X_base_tool_true[i] * s.X_tool_eebody;
+    // Noisy markers in world, then the best rigid fit of the model to them.
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero(), info = H, spread = H;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    std::vector<Eigen::Vector3d> seen;
+    for (const Eigen::Vector3d& m : markers_eebody) {
+      const Eigen::Vector3d noise(g(rng), g(rng), g(rng));
+      seen.push_back(D * m + R_world_camera * sigma_camera.cwiseProduct(noise));
+      mean += seen.back() / 4;
+    }
+    for (size_t k = 0; k < 4; ++k) {
+      H += (seen[k] - mean) * markers_eebody[k].transpose();
+      const Eigen::Matrix3d K = Skew(D.linear() * markers_eebody[k]);
+      info += K.transpose() * K;
+      spread += K.transpose() * marker_cov * K;
+    }
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(
+        H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d R = svd.matrixU() * svd.matrixV().transpose();
+    if (R.determinant() < 0) {
+      Eigen::Matrix3d U = svd.matrixU();
+      U.col(2) = -U.col(2);
+      R = U * svd.matrixV().transpose();
+    }
+    s.samples[i].X_world_eebody = Pose(R, mean);
+    s.samples[i].tracker_translation_covariance_world.reset();
+    const Eigen::Matrix3d info_inv = info.inverse();
+    rotation_variance += (info_inv * spread * info_inv).trace() / 3 /
+                         static_cast<double>(s.samples.size());
+  }
+  out.true_model = s.options.noise;
+  out.true_model.tracker_translation_covariance_world = marker_cov / 4;
+  out.true_model.tracker_rotation_sigma_rad = std::sqrt(rotation_variance);
+  return out;
+}
+
+// 30 seeded cells of `num_poses` poses; `noise_model` is what the request
+// says (nullopt = the true model of each scenario). Counts the refusals.
+int CountRefusals(int num_poses, const std::optional<HandEyeNoise>& model) {
+  int refused = 0;
+  for (int seed = 0; seed < 30; ++seed) {
+    const MarkerScenario m = MakeMarkerScenario(500 + seed, num_poses);
+    HandEyeOptions o;
+    o.noise = model.value_or(m.true_model);
+    absl::StatusOr<HandEyeResult> r = SolveHandEye(m.scenario.samples, o);
+    if (!r.ok()) {
+      ++refused;
+      std::printf("  seed %d (%d poses) refused: %s\n", seed, num_poses,
+                  std::string(r.status().message()).c_str());
+    }
+  }
+  return refused;
+}
+
+TEST(HandEyeNoiseScaleTest, CleanDataWithTheDefaultModelIsNeverRefused) {
+  EXPECT_EQ(CountRefusals(20, HandEyeNoise{}), 0);
+  EXPECT_EQ(CountRefusals(40, HandEyeNoise{}), 0);
+}
+
+TEST(HandEyeNoiseScaleTest, CleanDataWithTheTrueModelIsNeverRefused) {
+  EXPECT_EQ(CountRefusals(20, std::nullopt), 0);
+  EXPECT_EQ(CountRefusals(40, std::nullopt), 0);
 }
 
 // ---- One bad sample. ----
