@@ -6,6 +6,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <utility>
 
@@ -39,6 +40,13 @@ absl::Status CheckTransformInput(const Eigen::Isometry3d& X,
   if (!X.translation().allFinite()) {
     return absl::InvalidArgumentError(
         absl::StrFormat("%s: translation has non-finite entries", what));
+  }
+  if (X.translation().norm() > kMaxHandEyeTranslationM) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s: translation (%g, %g, %g) m is %g m from the origin, beyond the "
+        "%g m a cell can span; check the units (metres) and the frame",
+        what, X.translation().x(), X.translation().y(), X.translation().z(),
+        X.translation().norm(), kMaxHandEyeTranslationM));
   }
   return absl::OkStatus();
 }
@@ -93,7 +101,12 @@ absl::Status ValidateOptions(const HandEyeOptions& o) {
   }
   if (o.max_pair_step < 0) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "max_pair_step = %d: must be >= 0 (0 = all pairs)", o.max_pair_step));
+        "max_pair_step = %d: must be >= 0 (0 = num_pair_steps spread steps)",
+        o.max_pair_step));
+  }
+  if (o.num_pair_steps < 2) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("num_pair_steps = %d: must be >= 2", o.num_pair_steps));
   }
   if (!(o.robust_loss_scale > 0) || !std::isfinite(o.robust_loss_scale)) {
     return absl::InvalidArgumentError(absl::StrFormat(
@@ -124,16 +137,22 @@ absl::Status ValidateInputs(const std::vector<HandEyeSample>& samples,
         "rotations about two non-parallel axes), got %d",
         samples.size()));
   }
+  if (samples.size() > static_cast<size_t>(kMaxHandEyeSamples)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "samples: %d given, at most %d are accepted (kMaxHandEyeSamples); "
+        "40 well-spread poses already determine the calibration",
+        samples.size(), kMaxHandEyeSamples));
+  }
   for (size_t i = 0; i < samples.size(); ++i) {
     const HandEyeSample& s = samples[i];
     if (absl::Status st = CheckTransformInput(
-            s.X_base_tool, absl::StrFormat("sample %d X_base_tool", i),
+            s.X_base_tool, absl::StrFormat("samples[%d].X_base_tool", i),
             options.rotation_tolerance);
         !st.ok()) {
       return st;
     }
     if (absl::Status st = CheckTransformInput(
-            s.X_world_eebody, absl::StrFormat("sample %d X_world_eebody", i),
+            s.X_world_eebody, absl::StrFormat("samples[%d].X_world_eebody", i),
             options.rotation_tolerance);
         !st.ok()) {
       return st;
@@ -141,8 +160,8 @@ absl::Status ValidateInputs(const std::vector<HandEyeSample>& samples,
     if (s.tracker_translation_covariance_world.has_value()) {
       if (absl::Status st = CheckCovariance3(
               *s.tracker_translation_covariance_world,
-              absl::StrFormat("sample %d tracker_translation_covariance_world",
-                              i));
+              absl::StrFormat(
+                  "samples[%d].tracker_translation_covariance_world", i));
           !st.ok()) {
         return st;
       }
@@ -164,6 +183,27 @@ struct RelativeMotion {
   Eigen::Vector3d beta = Eigen::Vector3d::Zero();   // Log(R_D')
 };
 
+// The pair steps k of HandEyeOptions::max_pair_step / num_pair_steps,
+// ascending and distinct.
+std::vector<int> PairSteps(int n, const HandEyeOptions& options) {
+  std::vector<int> steps;
+  if (options.max_pair_step > 0 || n - 1 <= options.num_pair_steps) {
+    const int last = options.max_pair_step > 0
+                         ? std::min(options.max_pair_step, n - 1)
+                         : n - 1;
+    for (int k = 1; k <= last; ++k) steps.push_back(k);
+    return steps;
+  }
+  // num_pair_steps >= 2 here (validated), spread over [1, n - 1].
+  const int m = options.num_pair_steps;
+  for (int q = 0; q < m; ++q) {
+    const int k = 1 + static_cast<int>(std::lround(static_cast<double>(q) *
+                                                   (n - 2) / (m - 1)));
+    if (steps.empty() || k > steps.back()) steps.push_back(k);
+  }
+  return steps;
+}
+
 struct PairAnalysis {
   std::vector<RelativeMotion> used;
   HandEyeDiagnostics diagnostics;
@@ -177,14 +217,13 @@ absl::StatusOr<PairAnalysis> AnalysePairs(
   HandEyeDiagnostics& d = out.diagnostics;
   const int n = static_cast<int>(samples.size());
   d.num_samples = n;
-  const int max_step = options.max_pair_step == 0
-                           ? n - 1
-                           : std::min(options.max_pair_step, n - 1);
+  const std::vector<int> steps = PairSteps(n, options);
   double largest = -1;
   int largest_i = 0, largest_j = 0;
   d.min_pair_rotation_rad = M_PI;
   for (int i = 0; i < n; ++i) {
-    for (int k = 1; k <= max_step && i + k < n; ++k) {
+    for (int k : steps) {
+      if (i + k >= n) break;
       const int j = i + k;
       RelativeMotion m;
       m.i = i;
@@ -283,10 +322,20 @@ absl::StatusOr<std::vector<Matrix6d>> SqrtInformation(
     const double min_eig =
         Eigen::SelfAdjointEigenSolver<Matrix6d>(S).eigenvalues()(0);
     if (llt.info() != Eigen::Success || !(min_eig > 1e-30)) {
+      // Without a covariance of its own every sample has the model's: the
+      // model is at fault, not sample 0.
+      if (!samples[i].tracker_translation_covariance_world.has_value()) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "noise: the residual covariance is not positive definite "
+            "(smallest eigenvalue %.3g at samples[%d]); give positive tracker "
+            "and robot noise sigmas",
+            min_eig, i));
+      }
       return absl::InvalidArgumentError(absl::StrFormat(
-          "sample %d: the residual covariance is not positive definite "
-          "(smallest eigenvalue %.3g); give positive tracker and robot noise "
-          "sigmas",
+          "samples[%d]: the residual covariance (its "
+          "tracker_translation_covariance_world plus the model's rotation and "
+          "robot noise) is not positive definite (smallest eigenvalue %.3g); "
+          "give a positive definite covariance or positive noise sigmas",
           i, min_eig));
     }
     out[i] = llt.matrixL().solve(Matrix6d::Identity());
@@ -305,13 +354,56 @@ double Median(std::vector<double> v) {
   return m;
 }
 
+// Degrees of freedom of a fit of A and C (12 parameters) to m of n samples:
+// the samples' share of 6 n - 12.
+double SampleDof(int m, int n) {
+  return std::max(6.0 * m * (1.0 - 2.0 / n), 1.0);
+}
+
+// HandEyeOptions::estimate_noise_scale: s from the unscaled Mahalanobis
+// distances d_i: the mean of d_i^2 per degree of freedom over the samples
+// with d_i^2 <= 20 x the low median of d^2 (the low one so that half the
+// samples gone bad still cannot widen the screen).
+constexpr double kNoiseScaleScreen = 20.0;
+double RobustNoiseScale(const std::vector<double>& d) {
+  std::vector<double> d2;
+  d2.reserve(d.size());
+  for (double v : d) d2.push_back(v * v);
+  std::vector<double> sorted = d2;
+  const auto low_median = sorted.begin() + (sorted.size() - 1) / 2;
+  std::nth_element(sorted.begin(), low_median, sorted.end());
+  const double screen = kNoiseScaleScreen * *low_median;
+  double sum = 0;
+  int m = 0;
+  for (double v : d2) {
+    if (v <= screen) {
+      sum += v;
+      ++m;
+    }
+  }
+  const double s = std::sqrt(sum / SampleDof(m, static_cast<int>(d.size())));
+  return s > 0 && std::isfinite(s) ? s : 1.0;
+}
+
+// chi2_dof / dof at the standard normal quantile z (Wilson-Hilferty).
+double ReducedChi2Quantile(double dof, double z) {
+  const double a = 2.0 / (9.0 * dof);
+  const double c = 1.0 - a + z * std::sqrt(a);
+  return c * c * c;
+}
+
+absl::Status Interrupted(const HandEyeOptions& options) {
+  return options.check_interrupt ? options.check_interrupt() : absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<std::vector<HandEyeSampleResidual>> HandEyeResiduals(
     const std::vector<HandEyeSample>& samples, const Eigen::Isometry3d& A,
     const Eigen::Isometry3d& C, const HandEyeNoise& noise,
     double outlier_threshold) {
-  absl::StatusOr<std::vector<Matrix6d>> W = SqrtInformation(samples, A, C, noise);
+  absl::StatusOr<std::vector<Matrix6d>> W =
+      SqrtInformation(samples, A, C, noise);
   if (!W.ok()) return W.status();
   std::vector<HandEyeSampleResidual> out(samples.size());
   for (size_t i = 0; i < samples.size(); ++i) {
@@ -321,7 +413,7 @@ absl::StatusOr<std::vector<HandEyeSampleResidual>> HandEyeResiduals(
     out[i].normalized = ((*W)[i] * r).norm();
     if (!std::isfinite(out[i].normalized)) {
       return absl::InvalidArgumentError(
-          absl::StrFormat("sample %d: non-finite residual", i));
+          absl::StrFormat("samples[%d]: non-finite residual", i));
     }
     out[i].outlier = out[i].normalized > outlier_threshold;
   }
@@ -330,43 +422,73 @@ absl::StatusOr<std::vector<HandEyeSampleResidual>> HandEyeResiduals(
 
 namespace {
 
-// Residuals, flags and RMS of `result` at its estimate. `excluded` marks the
-// samples left out of the fit; empty = flag by outlier_threshold.
+// Residuals, flags, RMS and noise scale of `result` at its estimate.
+// `excluded` marks the samples left out of the fit; empty = flag by
+// outlier_threshold under the model rescaled by the robust noise scale.
 absl::Status FillResiduals(const std::vector<HandEyeSample>& samples,
                            const HandEyeOptions& options,
                            const std::vector<bool>& excluded,
                            HandEyeResult* result) {
   absl::StatusOr<std::vector<HandEyeSampleResidual>> residuals =
       HandEyeResiduals(samples, result->X_world_base, result->X_tool_eebody,
-                       options.noise, options.outlier_threshold);
+                       options.noise, std::numeric_limits<double>::infinity());
   if (!residuals.ok()) return residuals.status();
   result->samples = *std::move(residuals);
   result->outlier_indices.clear();
-  double sum_rot2 = 0, sum_trans2 = 0, chi2 = 0;
-  int inliers = 0;
-  for (size_t i = 0; i < samples.size(); ++i) {
-    HandEyeSampleResidual& out = result->samples[i];
-    if (!excluded.empty()) out.outlier = excluded[i];
-    if (out.outlier) {
-      result->outlier_indices.push_back(static_cast<int>(i));
-      continue;
+  const int n = static_cast<int>(samples.size());
+  std::vector<bool> flagged = excluded;
+  if (flagged.empty()) {
+    std::vector<double> d;
+    for (const HandEyeSampleResidual& r : result->samples) {
+      d.push_back(r.normalized);
     }
-    ++inliers;
+    const double s = options.estimate_noise_scale ? RobustNoiseScale(d) : 1.0;
+    flagged.resize(n);
+    for (int i = 0; i < n; ++i) {
+      flagged[i] = d[i] > options.outlier_threshold * s;
+    }
+  }
+  int inliers = 0;
+  for (int i = 0; i < n; ++i) inliers += flagged[i] ? 0 : 1;
+  // Every sample flagged: the RMS and chi2 run over all.
+  const bool all = inliers == 0;
+  if (all) inliers = n;
+  double sum_rot2 = 0, sum_trans2 = 0, chi2 = 0;
+  for (int i = 0; i < n; ++i) {
+    HandEyeSampleResidual& out = result->samples[i];
+    out.outlier = flagged[i];
+    if (out.outlier) result->outlier_indices.push_back(i);
+    if (out.outlier && !all) continue;
     sum_rot2 += out.rotation_rad * out.rotation_rad;
     sum_trans2 += out.translation_m * out.translation_m;
     chi2 += out.normalized * out.normalized;
   }
-  if (inliers == 0) {  // Every sample flagged: report the RMS over all.
-    for (const HandEyeSampleResidual& s : result->samples) {
-      sum_rot2 += s.rotation_rad * s.rotation_rad;
-      sum_trans2 += s.translation_m * s.translation_m;
-      chi2 += s.normalized * s.normalized;
-    }
-    inliers = static_cast<int>(samples.size());
-  }
   result->rms_rotation_rad = std::sqrt(sum_rot2 / inliers);
   result->rms_translation_m = std::sqrt(sum_trans2 / inliers);
-  result->diagnostics.reduced_chi_square = chi2 / std::max(1, 6 * inliers - 12);
+  HandEyeDiagnostics& diag = result->diagnostics;
+  diag.degrees_of_freedom = std::max(1, 6 * inliers - 12);
+  diag.reduced_chi_square = chi2 / diag.degrees_of_freedom;
+  diag.noise_scale = std::sqrt(diag.reduced_chi_square);
+  const double dof = diag.degrees_of_freedom;
+  constexpr double kZ99 = 2.5758293035489;  // two-sided 99%
+  diag.noise_model_fit =
+      diag.reduced_chi_square > ReducedChi2Quantile(dof, kZ99)
+          ? HandEyeDiagnostics::NoiseModelFit::kTooOptimistic
+      : diag.reduced_chi_square < ReducedChi2Quantile(dof, -kZ99)
+          ? HandEyeDiagnostics::NoiseModelFit::kTooPessimistic
+          : HandEyeDiagnostics::NoiseModelFit::kConsistent;
+  diag.noise_scale_applied =
+      options.estimate_noise_scale && diag.noise_scale > 0;
+  if (diag.noise_scale_applied) {
+    for (HandEyeSampleResidual& out : result->samples) {
+      out.normalized /= diag.noise_scale;
+    }
+    if (result->has_covariance) {
+      const double v = diag.reduced_chi_square;
+      result->covariance_world_base *= v;
+      result->covariance_tool_eebody *= v;
+    }
+  }
   return absl::OkStatus();
 }
 
@@ -424,6 +546,7 @@ absl::StatusOr<HandEyeResult> FinishClosedForm(
   if (absl::Status s = FillResiduals(samples, options, {}, &result); !s.ok()) {
     return s;
   }
+  if (absl::Status s = CheckHandEyeResult(result); !s.ok()) return s;
   return result;
 }
 
@@ -568,12 +691,29 @@ struct FitOutcome {
   bool converged = false;
 };
 
-// One Ceres fit of A and C (in place) over the samples with use[i] set.
+// Asks HandEyeOptions::check_interrupt after every Ceres iteration.
+class InterruptCallback : public ceres::IterationCallback {
+ public:
+  explicit InterruptCallback(const HandEyeOptions& options)
+      : options_(options) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) final {
+    status_ = Interrupted(options_);
+    return status_.ok() ? ceres::SOLVER_CONTINUE : ceres::SOLVER_ABORT;
+  }
+  const absl::Status& status() const { return status_; }
+
+ private:
+  const HandEyeOptions& options_;
+  absl::Status status_;
+};
+
+// One Ceres fit of A and C (in place) over the samples with use[i] set,
+// residuals whitened by W[i] / scale.
 absl::StatusOr<FitOutcome> Fit(const std::vector<HandEyeSample>& samples,
                                const std::vector<bool>& use,
-                               const std::vector<Matrix6d>& W, RobustLoss loss,
-                               const HandEyeOptions& options, double* a,
-                               double* c, ceres::Problem* problem) {
+                               const std::vector<Matrix6d>& W, double scale,
+                               RobustLoss loss, const HandEyeOptions& options,
+                               double* a, double* c, ceres::Problem* problem) {
   problem->AddParameterBlock(a, 7, new Se3Manifold());
   problem->AddParameterBlock(c, 7, new Se3Manifold());
   for (size_t i = 0; i < samples.size(); ++i) {
@@ -586,7 +726,7 @@ absl::StatusOr<FitOutcome> Fit(const std::vector<HandEyeSample>& samples,
     }
     problem->AddResidualBlock(
         new ceres::AutoDiffCostFunction<SampleCost, 6, 7, 7>(
-            new SampleCost(samples[i], W[i])),
+            new SampleCost(samples[i], W[i] / scale)),
         loss_function, a, c);
   }
   ceres::Solver::Options so;
@@ -598,8 +738,11 @@ absl::StatusOr<FitOutcome> Fit(const std::vector<HandEyeSample>& samples,
   so.function_tolerance = 1e-12;
   so.gradient_tolerance = 1e-12;
   so.parameter_tolerance = 1e-12;
+  InterruptCallback interrupt(options);
+  if (options.check_interrupt) so.callbacks.push_back(&interrupt);
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
+  if (!interrupt.status().ok()) return interrupt.status();
   if (!summary.IsSolutionUsable()) {
     return absl::FailedPreconditionError(
         absl::StrCat("hand-eye refinement failed: ", summary.message));
@@ -766,39 +909,60 @@ absl::StatusOr<HandEyeResult> RefineHandEye(
   int iterations = 0;
   std::vector<bool> use(n, true);
 
-  // Stage 1: robust fit over all samples, then flag the outliers.
+  // Stage 1: robust fit over all samples under the model rescaled by the
+  // noise scale s, s re-estimated from the fit until it settles, then flag
+  // the outliers against the rescaled model.
   if (options.robust_loss != RobustLoss::kNone) {
-    absl::StatusOr<std::vector<Matrix6d>> W = SqrtInformation(
-        samples, FromParameters(a), FromParameters(c), options.noise);
-    if (!W.ok()) return W.status();
-    ceres::Problem problem;
-    absl::StatusOr<FitOutcome> fit =
-        Fit(samples, use, *W, options.robust_loss, options, a, c, &problem);
-    if (!fit.ok()) return fit.status();
-    iterations += fit->iterations;
+    constexpr int kMaxScaleRounds = 6;
+    double scale = 1.0;
+    std::vector<double> d(n);
+    Eigen::Isometry3d A, C;
+    for (int round = 0; round < kMaxScaleRounds; ++round) {
+      absl::StatusOr<std::vector<Matrix6d>> W = SqrtInformation(
+          samples, FromParameters(a), FromParameters(c), options.noise);
+      if (!W.ok()) return W.status();
+      ceres::Problem problem;
+      absl::StatusOr<FitOutcome> fit =
+          Fit(samples, use, *W, scale, options.robust_loss, options, a, c,
+              &problem);
+      if (!fit.ok()) return fit.status();
+      iterations += fit->iterations;
 
-    const Eigen::Isometry3d A = FromParameters(a), C = FromParameters(c);
-    W = SqrtInformation(samples, A, C, options.noise);
-    if (!W.ok()) return W.status();
+      A = FromParameters(a);
+      C = FromParameters(c);
+      W = SqrtInformation(samples, A, C, options.noise);
+      if (!W.ok()) return W.status();
+      for (size_t i = 0; i < n; ++i) {
+        d[i] = ((*W)[i] * SampleResidual(samples[i], A, C)).norm();
+      }
+      if (!options.estimate_noise_scale) break;
+      const double next = RobustNoiseScale(d);
+      const bool settled = std::abs(next / scale - 1.0) < 0.02;
+      scale = next;
+      if (settled) break;
+    }
     int flagged = 0, worst = 0;
     double worst_d = -1;
     for (size_t i = 0; i < n; ++i) {
-      const double d = ((*W)[i] * SampleResidual(samples[i], A, C)).norm();
-      if (d > worst_d) {
-        worst_d = d;
+      const double di = d[i] / scale;
+      if (!(di <= worst_d)) {
+        worst_d = di;
         worst = static_cast<int>(i);
       }
-      if (d > options.outlier_threshold) {
+      if (!(di <= options.outlier_threshold)) {
         use[i] = false;
         ++flagged;
       }
     }
     if (flagged > options.max_outlier_fraction * n || n - flagged < 3) {
       return absl::FailedPreconditionError(absl::StrFormat(
-          "%d of %d samples exceed the outlier threshold of %.1f sigma (worst: "
-          "sample %d at %.1f sigma); the noise sigmas are too optimistic or "
-          "the robot and tracker data are inconsistent",
-          flagged, n, options.outlier_threshold, worst, worst_d));
+          "%d of %d samples exceed the outlier threshold of %.1f sigma of the "
+          "noise model rescaled by the data's noise scale (x%.3g) (worst: "
+          "samples[%d] at %.1f sigma); at most %.0f%% may, and at least 3 "
+          "must remain: the robot and tracker data are inconsistent (wrong "
+          "body, a moving base, mixed-up pose pairs)",
+          flagged, n, options.outlier_threshold, scale, worst, worst_d,
+          options.max_outlier_fraction * 100));
     }
     if (flagged > 0) {
       // The remaining samples must still determine the solution.
@@ -810,7 +974,8 @@ absl::StatusOr<HandEyeResult> RefineHandEye(
       if (!kept_pairs.ok()) {
         return absl::FailedPreconditionError(absl::StrCat(
             "after dropping ", flagged,
-            " outlier sample(s): ", kept_pairs.status().message()));
+            " outlier sample(s) (sample numbers below count the kept ones): ",
+            kept_pairs.status().message()));
       }
     }
   }
@@ -821,7 +986,7 @@ absl::StatusOr<HandEyeResult> RefineHandEye(
   if (!W.ok()) return W.status();
   ceres::Problem problem;
   absl::StatusOr<FitOutcome> fit =
-      Fit(samples, use, *W, RobustLoss::kNone, options, a, c, &problem);
+      Fit(samples, use, *W, 1.0, RobustLoss::kNone, options, a, c, &problem);
   if (!fit.ok()) return fit.status();
   iterations += fit->iterations;
 
@@ -833,6 +998,7 @@ absl::StatusOr<HandEyeResult> RefineHandEye(
   result.diagnostics.iterations = iterations;
   result.diagnostics.converged = fit->converged;
 
+  if (absl::Status s = Interrupted(options); !s.ok()) return s;
   if (options.compute_covariance) {
     ceres::Covariance::Options co;
     co.algorithm_type = ceres::DENSE_SVD;
@@ -862,6 +1028,7 @@ absl::StatusOr<HandEyeResult> RefineHandEye(
       !s.ok()) {
     return s;
   }
+  if (absl::Status s = CheckHandEyeResult(result); !s.ok()) return s;
   return result;
 }
 
@@ -898,11 +1065,43 @@ absl::StatusOr<HandEyeResult> SolveHandEye(
     }
   }
   if (!best.has_value()) return first_error;
+  if (absl::Status s = Interrupted(options); !s.ok()) return s;
   absl::StatusOr<HandEyeResult> refined =
       RefineHandEye(samples, best->X_world_base, best->X_tool_eebody, options);
   if (!refined.ok()) return refined.status();
   refined->diagnostics.initializer = best->method;
   return refined;
+}
+
+absl::Status CheckHandEyeResult(const HandEyeResult& r) {
+  for (const auto& [X, name] : {std::pair{&r.X_world_base, "X_world_base"},
+                                std::pair{&r.X_tool_eebody, "X_tool_eebody"}}) {
+    if (!X->matrix().allFinite() ||
+        !geometry::CheckRotation(X->linear(), name, 1e-6).ok()) {
+      return absl::FailedPreconditionError(absl::StrFormat(
+          "hand-eye %s: the solution is not a finite rigid transform "
+          "(degenerate or inconsistent samples)",
+          name));
+    }
+  }
+  bool finite = std::isfinite(r.rms_rotation_rad) &&
+                std::isfinite(r.rms_translation_m) &&
+                std::isfinite(r.diagnostics.reduced_chi_square) &&
+                std::isfinite(r.diagnostics.noise_scale);
+  for (const HandEyeSampleResidual& s : r.samples) {
+    finite = finite && std::isfinite(s.rotation_rad) &&
+             std::isfinite(s.translation_m) && std::isfinite(s.normalized);
+  }
+  if (r.has_covariance) {
+    finite = finite && r.covariance_world_base.allFinite() &&
+             r.covariance_tool_eebody.allFinite();
+  }
+  if (!finite) {
+    return absl::FailedPreconditionError(
+        "hand-eye: the residuals, RMS or covariance of the solution are not "
+        "finite; check the samples' units and scale");
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace visforce::calibration

@@ -25,13 +25,22 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <functional>
 #include <optional>
 #include <string_view>
 #include <vector>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 
 namespace visforce::calibration {
+
+// The most samples SolveHandEye accepts (memory and time are linear in the
+// count: ~10 s for the largest request, see bench/solver_limits_bench).
+inline constexpr int kMaxHandEyeSamples = 10000;
+// |translation| of every input pose must be at most this (m): a cell, not
+// the solar system.
+inline constexpr double kMaxHandEyeTranslationM = 100.0;
 
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
@@ -77,9 +86,13 @@ struct HandEyeOptions {
   HandEyeMethod method = HandEyeMethod::kRefined;
   HandEyeNoise noise;
 
-  // Relative motions (eq. 11) are formed for pairs (i, i + k) with
-  // 1 <= k <= max_pair_step; 0 = all pairs.
+  // Relative motions (eq. 11) are formed for the pairs (i, i + k). With
+  // max_pair_step > 0 the steps are 1 <= k <= max_pair_step (n - 1: all
+  // pairs, quadratic in n). With 0 (default) they are num_pair_steps steps
+  // spread evenly over [1, n - 1], always including 1 (all steps, so every
+  // pair, when n - 1 <= num_pair_steps): at most num_pair_steps * n pairs.
   int max_pair_step = 0;
+  int num_pair_steps = 16;
   // Pairs whose robot relative rotation is smaller than this are not used by
   // the AX = XB solvers: their rotation axis is undefined in the noise.
   double min_pair_rotation_rad = 0.03490658503988659;  // 2 deg
@@ -91,27 +104,47 @@ struct HandEyeOptions {
   // Tolerance on |R^T R - I|_max of every input rotation.
   double rotation_tolerance = 1e-6;
 
+  // Noise scale from the data: the residuals are judged against the noise
+  // model multiplied by a factor s estimated from them (a variance component,
+  // so that a user who did not characterise the tracker is not refused):
+  // s^2 = the mean squared Mahalanobis distance per degree of freedom over
+  // the samples within 20x the median squared distance (a screen that keeps
+  // a gross error out of it), re-estimated with the robust fit until stable.
+  // The a-posteriori factor of the final fit, sqrt(chi2 / (6 n - 12)) over
+  // the kept samples, is reported as HandEyeDiagnostics::noise_scale, and
+  // the covariances and normalised residuals are scaled by it. false = the
+  // model as given (s = 1; noise_scale is still reported).
+  bool estimate_noise_scale = true;
+
   // RefineHandEye: robust loss on the whitened residual; its scale is in
-  // units of the Mahalanobis distance (sigmas) of the 6-D sample residual.
+  // units of the Mahalanobis distance (sigmas) of the 6-D sample residual
+  // under the rescaled model.
   RobustLoss robust_loss = RobustLoss::kCauchy;
   double robust_loss_scale = 3.0;
-  // A sample whose Mahalanobis distance exceeds this after the robust fit is
-  // flagged as an outlier (5 sigma: P(chi2_6 > 25) = 3.4e-4). Flagged samples
-  // are left out of the final, plain least-squares fit.
+  // A sample whose Mahalanobis distance under the rescaled model exceeds
+  // this after the robust fit is flagged as an outlier (5 sigma: P(chi2_6 >
+  // 25) = 3.4e-4). Flagged samples are left out of the final, plain
+  // least-squares fit.
   double outlier_threshold = 5.0;
   // At most this fraction of the samples may be flagged; more means the
   // noise model is too optimistic or the data are inconsistent (error).
   double max_outlier_fraction = 0.3;
   int max_iterations = 100;
   bool compute_covariance = true;
+
+  // Called between solver iterations and stages; a non-OK status (e.g.
+  // CANCELLED or DEADLINE_EXCEEDED from the caller's RPC) stops the solve and
+  // is returned as is. Unset = never interrupted.
+  std::function<absl::Status()> check_interrupt;
 };
 
 struct HandEyeSampleResidual {
   // Rotation angle of R_D^T R_(A B C) (rad) and |t_(A B C) - t_D| (m).
   double rotation_rad = 0;
   double translation_m = 0;
-  // Mahalanobis distance sqrt(r^T S^-1 r) of the 6-D residual under the
-  // noise model (S = tracker + propagated robot covariance).
+  // Mahalanobis distance sqrt(r^T S^-1 r) / noise_scale of the 6-D residual
+  // under the noise model (S = tracker + propagated robot covariance)
+  // rescaled by HandEyeDiagnostics::noise_scale (when applied).
   double normalized = 0;
   // normalized > outlier_threshold. kRefined with a robust loss: judged at
   // the robust fit, and such samples are left out of the final fit; other
@@ -138,9 +171,21 @@ struct HandEyeDiagnostics {
   HandEyeMethod initializer = HandEyeMethod::kParkMartin;
   int iterations = 0;
   bool converged = false;
-  // Sum of squared Mahalanobis distances over the fitted samples divided by
-  // the degrees of freedom (6 n - 12); ~1 if the noise model is right.
+  // Sum of squared Mahalanobis distances (under the model as given) over
+  // the fitted samples divided by the degrees of freedom (6 n - 12); ~1 if
+  // the noise model is right.
   double reduced_chi_square = 0;
+  int degrees_of_freedom = 0;
+  // sqrt(reduced_chi_square): the factor by which the data's noise exceeds
+  // the model's sigmas. Applied (covariances scaled by its square, residuals
+  // normalised by it) when noise_scale_applied.
+  double noise_scale = 1;
+  bool noise_scale_applied = false;
+  // How the model as given compares: reduced_chi_square outside the
+  // two-sided 99% interval of chi2_dof / dof is too optimistic (above: the
+  // sigmas are too small) or too pessimistic (below).
+  enum class NoiseModelFit { kConsistent, kTooOptimistic, kTooPessimistic };
+  NoiseModelFit noise_model_fit = NoiseModelFit::kConsistent;
 };
 
 struct HandEyeResult {
@@ -153,7 +198,8 @@ struct HandEyeResult {
   // is flagged).
   double rms_rotation_rad = 0;
   double rms_translation_m = 0;
-  // Covariance of each estimate (kRefined with compute_covariance), order
+  // Covariance of each estimate (kRefined with compute_covariance; scaled by
+  // noise_scale^2 when applied), order
   // [translation (m); rotation (rad)]: X_true ~ (Exp(dphi) R, t + dt) with dt
   // and dphi in the transform's output frame (world for X_world_base, tool
   // for X_tool_eebody).
@@ -163,10 +209,12 @@ struct HandEyeResult {
   HandEyeDiagnostics diagnostics;
 };
 
-// Errors: InvalidArgument for fewer than 3 samples, non-finite or
-// non-orthonormal rotations, non-finite translations, bad noise or options
-// (each names the sample or field); FailedPrecondition for pure translations,
-// (nearly) parallel rotation axes, or too many outliers.
+// Errors: InvalidArgument for fewer than 3 or more than kMaxHandEyeSamples
+// samples, non-finite or non-orthonormal rotations, translations that are
+// not finite or beyond kMaxHandEyeTranslationM, bad noise or options (each
+// names the sample or field); FailedPrecondition for pure translations,
+// (nearly) parallel rotation axes, too many outliers, or a result that is
+// not finite (CheckHandEyeResult); whatever check_interrupt returned.
 absl::StatusOr<HandEyeResult> SolveHandEye(
     const std::vector<HandEyeSample>& samples,
     const HandEyeOptions& options = {});
@@ -186,6 +234,11 @@ absl::StatusOr<HandEyeResult> RefineHandEye(
     const Eigen::Isometry3d& X_world_base_initial,
     const Eigen::Isometry3d& X_tool_eebody_initial,
     const HandEyeOptions& options = {});
+
+// The one check of a result before it is returned or stored: finite
+// transforms with orthonormal rotations, finite residuals, RMS values and
+// covariance; FailedPrecondition saying what is not.
+absl::Status CheckHandEyeResult(const HandEyeResult& result);
 
 // The residual of every sample at a given calibration (A, C) under `noise`,
 // as the solvers report them (outlier = normalized > outlier_threshold):

@@ -1,9 +1,9 @@
 #include "libs/calibration/hand_eye.h"
 
-#include <Eigen/SVD>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -339,9 +339,10 @@ MarkerScenario MakeMarkerScenario(uint32_t seed, int num_poses,
   MarkerScenario out;
   out.scenario = MakeScenario(seed, robot_only, num_poses);
   Scenario& s = out.scenario;
-  std::vector<Eigen::Vector3d> markers_eebody = {
-      {0.05, 0.0, 0.0}, {-0.04, 0.03, 0.0}, {-0.02, -0.05, 0.01},
-      {0.03, 0.04, 0.02}};
+  std::vector<Eigen::Vector3d> markers_eebody = {{0.05, 0.0, 0.0},
+                                                 {-0.04, 0.03, 0.0},
+                                                 {-0.02, -0.05, 0.01},
+                                                 {0.03, 0.04, 0.02}};
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (const Eigen::Vector3d& m : markers_eebody) centroid += m / 4;
   for (Eigen::Vector3d& m : markers_eebody) m -= centroid;
@@ -410,6 +411,162 @@ int CountRefusals(int num_poses, const std::optional<HandEyeNoise>& model) {
   return refused;
 }
 
+// Solves the marker cells of seeds [first, first + count) with `model`
+// scaled by `sigma_factor` (1 = the true one) and collects what the tests
+// below look at.
+struct ScaleRun {
+  int refused = 0;
+  int flagged = 0;  // clean samples flagged as outliers, over all cells
+  std::vector<double> scale, A_trans, C_trans, C_rot, m2_A, m2_C;
+  std::vector<HandEyeDiagnostics::NoiseModelFit> fit;
+};
+ScaleRun RunCells(int first, int count, int num_poses,
+                  const std::optional<HandEyeNoise>& model,
+                  double sigma_factor = 1, bool estimate = true) {
+  ScaleRun run;
+  for (int seed = first; seed < first + count; ++seed) {
+    const MarkerScenario m = MakeMarkerScenario(seed, num_poses);
+    HandEyeOptions o;
+    o.noise = model.value_or(m.true_model);
+    o.noise.tracker_translation_covariance_world *= sigma_factor * sigma_factor;
+    o.noise.tracker_rotation_sigma_rad *= sigma_factor;
+    o.noise.robot_translation_sigma_m *= sigma_factor;
+    o.noise.robot_rotation_sigma_rad *= sigma_factor;
+    o.estimate_noise_scale = estimate;
+    absl::StatusOr<HandEyeResult> r = SolveHandEye(m.scenario.samples, o);
+    if (!r.ok()) {
+      ++run.refused;
+      continue;
+    }
+    const Scenario& s = m.scenario;
+    run.flagged += static_cast<int>(r->outlier_indices.size());
+    run.scale.push_back(r->diagnostics.noise_scale);
+    run.fit.push_back(r->diagnostics.noise_model_fit);
+    run.A_trans.push_back(TranslationError(r->X_world_base, s.X_world_base));
+    run.C_trans.push_back(TranslationError(r->X_tool_eebody, s.X_tool_eebody));
+    run.C_rot.push_back(RotationError(r->X_tool_eebody, s.X_tool_eebody));
+    if (r->has_covariance) {
+      run.m2_A.push_back(Mahalanobis2(r->X_world_base, s.X_world_base,
+                                      r->covariance_world_base));
+      run.m2_C.push_back(Mahalanobis2(r->X_tool_eebody, s.X_tool_eebody,
+                                      r->covariance_tool_eebody));
+    }
+  }
+  return run;
+}
+
+double Mean(const std::vector<double>& v) {
+  double sum = 0;
+  for (double x : v) sum += x;
+  return v.empty() ? 0 : sum / static_cast<double>(v.size());
+}
+
+TEST(HandEyeNoiseScaleTest, ScaleIsReportedAndTheCovarianceRescaled) {
+  // The true model given 10x too small, too large, and right: always
+  // solved, the factor found, the verdict given, and the rescaled covariance
+  // consistent with the actual errors (E[Mahalanobis^2] = 6; the mean over
+  // 30 seeds has a standard deviation of ~0.6).
+  for (double factor : {0.1, 1.0, 10.0}) {
+    SCOPED_TRACE(factor);
+    const ScaleRun run = RunCells(700, 30, 20, std::nullopt, factor);
+    EXPECT_EQ(run.refused, 0);
+    EXPECT_LE(run.flagged, 2);
+    std::printf(
+        "model x%-4g: noise_scale median %.3f (%.3f-%.3f), flagged %d, mean "
+        "Mahalanobis^2 A %.2f C %.2f\n",
+        factor, Median(run.scale),
+        *std::min_element(run.scale.begin(), run.scale.end()),
+        *std::max_element(run.scale.begin(), run.scale.end()), run.flagged,
+        Mean(run.m2_A), Mean(run.m2_C));
+    EXPECT_NEAR(Median(run.scale), 1.0 / factor, 0.15 / factor);
+    const auto expected =
+        factor < 1   ? HandEyeDiagnostics::NoiseModelFit::kTooOptimistic
+        : factor > 1 ? HandEyeDiagnostics::NoiseModelFit::kTooPessimistic
+                     : HandEyeDiagnostics::NoiseModelFit::kConsistent;
+    int agree = 0;
+    for (auto f : run.fit) agree += f == expected ? 1 : 0;
+    EXPECT_GE(agree, factor == 1.0 ? 27 : 30);
+    EXPECT_GT(Mean(run.m2_A), 4.0);
+    EXPECT_LT(Mean(run.m2_A), 8.5);
+    EXPECT_GT(Mean(run.m2_C), 4.0);
+    EXPECT_LT(Mean(run.m2_C), 8.5);
+  }
+}
+
+TEST(HandEyeNoiseScaleTest, CleanDataAtSeveralNoiseLevelsIsSolved) {
+  // The default model (0.2 mm, 1 mrad) against trackers from 0.05 / 0.3 mm
+  // to 0.5 / 3 mm per marker: never refused, few clean samples flagged.
+  const double levels[][2] = {{0.05, 0.3}, {0.12, 0.74}, {0.5, 3.0}};
+  for (const auto& level : levels) {
+    SCOPED_TRACE(level[1]);
+    int refused = 0, flagged = 0, solved = 0;
+    std::vector<double> scale;
+    for (int seed = 0; seed < 30; ++seed) {
+      const MarkerScenario m =
+          MakeMarkerScenario(900 + seed, 20, level[0] * kMm, level[1] * kMm);
+      absl::StatusOr<HandEyeResult> r = SolveHandEye(m.scenario.samples);
+      if (!r.ok()) {
+        ++refused;
+        continue;
+      }
+      ++solved;
+      flagged += static_cast<int>(r->outlier_indices.size());
+      scale.push_back(r->diagnostics.noise_scale);
+    }
+    std::printf(
+        "tracker %.2f / %.2f mm, default model: refused %d of 30, clean "
+        "samples flagged %d of %d, noise_scale median %.2f\n",
+        level[0], level[1], refused, flagged, 20 * solved, Median(scale));
+    EXPECT_EQ(refused, 0);
+    EXPECT_LE(flagged, 20 * solved / 50);  // at most 2% of the clean samples
+  }
+}
+
+TEST(HandEyeNoiseScaleTest, AccuracyWithTheRightModelIsUnchanged) {
+  // The right model: the estimates of the model taken as given (today's
+  // behaviour), to the few samples at the threshold.
+  const ScaleRun fixed = RunCells(700, 30, 20, std::nullopt, 1.0, false);
+  const ScaleRun scaled = RunCells(700, 30, 20, std::nullopt, 1.0, true);
+  ASSERT_EQ(fixed.refused, 0);
+  ASSERT_EQ(scaled.refused, 0);
+  std::printf(
+      "median errors (fixed / estimated scale): A %.3f / %.3f mm, C %.3f / "
+      "%.3f mm, C %.4f / %.4f deg\n",
+      Median(fixed.A_trans) / kMm, Median(scaled.A_trans) / kMm,
+      Median(fixed.C_trans) / kMm, Median(scaled.C_trans) / kMm,
+      Median(fixed.C_rot) / kDeg, Median(scaled.C_rot) / kDeg);
+  // Only where a sample near the threshold is judged differently (the
+  // estimated scale is within ~20% of 1) can the estimates differ at all.
+  std::printf("clean samples flagged: fixed %d, estimated %d of 600\n",
+              fixed.flagged, scaled.flagged);
+  EXPECT_LE(std::abs(scaled.flagged - fixed.flagged), 3);
+  EXPECT_LE(Median(scaled.A_trans), 1.05 * Median(fixed.A_trans));
+  EXPECT_LE(Median(scaled.C_trans), 1.05 * Median(fixed.C_trans));
+  EXPECT_LE(Median(scaled.C_rot), 1.05 * Median(fixed.C_rot));
+}
+
+TEST(HandEyeNoiseScaleTest, BadSamplesAreStillFlaggedWithTheDefaultModel) {
+  // A 10 mm jump and a swapped pair of robot poses, in data whose model the
+  // user never gave: flagged and left out, the rest solved as without them.
+  int found = 0;
+  for (int seed = 0; seed < 10; ++seed) {
+    MarkerScenario m = MakeMarkerScenario(1100 + seed, 20);
+    std::vector<HandEyeSample>& samples = m.scenario.samples;
+    samples[3].X_world_eebody.translation() +=
+        10 * kMm * Eigen::Vector3d(0.6, -0.8, 0);
+    std::swap(samples[11].X_base_tool, samples[16].X_base_tool);
+    absl::StatusOr<HandEyeResult> r = SolveHandEye(samples);
+    ASSERT_TRUE(r.ok()) << "seed " << seed << ": " << r.status();
+    EXPECT_THAT(r->outlier_indices, ::testing::IsSupersetOf({3, 11, 16}))
+        << "seed " << seed;
+    EXPECT_LE(r->outlier_indices.size(), 4u) << "seed " << seed;
+    if (r->outlier_indices.size() == 3) ++found;
+    EXPECT_LT(TranslationError(r->X_tool_eebody, m.scenario.X_tool_eebody),
+              2 * kMm);
+  }
+  EXPECT_GE(found, 8);
+}
+
 TEST(HandEyeNoiseScaleTest, CleanDataWithTheDefaultModelIsNeverRefused) {
   EXPECT_EQ(CountRefusals(20, HandEyeNoise{}), 0);
   EXPECT_EQ(CountRefusals(40, HandEyeNoise{}), 0);
@@ -418,6 +575,65 @@ TEST(HandEyeNoiseScaleTest, CleanDataWithTheDefaultModelIsNeverRefused) {
 TEST(HandEyeNoiseScaleTest, CleanDataWithTheTrueModelIsNeverRefused) {
   EXPECT_EQ(CountRefusals(20, std::nullopt), 0);
   EXPECT_EQ(CountRefusals(40, std::nullopt), 0);
+}
+
+// ---- Pairs spread over the samples: linear work, all-pairs accuracy. ----
+
+TEST(HandEyePairsTest, SpreadPairsMatchAllPairsAtTwentyAndFortyPoses) {
+  for (int num_poses : {20, 40}) {
+    SCOPED_TRACE(num_poses);
+    std::vector<double> pm_spread, pm_all, refined_diff;
+    int pairs_spread = 0, pairs_all = 0;
+    for (int seed = 0; seed < 30; ++seed) {
+      const Scenario s =
+          MakeScenario(1300 + seed, PaperLikeNoise(seed), num_poses);
+      HandEyeOptions all = s.options;
+      all.max_pair_step = num_poses - 1;
+      for (HandEyeMethod method :
+           {HandEyeMethod::kParkMartin, HandEyeMethod::kRefined}) {
+        HandEyeOptions o = s.options, a = all;
+        o.method = a.method = method;
+        absl::StatusOr<HandEyeResult> spread = SolveHandEye(s.samples, o);
+        absl::StatusOr<HandEyeResult> every = SolveHandEye(s.samples, a);
+        ASSERT_TRUE(spread.ok() && every.ok());
+        if (method == HandEyeMethod::kParkMartin) {
+          pm_spread.push_back(
+              TranslationError(spread->X_tool_eebody, s.X_tool_eebody) +
+              0.1 * RotationError(spread->X_tool_eebody, s.X_tool_eebody));
+          pm_all.push_back(
+              TranslationError(every->X_tool_eebody, s.X_tool_eebody) +
+              0.1 * RotationError(every->X_tool_eebody, s.X_tool_eebody));
+          pairs_spread = spread->diagnostics.num_pairs;
+          pairs_all = every->diagnostics.num_pairs;
+        } else {
+          // The refinement uses the samples, not the pairs: the same optimum.
+          refined_diff.push_back(
+              TranslationError(spread->X_tool_eebody, every->X_tool_eebody));
+        }
+      }
+    }
+    std::printf(
+        "%d poses: park_martin C error (mm + 0.1 mm/mrad) median %.4f "
+        "(spread, %d pairs) vs %.4f (all, %d pairs); refined difference max "
+        "%.2g m\n",
+        num_poses, Median(pm_spread) / kMm, pairs_spread, Median(pm_all) / kMm,
+        pairs_all, *std::max_element(refined_diff.begin(), refined_diff.end()));
+    EXPECT_EQ(pairs_all, num_poses * (num_poses - 1) / 2);
+    EXPECT_LT(pairs_spread, pairs_all);
+    EXPECT_LT(Median(pm_spread), 1.15 * Median(pm_all));
+    EXPECT_LT(*std::max_element(refined_diff.begin(), refined_diff.end()),
+              1e-7);
+  }
+}
+
+TEST(HandEyePairsTest, PairCountIsLinearInTheSamples) {
+  const Scenario s = MakeScenario(1400, PaperLikeNoise(1), 2000);
+  HandEyeOptions o = s.options;
+  o.method = HandEyeMethod::kParkMartin;
+  absl::StatusOr<HandEyeResult> r = SolveHandEye(s.samples, o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_LE(r->diagnostics.num_pairs, o.num_pair_steps * 2000);
+  EXPECT_GT(r->diagnostics.num_pairs, 2000);
 }
 
 // ---- One bad sample. ----
@@ -496,10 +712,9 @@ TEST(HandEyeTest, WithoutRobustLossTheBadSampleIsOnlyReported) {
   s.options.robust_loss = RobustLoss::kNone;
   absl::StatusOr<HandEyeResult> r = Solve(HandEyeMethod::kRefined, s);
   ASSERT_TRUE(r.ok() && reference.ok());
-  // The plain fit spreads the bad sample over the others: it is the worst
-  // and flagged, but others get flagged too.
-  EXPECT_THAT(r->outlier_indices, ::testing::Contains(kBad));
-  EXPECT_GT(r->outlier_indices.size(), 1u);
+  // The plain fit spreads the bad sample over the others, but judged against
+  // the robust noise scale only it is flagged (informational here).
+  EXPECT_THAT(r->outlier_indices, ::testing::ElementsAre(kBad));
   for (int i = 0; i < 20; ++i) {
     if (i != kBad) {
       EXPECT_LT(r->samples[i].normalized, r->samples[kBad].normalized);
@@ -649,11 +864,11 @@ TEST(HandEyeTest, NaNInASample) {
     absl::StatusOr<HandEyeResult> r = Solve(m, s);
     ASSERT_FALSE(r.ok());
     EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-    EXPECT_THAT(r.status().message(), HasSubstr("sample 4 X_world_eebody"));
+    EXPECT_THAT(r.status().message(), HasSubstr("samples[4].X_world_eebody"));
     EXPECT_THAT(r.status().message(), HasSubstr("non-finite"));
     r = Solve(m, t);
     ASSERT_FALSE(r.ok());
-    EXPECT_THAT(r.status().message(), HasSubstr("sample 5 X_base_tool"));
+    EXPECT_THAT(r.status().message(), HasSubstr("samples[5].X_base_tool"));
     EXPECT_THAT(r.status().message(), HasSubstr("non-finite"));
   }
 }
@@ -665,7 +880,7 @@ TEST(HandEyeTest, NonOrthonormalRotation) {
     absl::StatusOr<HandEyeResult> r = Solve(m, s);
     ASSERT_FALSE(r.ok());
     EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-    EXPECT_THAT(r.status().message(), HasSubstr("sample 2 X_base_tool"));
+    EXPECT_THAT(r.status().message(), HasSubstr("samples[2].X_base_tool"));
     EXPECT_THAT(r.status().message(), HasSubstr("not orthonormal"));
   }
 }
@@ -685,7 +900,7 @@ TEST(HandEyeTest, BadNoiseModel) {
   r = SolveHandEye(s.samples, s.options);
   ASSERT_FALSE(r.ok());
   EXPECT_THAT(r.status().message(),
-              HasSubstr("sample 3 tracker_translation_covariance_world"));
+              HasSubstr("samples[3].tracker_translation_covariance_world"));
   EXPECT_THAT(r.status().message(), HasSubstr("not positive semi-definite"));
 
   // All sigmas zero: the residual covariance is singular.
@@ -700,8 +915,18 @@ TEST(HandEyeTest, BadNoiseModel) {
   }
   r = SolveHandEye(z.samples, zero);
   ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.status().message(), HasSubstr("sample 0"));
+  // The model is at fault, not the first sample (issue 13).
+  EXPECT_THAT(std::string(r.status().message()),
+              ::testing::StartsWith("noise: "));
   EXPECT_THAT(r.status().message(), HasSubstr("not positive definite"));
+  // A sample's own singular covariance names that sample.
+  z.samples[5].tracker_translation_covariance_world = Eigen::Matrix3d::Zero();
+  zero.noise = HandEyeNoise{};
+  zero.noise.robot_translation_sigma_m = 0;
+  r = SolveHandEye(z.samples, zero);
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(std::string(r.status().message()),
+              ::testing::StartsWith("samples[5]: "));
 }
 
 // ---- Noise model. ----

@@ -1,6 +1,9 @@
 #include "libs/service_kit/status.h"
 
+#include <chrono>
 #include <string>
+
+#include "absl/strings/str_cat.h"
 
 namespace visforce::service_kit {
 
@@ -24,6 +27,21 @@ absl::Status FromGrpcStatus(const grpc::Status& status) {
           ? static_cast<absl::StatusCode>(code)
           : absl::StatusCode::kUnknown;
   return absl::Status(absl_code, status.error_message());
+}
+
+std::function<absl::Status()> InterruptOf(const grpc::ServerContext& context,
+                                          std::string_view what) {
+  return [&context, what = std::string(what)]() -> absl::Status {
+    if (std::chrono::system_clock::now() >= context.deadline()) {
+      return absl::DeadlineExceededError(
+          absl::StrCat(what, ": the client's deadline passed; stopped"));
+    }
+    if (context.IsCancelled()) {
+      return absl::CancelledError(
+          absl::StrCat(what, ": the client cancelled the call; stopped"));
+    }
+    return absl::OkStatus();
+  };
 }
 
 }  // namespace visforce::service_kit

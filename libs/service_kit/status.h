@@ -2,7 +2,11 @@
 #ifndef VISFORCE_LIBS_SERVICE_KIT_STATUS_H_
 #define VISFORCE_LIBS_SERVICE_KIT_STATUS_H_
 
+#include <grpcpp/server_context.h>
 #include <grpcpp/support/status.h>
+
+#include <functional>
+#include <string_view>
 
 #include "absl/status/status.h"
 
@@ -13,6 +17,13 @@ grpc::Status ToGrpcStatus(const absl::Status& status);
 
 // For clients of other services: back into absl so libs/ code can use it.
 absl::Status FromGrpcStatus(const grpc::Status& status);
+
+// For long library work inside a handler (the libs' check_interrupt): OK
+// while the RPC runs; DEADLINE_EXCEEDED once the client's deadline has
+// passed, CANCELLED once the client has gone, each naming `what`. The
+// context must outlive the returned function.
+std::function<absl::Status()> InterruptOf(const grpc::ServerContext& context,
+                                          std::string_view what);
 
 }  // namespace visforce::service_kit
 

@@ -197,6 +197,19 @@ void FillHandEyeResponse(const HandEyeResult& r,
     if (!outlier) cost += 0.5 * s.normalized * s.normalized;
   }
   v1::HandEyeDiagnostics& d = *response.mutable_diagnostics();
+  d.set_noise_scale(r.diagnostics.noise_scale);
+  d.set_degrees_of_freedom(r.diagnostics.degrees_of_freedom);
+  switch (r.diagnostics.noise_model_fit) {
+    case HandEyeDiagnostics::NoiseModelFit::kConsistent:
+      d.set_noise_model_fit(v1::NOISE_MODEL_FIT_CONSISTENT);
+      break;
+    case HandEyeDiagnostics::NoiseModelFit::kTooOptimistic:
+      d.set_noise_model_fit(v1::NOISE_MODEL_FIT_TOO_OPTIMISTIC);
+      break;
+    case HandEyeDiagnostics::NoiseModelFit::kTooPessimistic:
+      d.set_noise_model_fit(v1::NOISE_MODEL_FIT_TOO_PESSIMISTIC);
+      break;
+  }
   d.set_usable_pairs(r.diagnostics.num_pairs_used);
   d.set_rotation_axis_spread(r.diagnostics.axis_singular_values(2));
   d.set_smallest_rotation_rad(r.diagnostics.min_pair_rotation_rad);
@@ -305,17 +318,20 @@ void CalibrationServiceImpl::UpdateRecordGauges() {
 // ------------------------------------------------------------ handlers --
 
 grpc::Status CalibrationServiceImpl::SolveHandEye(
-    grpc::ServerContext*, const v1::SolveHandEyeRequest* request,
+    grpc::ServerContext* context, const v1::SolveHandEyeRequest* request,
     v1::SolveHandEyeResponse* response) {
-  const absl::Status status = DoSolveHandEye(*request, *response);
+  const absl::Status status = DoSolveHandEye(
+      *request, service_kit::InterruptOf(*context, "SolveHandEye"), *response);
   CountSolve("hand_eye", HandEyeMethodLabel(request->method()), status);
   return service_kit::ToGrpcStatus(status);
 }
 
 absl::Status CalibrationServiceImpl::DoSolveHandEye(
     const v1::SolveHandEyeRequest& request,
+    std::function<absl::Status()> check_interrupt,
     v1::SolveHandEyeResponse& response) {
   HandEyeOptions options;
+  options.check_interrupt = std::move(check_interrupt);
   absl::StatusOr<HandEyeMethod> method =
       HandEyeMethodFromProto(request.method());
   if (!method.ok()) return method.status();

@@ -3,6 +3,7 @@
 #define VISFORCE_SERVICES_CALIBRATION_CALIBRATION_SERVICE_H_
 
 #include <Eigen/Geometry>
+#include <functional>
 #include <memory>
 
 #include "absl/status/status.h"
@@ -70,6 +71,7 @@ class CalibrationServiceImpl final
 
  private:
   absl::Status DoSolveHandEye(const v1::SolveHandEyeRequest& request,
+                              std::function<absl::Status()> check_interrupt,
                               v1::SolveHandEyeResponse& response);
   absl::Status DoSolvePivot(const v1::SolvePivotRequest& request,
                             v1::SolvePivotResponse& response);

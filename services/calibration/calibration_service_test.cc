@@ -16,7 +16,10 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/kinematics/kr210.h"
 #include "libs/service_kit/client/http_get.h"
@@ -25,6 +28,7 @@ namespace visforce::calibration {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 using ::testing::UnorderedElementsAre;
 
 constexpr double kPi = 3.14159265358979323846;
@@ -232,8 +236,12 @@ class TestServer {
   }
 
   grpc::Status Solve(const v1::SolveHandEyeRequest& request,
-                     v1::SolveHandEyeResponse* response) {
+                     v1::SolveHandEyeResponse* response,
+                     absl::Duration deadline = absl::InfiniteDuration()) {
     grpc::ClientContext context;
+    if (deadline != absl::InfiniteDuration()) {
+      context.set_deadline(absl::ToChronoTime(absl::Now() + deadline));
+    }
     return stub_->SolveHandEye(&context, request, response);
   }
   grpc::Status SolvePivot(const v1::SolvePivotRequest& request,
@@ -1198,6 +1206,106 @@ TEST_F(CalibrationServiceTest, BadRequestsNameTheFieldAndLoseNothing) {
   EXPECT_THAT(server().Metrics(),
               HasSubstr("visforce_calibration_solves_total{code=\"INVALID_"
                         "ARGUMENT\",kind=\"hand_eye\",method=\"invalid\"} 1"));
+}
+
+// ---- Bounded work, nothing meaningless stored (issue 13) ----
+
+// `n` samples of random tilts (+-20 deg) and shifts (+-0.1 m) of the nominal
+// tool pose.
+v1::SolveHandEyeRequest ManySamples(const Cell& cell, int n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Eigen::Isometry3d> poses;
+  for (int i = 0; i < n; ++i) {
+    poses.push_back(
+        NominalToolPose() *
+        MakePose(Rot(20 * kDeg * Eigen::Vector3d(u(rng), u(rng), u(rng))),
+                 0.1 * Eigen::Vector3d(u(rng), u(rng), u(rng))));
+  }
+  v1::SolveHandEyeRequest request;
+  for (const v1::HandEyeSample& s : MakeSamples(cell, poses, seed + 1)) {
+    *request.add_samples() = s;
+  }
+  *request.mutable_noise() = CellNoise(cell);
+  return request;
+}
+
+TEST_F(CalibrationServiceTest, BigHandEyeRequestsAreBoundedAndHonourDeadlines) {
+  const Cell cell = MakeCell(21);
+  v1::SolveHandEyeResponse r;
+  v1::SolveHandEyeRequest too_many = ManySamples(cell, 10001, 5);
+  too_many.set_store(true);
+  ExpectError(server().Solve(too_many, &r), grpc::StatusCode::INVALID_ARGUMENT,
+              "samples: 10001 given, at most 10000");
+
+  // The largest accepted request with a deadline it cannot meet: the
+  // server stops on its own (its solve is counted DEADLINE_EXCEEDED, not OK)
+  // and stores nothing.
+  v1::SolveHandEyeRequest big = ManySamples(cell, 10000, 6);
+  big.set_store(true);
+  big.set_activate(true);
+  EXPECT_EQ(server().Solve(big, &r, absl::Milliseconds(300)).error_code(),
+            grpc::StatusCode::DEADLINE_EXCEEDED);
+  const std::string counted =
+      "visforce_calibration_solves_total{code=\"DEADLINE_EXCEEDED\","
+      "kind=\"hand_eye\",method=\"refined\"} 1";
+  std::string metrics;
+  for (int i = 0; i < 600; ++i) {  // the condition, within 60 s
+    metrics = server().Metrics();
+    if (absl::StrContains(metrics, counted)) break;
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+  EXPECT_THAT(metrics, HasSubstr(counted));
+  EXPECT_THAT(metrics, Not(HasSubstr("code=\"OK\",kind=\"hand_eye\"")));
+  EXPECT_TRUE(server().AllRecords().empty());
+
+  // Positions beyond a cell name the sample.
+  v1::SolveHandEyeRequest far = ManySamples(cell, 20, 7);
+  far.mutable_samples(13)->mutable_x_world_eebody()->mutable_position()->set_z(
+      1e308);
+  ExpectError(server().Solve(far, &r), grpc::StatusCode::INVALID_ARGUMENT,
+              "samples[13].X_world_eebody: translation");
+}
+
+TEST_F(CalibrationServiceTest, DefaultNoiseModelIsRescaledAndReported) {
+  // The cell's tracker given 10x too small: solved, the scale reported.
+  const Cell cell = MakeCell(22);
+  v1::SolveHandEyeRequest request = ManySamples(cell, 30, 8);
+  v1::HandEyeNoise& noise = *request.mutable_noise();
+  const v1::HandEyeNoise truth = noise;
+  noise.mutable_tracker_position_stddev_m()->set_x(
+      truth.tracker_position_stddev_m().x() / 10);
+  noise.mutable_tracker_position_stddev_m()->set_y(
+      truth.tracker_position_stddev_m().y() / 10);
+  noise.mutable_tracker_position_stddev_m()->set_z(
+      truth.tracker_position_stddev_m().z() / 10);
+  noise.set_tracker_rotation_stddev_rad(truth.tracker_rotation_stddev_rad() /
+                                        10);
+  noise.set_robot_position_stddev_m(truth.robot_position_stddev_m() / 10);
+  noise.set_robot_rotation_stddev_rad(truth.robot_rotation_stddev_rad() / 10);
+  v1::SolveHandEyeResponse small;
+  const grpc::Status s = server().Solve(request, &small);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_NEAR(small.diagnostics().noise_scale(), 10, 2.5);
+  EXPECT_EQ(small.diagnostics().noise_model_fit(),
+            v1::NOISE_MODEL_FIT_TOO_OPTIMISTIC);
+  EXPECT_EQ(small.diagnostics().degrees_of_freedom(), 6u * 30 - 12);
+  EXPECT_EQ(small.result().samples_used(), 30u);
+  // The same estimate and covariance as with the true model (the scale is
+  // the only difference).
+  *request.mutable_noise() = truth;
+  v1::SolveHandEyeResponse right;
+  ASSERT_TRUE(server().Solve(request, &right).ok());
+  EXPECT_NEAR(right.diagnostics().noise_scale(), 1, 0.25);
+  EXPECT_EQ(right.diagnostics().noise_model_fit(),
+            v1::NOISE_MODEL_FIT_CONSISTENT);
+  ASSERT_EQ(small.result().x_tool_eebody_covariance_size(), 36);
+  ASSERT_EQ(right.result().x_tool_eebody_covariance_size(), 36);
+  for (int k : {0, 7, 14, 21, 28, 35}) {
+    EXPECT_NEAR(small.result().x_tool_eebody_covariance(k),
+                right.result().x_tool_eebody_covariance(k),
+                0.05 * right.result().x_tool_eebody_covariance(k));
+  }
 }
 
 // ---- Start-up ----
