@@ -1,5 +1,6 @@
 #include "libs/calibration/pivot.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <algorithm>
@@ -64,8 +65,14 @@ absl::Status Validate(const TransformVector& X, const PivotOptions& o) {
         "in two directions), got %d",
         X.size()));
   }
+  if (X.size() > static_cast<size_t>(kMaxPivotSamples)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "samples: %d given, at most %d are accepted (kMaxPivotSamples)",
+        X.size(), kMaxPivotSamples));
+  }
   for (size_t i = 0; i < X.size(); ++i) {
-    const std::string what = absl::StrFormat("sample %d X_world_probebody", i);
+    const std::string what =
+        absl::StrFormat("samples[%d] (X_world_probebody)", i);
     if (absl::Status s =
             geometry::CheckRotation(X[i].linear(), what, o.rotation_tolerance);
         !s.ok()) {
@@ -74,6 +81,13 @@ absl::Status Validate(const TransformVector& X, const PivotOptions& o) {
     if (!X[i].translation().allFinite()) {
       return absl::InvalidArgumentError(
           absl::StrFormat("%s: translation has non-finite entries", what));
+    }
+    if (X[i].translation().norm() > kMaxPivotTranslationM) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s: translation (%g, %g, %g) m is beyond the %g m a tracker can "
+          "see; check the units (metres)",
+          what, X[i].translation().x(), X[i].translation().y(),
+          X[i].translation().z(), kMaxPivotTranslationM));
     }
   }
   auto bad = [](double v) { return !std::isfinite(v) || v < 0; };
@@ -184,6 +198,52 @@ double Median(std::vector<double> v) {
   return m;
 }
 
+// m_i = sqrt(e_i^T S^-1 e_i), S regularised by (1 nm)^2 for noise-free data.
+std::vector<double> NoiseDistances(const std::vector<Eigen::Vector3d>& e,
+                                   const std::vector<int>& kept,
+                                   const Eigen::Matrix3d& S) {
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(S +
+                                          1e-18 * Eigen::Matrix3d::Identity());
+  std::vector<double> m(e.size(), 0.0);
+  for (int i : kept) {
+    m[i] = std::sqrt(std::max(0.0, e[i].dot(ldlt.solve(e[i]))));
+  }
+  return m;
+}
+
+// The tip residual covariance of PivotOptions' trimming over `kept`: first
+// over the samples within 20x the low median of |e|^2, then twice over
+// those within 4 sigma of the previous estimate (so that a slip across a
+// dominant depth axis, which passes a Euclidean screen, is left out too).
+Eigen::Matrix3d ResidualCovariance(const std::vector<Eigen::Vector3d>& e,
+                                   const std::vector<int>& kept) {
+  std::vector<double> d2;
+  d2.reserve(kept.size());
+  for (int i : kept) d2.push_back(e[i].squaredNorm());
+  std::vector<double> sorted = d2;
+  const auto low_median = sorted.begin() + (sorted.size() - 1) / 2;
+  std::nth_element(sorted.begin(), low_median, sorted.end());
+  std::vector<bool> in(kept.size());
+  for (size_t k = 0; k < kept.size(); ++k) in[k] = d2[k] <= 20.0 * *low_median;
+  // 6 parameters over 3 n equations: n - 2 per axis (the screened share).
+  const double n = static_cast<double>(kept.size());
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+  for (int round = 0; round < 3; ++round) {
+    S.setZero();
+    int m = 0;
+    for (size_t k = 0; k < kept.size(); ++k) {
+      if (!in[k]) continue;
+      S += e[kept[k]] * e[kept[k]].transpose();
+      ++m;
+    }
+    S /= std::max(m * (1.0 - 2.0 / n), 1.0);
+    if (round == 2) break;
+    const std::vector<double> dist = NoiseDistances(e, kept, S);
+    for (size_t k = 0; k < kept.size(); ++k) in[k] = dist[kept[k]] <= 4.0;
+  }
+  return S;
+}
+
 absl::StatusOr<PivotResult> Solve(const TransformVector& X,
                                   const PivotOptions& options,
                                   PivotMethod method) {
@@ -221,16 +281,17 @@ absl::StatusOr<PivotResult> Solve(const TransformVector& X,
     }
     if (!options.trim_outliers || iter >= options.max_trim_iterations) break;
 
-    std::vector<double> d;
-    for (int i : kept) d.push_back(e[i].norm());
-    double threshold =
-        std::max(options.trim_median_factor * Median(d), options.trim_floor_m);
-    if (options.trim_threshold_m > 0) {
-      threshold = std::min(threshold, options.trim_threshold_m);
-    }
+    // Errors in the data's own noise (see PivotOptions).
+    const std::vector<double> m =
+        NoiseDistances(e, kept, ResidualCovariance(e, kept));
+    std::vector<double> kept_m;
+    for (int i : kept) kept_m.push_back(m[i]);
+    const double threshold = options.trim_median_factor * Median(kept_m);
     std::vector<int> next;
     for (int i : kept) {
-      if (e[i].norm() > threshold) {
+      const double d = e[i].norm();
+      if ((m[i] > threshold && d > options.trim_floor_m) ||
+          (options.trim_threshold_m > 0 && d > options.trim_threshold_m)) {
         dropped[i] = true;
       } else {
         next.push_back(i);
@@ -241,9 +302,15 @@ absl::StatusOr<PivotResult> Solve(const TransformVector& X,
     if (total_dropped > options.max_trim_fraction * n || next.size() < 3) {
       return absl::FailedPreconditionError(absl::StrFormat(
           "pivot calibration: trimming would drop %d of %d samples (errors "
-          "above %.3f mm; at most %.0f%% may go): the tip slipped repeatedly "
-          "or the probe is loose; record the pivot again",
-          total_dropped, n, threshold * 1e3, options.max_trim_fraction * 100));
+          "above %.1f sigma of the tip noise estimated from the samples%s; "
+          "at most %.0f%% may go, at least 3 must stay): the tip slipped "
+          "repeatedly or the probe is loose; record the pivot again",
+          total_dropped, n, threshold,
+          options.trim_threshold_m > 0
+              ? absl::StrFormat(" or above %.3f mm",
+                                options.trim_threshold_m * 1e3)
+              : "",
+          options.max_trim_fraction * 100));
     }
     kept = std::move(next);
     result.trim_iterations = iter + 1;
@@ -270,10 +337,52 @@ absl::StatusOr<PivotResult> Solve(const TransformVector& X,
   result.rms_z_m = std::sqrt(sum_sq.z() / m);
   result.rotation_range_rad = cond.range_rad;
   result.condition_number = cond.condition;
+
+  // The noise of the samples used and what it means for the estimates.
+  result.residual_covariance_world = ResidualCovariance(e, kept);
+  result.residual_sigma_m =
+      std::sqrt(result.residual_covariance_world.trace() / 3);
+  Eigen::Matrix<double, 6, 6> N = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 6> M = N;
+  for (int i : kept) {
+    Eigen::Matrix<double, 3, 6> A;
+    A << X[i].linear(), -Eigen::Matrix3d::Identity();
+    N += A.transpose() * A;
+    M += A.transpose() * result.residual_covariance_world * A;
+  }
+  const Eigen::Matrix<double, 6, 6> N_inv =
+      N.ldlt().solve(Eigen::Matrix<double, 6, 6>::Identity());
+  const Eigen::Matrix<double, 6, 6> cov = N_inv * M * N_inv;
+  result.tip_covariance_probebody = cov.topLeftCorner<3, 3>();
+  result.pivot_covariance_world = cov.bottomRightCorner<3, 3>();
+  if (absl::Status s = CheckPivotResult(result); !s.ok()) return s;
   return result;
 }
 
 }  // namespace
+
+absl::Status CheckPivotResult(const PivotResult& r) {
+  bool finite = r.p_probebody_tip.allFinite() && r.p_world_pivot.allFinite() &&
+                std::isfinite(r.rms_3d_m) && std::isfinite(r.mean_distance_m) &&
+                std::isfinite(r.max_distance_m) &&
+                std::isfinite(r.rotation_range_rad) &&
+                std::isfinite(r.condition_number) &&
+                r.residual_covariance_world.allFinite() &&
+                r.tip_covariance_probebody.allFinite() &&
+                r.pivot_covariance_world.allFinite();
+  for (double d : r.sample_error_m) finite = finite && std::isfinite(d);
+  if (!finite) {
+    return absl::FailedPreconditionError(
+        "pivot calibration: the tip, pivot, errors or covariances of the "
+        "solution are not finite; check the samples' units (metres)");
+  }
+  if (r.num_samples_used < 3) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "pivot calibration: %d samples used, at least 3 are needed",
+        r.num_samples_used));
+  }
+  return absl::OkStatus();
+}
 
 std::string_view PivotMethodName(PivotMethod method) {
   switch (method) {

@@ -20,9 +20,16 @@
 #include <string_view>
 #include <vector>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 
 namespace visforce::calibration {
+
+// The most samples SolvePivot accepts (the rotation range compares every
+// pair of orientations: ~0.1 s at the limit).
+inline constexpr int kMaxPivotSamples = 10000;
+// |translation| of every input pose must be at most this (m).
+inline constexpr double kMaxPivotTranslationM = 100.0;
 
 enum class PivotMethod { kDifference, kLeastSquares };
 std::string_view PivotMethodName(PivotMethod method);
@@ -47,13 +54,17 @@ struct PivotOptions {
   // Tolerance on |R^T R - I|_max of every input rotation.
   double rotation_tolerance = 1e-6;
 
-  // Trimming: after each solve, samples whose error exceeds
-  // max(trim_median_factor * median error, trim_floor_m), or exceeds
-  // trim_threshold_m when that is > 0, are dropped and the fit repeated,
-  // up to max_trim_iterations times. The factor 5 leaves a clean set alone
-  // even when one (depth) axis dominates the noise (|e| then is nearly
-  // half-normal: 3x the median would be only 2 sigma). trim_floor_m keeps
-  // the trim from eating good samples when the errors are all tiny.
+  // Trimming: after each solve the tip residual noise is estimated from the
+  // data: the covariance S of e_i = R_i p_tip + t_i - p_pivot over the kept
+  // samples within 20x the low median of |e|^2 (so a slip cannot inflate
+  // it), divided by the degrees of freedom (n - 2 per axis). Each error is
+  // then measured in that noise, m_i = sqrt(e_i^T S^-1 e_i), whatever axis
+  // dominates it (a slip across the depth axis stands out as much as one
+  // along it). Samples with m_i > trim_median_factor * median(m) and |e_i| >
+  // trim_floor_m, or with |e_i| > trim_threshold_m when that is > 0, are
+  // dropped and the fit repeated, up to max_trim_iterations times. The
+  // factor 5 is ~7.7 sigma of a 3-D Gaussian; trim_floor_m keeps the trim
+  // from eating good samples when the errors are all tiny.
   bool trim_outliers = true;
   double trim_median_factor = 5.0;
   double trim_threshold_m = 0.0;
@@ -83,17 +94,35 @@ struct PivotResult {
   double rotation_range_rad = 0;
   double condition_number = 0;
   int trim_iterations = 0;
+  // The tip residual noise estimated from the samples used (see
+  // PivotOptions' trimming): its covariance S (m^2, world) and
+  // sqrt(trace(S) / 3), the per-axis sigma.
+  Eigen::Matrix3d residual_covariance_world = Eigen::Matrix3d::Zero();
+  double residual_sigma_m = 0;
+  // Covariance of the estimates under that noise (m^2; p_tip in probe_body,
+  // p_pivot in world), from the least-squares system (the sandwich
+  // N^-1 (sum A_i^T S A_i) N^-1 with A_i = [R_i -I]); kDifference reports
+  // that of the least-squares fit, which it equals over all pairs.
+  Eigen::Matrix3d tip_covariance_probebody = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d pivot_covariance_world = Eigen::Matrix3d::Zero();
 };
 
-// Errors: InvalidArgument for fewer than 3 samples, non-finite or
-// non-orthonormal rotations, non-finite translations or bad options (naming
-// the sample or field); FailedPrecondition when the rotation range is below
-// min_rotation_range_rad or the condition number above
-// max_condition_number (both reported), or when trimming would drop more
-// than max_trim_fraction of the samples.
+// Errors: InvalidArgument for fewer than 3 or more than kMaxPivotSamples
+// samples, non-finite or non-orthonormal rotations, translations that are
+// not finite or beyond kMaxPivotTranslationM, or bad options (naming the
+// sample as samples[i] or the field); FailedPrecondition when the rotation
+// range is below min_rotation_range_rad or the condition number above
+// max_condition_number (both reported), when trimming would drop more than
+// max_trim_fraction of the samples, or when the result is not finite
+// (CheckPivotResult).
 absl::StatusOr<PivotResult> SolvePivot(
     const std::vector<Eigen::Isometry3d>& X_world_probebody,
     const PivotOptions& options = {});
+
+// The one check of a result before it is returned or stored: finite tip,
+// pivot, errors, metrics and covariances, and at least 3 samples used;
+// FailedPrecondition saying what is not.
+absl::Status CheckPivotResult(const PivotResult& result);
 
 // The two formulations, regardless of options.method.
 absl::StatusOr<PivotResult> SolvePivotDifference(

@@ -325,7 +325,8 @@ TEST(PivotTest, BadInputs) {
   r = SolvePivot(nan);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(r.status().message(), HasSubstr("sample 3 X_world_probebody"));
+  EXPECT_THAT(r.status().message(),
+              HasSubstr("samples[3] (X_world_probebody)"));
   EXPECT_THAT(r.status().message(), HasSubstr("non-finite"));
 
   std::vector<Eigen::Isometry3d> skew = s.X;
@@ -333,8 +334,93 @@ TEST(PivotTest, BadInputs) {
   r = SolvePivot(skew);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(r.status().message(), HasSubstr("sample 1 X_world_probebody"));
+  EXPECT_THAT(r.status().message(),
+              HasSubstr("samples[1] (X_world_probebody)"));
   EXPECT_THAT(r.status().message(), HasSubstr("not orthonormal"));
+}
+
+// ---- Tip noise estimated from the data (issue 10). ----
+
+TEST(PivotNoiseTest, CleanDataIsKeptAndItsNoiseReported) {
+  // Tracker 0.05-0.5 mm lateral, depth 1-6x: nothing refused, (almost)
+  // nothing trimmed, the noise and the tip covariance match the truth.
+  int refused = 0, dropped = 0, runs = 0;
+  std::vector<double> sigma_ratio, m2_tip;
+  for (double lateral : {0.05, 0.2, 0.5}) {
+    for (double depth : {1.0, 6.0}) {
+      for (int seed = 0; seed < 20; ++seed) {
+        PivotNoise noise;
+        noise.lateral_m = lateral * kMm;
+        noise.depth_factor = depth;
+        const PivotScenario s =
+            MakePivot(300 + seed, 40, 30 * kDeg, 60 * kDeg, noise);
+        absl::StatusOr<PivotResult> r = SolvePivot(s.X);
+        ++runs;
+        if (!r.ok()) {
+          ++refused;
+          continue;
+        }
+        dropped += static_cast<int>(r->dropped_indices.size());
+        // Per-axis sigma of the truth: sqrt((2 l^2 + (d l)^2) / 3).
+        const double truth =
+            noise.lateral_m * std::sqrt((2 + depth * depth) / 3);
+        sigma_ratio.push_back(r->residual_sigma_m / truth);
+        const Eigen::Vector3d err = r->p_probebody_tip - s.p_tip;
+        m2_tip.push_back(
+            err.dot(r->tip_covariance_probebody.ldlt().solve(err)));
+      }
+    }
+  }
+  std::sort(sigma_ratio.begin(), sigma_ratio.end());
+  double mean_m2 = 0;
+  for (double v : m2_tip) mean_m2 += v / static_cast<double>(m2_tip.size());
+  std::printf(
+      "pivot, %d clean sets: refused %d, trimmed %d of %d samples; "
+      "residual_sigma / truth median %.3f; mean tip Mahalanobis^2 %.2f (3 "
+      "expected)\n",
+      runs, refused, dropped, 40 * runs, sigma_ratio[sigma_ratio.size() / 2],
+      mean_m2);
+  EXPECT_EQ(refused, 0);
+  EXPECT_LE(dropped, 40 * runs / 200);  // at most 0.5% of clean samples
+  EXPECT_NEAR(sigma_ratio[sigma_ratio.size() / 2], 1.0, 0.1);
+  EXPECT_GT(mean_m2, 2.2);
+  EXPECT_LT(mean_m2, 4.0);
+}
+
+TEST(PivotNoiseTest, ASlipAcrossTheDepthAxisIsTrimmed) {
+  // Depth noise 1.2 mm, lateral 0.2 mm: a 3 mm sideways slip is 15
+  // lateral sigmas, but below 5x the median |e| (~0.9 mm, depth) it hid.
+  constexpr int kSlipped = 9;
+  PivotNoise noise;
+  noise.lateral_m = 0.2 * kMm;
+  noise.depth_factor = 6;
+  int found = 0;
+  for (int seed = 0; seed < 20; ++seed) {
+    PivotScenario s = MakePivot(400 + seed, 40, 30 * kDeg, 60 * kDeg, noise);
+    s.X[kSlipped].translation() += Eigen::Vector3d(3.0, 0, 0) * kMm;
+    absl::StatusOr<PivotResult> r = SolvePivot(s.X);
+    ASSERT_TRUE(r.ok()) << r.status();
+    if (r->dropped_indices == std::vector<int>{kSlipped}) ++found;
+  }
+  std::printf("sideways 3 mm slip trimmed (alone) in %d of 20 sets\n", found);
+  EXPECT_GE(found, 18);
+}
+
+TEST(PivotNoiseTest, FarAndTooManySamplesAreRefusedNamingThem) {
+  PivotScenario s = MakePivot(5, 20, 30 * kDeg, 60 * kDeg, PivotNoise{});
+  std::vector<Eigen::Isometry3d> far = s.X;
+  far[7].translation().z() = 1e308;
+  absl::StatusOr<PivotResult> r = SolvePivot(far);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(r.status().message(), HasSubstr("samples[7]"));
+  EXPECT_THAT(r.status().message(), HasSubstr("beyond the 100 m"));
+
+  std::vector<Eigen::Isometry3d> many(kMaxPivotSamples + 1, s.X[0]);
+  r = SolvePivot(many);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(r.status().message(), HasSubstr("at most 10000"));
 }
 
 }  // namespace

@@ -413,6 +413,13 @@ absl::Status CalibrationServiceImpl::DoSolvePivot(
   result.set_rotation_range_rad(r->rotation_range_rad);
   for (double e : r->sample_error_m) response.add_sample_error_m(e);
   response.set_condition_number(r->condition_number);
+  *response.mutable_residual_covariance() =
+      geometry::ToProto(r->residual_covariance_world);
+  response.set_residual_sigma_m(r->residual_sigma_m);
+  *response.mutable_tip_covariance() =
+      geometry::ToProto(r->tip_covariance_probebody);
+  *response.mutable_pivot_covariance() =
+      geometry::ToProto(r->pivot_covariance_world);
 
   if (request.store()) {
     v1::CalibrationRecord record;

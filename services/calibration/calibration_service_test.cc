@@ -1267,6 +1267,35 @@ TEST_F(CalibrationServiceTest, BigHandEyeRequestsAreBoundedAndHonourDeadlines) {
               "samples[13].X_world_eebody: translation");
 }
 
+TEST_F(CalibrationServiceTest, FarPivotSampleIsRefusedAndNothingStored) {
+  // Issue 13: one sample at z = 1e308 with store + activate answered OK with
+  // rms_3d_m Infinity and became the active probe record.
+  v1::SolvePivotRequest request;
+  request.set_probe_body("probe");
+  for (const v1::Pose& p : MakePivotSamples(Pivot(), 20, 30 * kDeg, 0, 2)) {
+    *request.add_samples() = p;
+  }
+  request.set_store(true);
+  request.set_activate(true);
+  v1::SolvePivotResponse ok;
+  ASSERT_TRUE(server().SolvePivot(request, &ok).ok());
+  EXPECT_GT(ok.residual_sigma_m(), 0);
+  EXPECT_EQ(ok.tip_covariance().row_major_size(), 9);
+  const std::vector<v1::CalibrationRecord> before = server().AllRecords();
+  ASSERT_EQ(before.size(), 1u);
+
+  request.mutable_samples(11)->mutable_position()->set_z(1e308);
+  v1::SolvePivotResponse r;
+  ExpectError(server().SolvePivot(request, &r),
+              grpc::StatusCode::INVALID_ARGUMENT, "samples[11]");
+  EXPECT_EQ(server().AllRecords().size(), 1u);
+  v1::GetCalibrationRequest active;
+  active.set_kind(v1::CALIBRATION_KIND_PROBE_TIP);
+  v1::GetCalibrationResponse got;
+  ASSERT_TRUE(server().Get(active, &got).ok());
+  EXPECT_EQ(got.record().id(), before[0].id());
+}
+
 TEST_F(CalibrationServiceTest, DefaultNoiseModelIsRescaledAndReported) {
   // The cell's tracker given 10x too small: solved, the scale reported.
   const Cell cell = MakeCell(22);
