@@ -1,5 +1,6 @@
 #include "libs/registration/registration.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -30,6 +31,12 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Holes closer together than this (RMS extent of a set) count as one point.
 constexpr double kMinExtentM = 1e-6;
+// kRobust refits exactly for every left-out hole up to this many holes in the
+// fit, and linearises beyond (see Robust::Scores).
+constexpr size_t kExactLeaveOneOut = 64;
+// kRobust pairs up at most this many outliers to look for swapped
+// correspondences (the search compares every pair of them).
+constexpr size_t kMaxSwapSearch = 200;
 // Minimal subsets of kRobust must be well-shaped triangles: a nearly
 // collinear triple (e.g. three holes of one row) fixes no rotation.
 constexpr double kMinimalSubsetSpreadRatio = 0.05;
@@ -53,7 +60,22 @@ absl::Status CheckPoints(const PointList& wp, const PointList& mount) {
     return absl::InvalidArgumentError(absl::StrCat(
         "registration needs at least 3 corresponding holes, got ", wp.size()));
   }
+  if (wp.size() > static_cast<size_t>(kMaxRegistrationPoints)) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%d corresponding holes given, at most %d are accepted "
+                        "(kMaxRegistrationPoints)",
+                        wp.size(), kMaxRegistrationPoints));
+  }
   for (size_t i = 0; i < wp.size(); ++i) {
+    for (const auto& [p, set] :
+         {std::pair{&wp[i], "workpiece"}, std::pair{&mount[i], "mount"}}) {
+      if (p->allFinite() && p->norm() > kMaxRegistrationCoordinateM) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "%s hole %d (%g, %g, %g) m is beyond the %g m a tracker can see; "
+            "check the units (metres)",
+            set, i, p->x(), p->y(), p->z(), kMaxRegistrationCoordinateM));
+      }
+    }
     if (!wp[i].allFinite()) {
       return absl::InvalidArgumentError(
           absl::StrFormat("workpiece hole %d is not finite (%g, %g, %g)", i,
@@ -217,6 +239,10 @@ Rigid FitSvd(const PointList& a, const PointList& b,
   fit.R = svd.matrixV() * D * svd.matrixU().transpose();
   fit.t = cb - fit.R * ca;
   return fit;
+}
+
+absl::Status Interrupted(const RegistrationOptions& options) {
+  return options.check_interrupt ? options.check_interrupt() : absl::OkStatus();
 }
 
 std::vector<double> MaskWeights(size_t n, const std::vector<int>& idx) {
@@ -547,10 +573,37 @@ struct Robust {
   // that inliers and outliers — both then judged against fits they are not
   // part of — share one distribution; with few holes a fitted residual is
   // much smaller than a predicted one. Mahalanobis scores use the fit itself.
+  // Up to kExactLeaveOneOut holes in the fit each is refitted without it;
+  // beyond, the refit is linearised (O(n) instead of O(n^2)): for the
+  // Gauss-Newton step of e_i = R a_i + t - b_i in (dtheta, dt), J_i =
+  // [-[R a_i]x, I] and H = sum over the fit of J^T J, the left-out
+  // residual is (I - J_i H^-1 J_i^T)^-1 e_i (exact for a linear model; a
+  // hole whose removal leaves the rest degenerate keeps its fitted one).
   std::vector<double> Scores(const Rigid& f,
                              const std::vector<int>& in_fit) const {
     std::vector<double> m = MeasureAll(f);
     if (cov.enabled() || in_fit.size() < 4) return m;
+    if (in_fit.size() > kExactLeaveOneOut) {
+      using Matrix36 = Eigen::Matrix<double, 3, 6>;
+      auto jacobian = [&](int i) {
+        Matrix36 J;
+        J << -geometry::Skew(f.R * wp[i]), Matrix3d::Identity();
+        return J;
+      };
+      Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+      for (int i : in_fit) H += jacobian(i).transpose() * jacobian(i);
+      const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> H_ldlt(H);
+      for (int i : in_fit) {
+        const Matrix36 J = jacobian(i);
+        const Matrix3d keep =
+            Matrix3d::Identity() - J * H_ldlt.solve(J.transpose());
+        const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(
+            0.5 * (keep + keep.transpose()));
+        if (!(eig.eigenvalues()(0) > 1e-6)) continue;
+        m[i] = keep.ldlt().solve(f.R * wp[i] + f.t - mount[i]).norm();
+      }
+      return m;
+    }
     for (size_t k = 0; k < in_fit.size(); ++k) {
       std::vector<int> others = in_fit;
       others.erase(others.begin() + k);
@@ -630,7 +683,11 @@ absl::StatusOr<RegistrationResult> RegisterRobust(
   // 1. Best minimal subset by the h-th smallest squared residual.
   double best_score = std::numeric_limits<double>::infinity();
   Rigid best;
+  int tried = 0;
   for (const auto& s : Subsets(n, options.max_subsets, options.seed)) {
+    if (++tried % 64 == 0) {
+      if (absl::Status st = Interrupted(options); !st.ok()) return st;
+    }
     const std::vector<int> idx(s.begin(), s.end());
     if (SpreadOf(wp, idx).ratio < kMinimalSubsetSpreadRatio ||
         SpreadOf(mount, idx).ratio < kMinimalSubsetSpreadRatio) {
@@ -669,10 +726,18 @@ absl::StatusOr<RegistrationResult> RegisterRobust(
   std::vector<int> inliers;
   double threshold = 0;
   for (int it = 0; it < 10; ++it) {
+    if (absl::Status st = Interrupted(options); !st.ok()) return st;
     threshold = rb.Threshold(m, inliers.empty() ? hset : inliers);
     std::vector<int> next;
     for (int i = 0; i < n; ++i) {
       if (m[i] <= threshold) next.push_back(i);
+    }
+    if (next.size() < 3) {
+      return absl::FailedPreconditionError(absl::StrFormat(
+          "kRobust: only %d of %d holes agree on one rigid motion within %s; "
+          "a fit needs at least 3: the threshold is too tight for the "
+          "probing noise, or the holes do not correspond",
+          next.size(), n, rb.Describe(threshold)));
     }
     if (next == inliers) break;
     inliers = next;
@@ -703,8 +768,9 @@ absl::StatusOr<RegistrationResult> RegisterRobust(
     double mij, mji;
   };
   std::vector<Swap> swaps;
-  for (size_t a = 0; a < out_idx.size(); ++a) {
-    for (size_t b = a + 1; b < out_idx.size(); ++b) {
+  const size_t swap_search = std::min(out_idx.size(), kMaxSwapSearch);
+  for (size_t a = 0; a < swap_search; ++a) {
+    for (size_t b = a + 1; b < swap_search; ++b) {
       const int i = out_idx[a], j = out_idx[b];
       const double mij = rb.Measure(fit, i, j), mji = rb.Measure(fit, j, i);
       if (mij <= threshold && mji <= threshold)
@@ -722,6 +788,11 @@ absl::StatusOr<RegistrationResult> RegisterRobust(
   }
   RegistrationResult r =
       Finish(RegistrationMethod::kRobust, fit, wp, mount, outlier);
+  if (out_idx.size() > kMaxSwapSearch) {
+    r.warnings.push_back(absl::StrFormat(
+        "%d outliers: only the first %d were searched for swapped pairs",
+        out_idx.size(), kMaxSwapSearch));
+  }
   const std::string basis =
       absl::StrFormat("the fit of the %d consistent holes, threshold %s",
                       inliers.size(), rb.DescribeThreshold(threshold));
@@ -817,7 +888,44 @@ absl::StatusOr<std::vector<Vector3d>> PaperMatchingErrors(
   return dp;
 }
 
+namespace {
+absl::StatusOr<RegistrationResult> RegisterPointSetsUnchecked(
+    const PointList& wp, const PointList& mount,
+    const RegistrationOptions& options);
+}  // namespace
+
+absl::Status CheckRegistrationResult(const RegistrationResult& r) {
+  bool finite = r.R_wp_to_mount.allFinite() && r.t_wp_to_mount_m.allFinite() &&
+                std::isfinite(r.rms_3d_m) && std::isfinite(r.inlier_rms_3d_m) &&
+                std::isfinite(r.max_error_m);
+  for (const Vector3d& e : r.error_m) finite = finite && e.allFinite();
+  if (!finite || !geometry::CheckRotation(r.R_wp_to_mount, "R", 1e-6).ok()) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "%s: the motion or its errors are not finite (degenerate hole sets)",
+        RegistrationMethodName(r.method)));
+  }
+  const size_t inliers = r.error_m.size() - r.outlier_indices.size();
+  if (inliers < 3) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "%s: %d of %d holes are inliers, a fit needs at least 3",
+        RegistrationMethodName(r.method), inliers, r.error_m.size()));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<RegistrationResult> RegisterPointSets(
+    const PointList& wp, const PointList& mount,
+    const RegistrationOptions& options) {
+  absl::StatusOr<RegistrationResult> r =
+      RegisterPointSetsUnchecked(wp, mount, options);
+  if (!r.ok()) return r.status();
+  if (absl::Status s = CheckRegistrationResult(*r); !s.ok()) return s;
+  return r;
+}
+
+namespace {
+
+absl::StatusOr<RegistrationResult> RegisterPointSetsUnchecked(
     const PointList& wp, const PointList& mount,
     const RegistrationOptions& options) {
   if (absl::Status s = CheckOptions(options); !s.ok()) return s;
@@ -879,4 +987,5 @@ absl::StatusOr<RegistrationResult> RegisterPointSets(
   return absl::InvalidArgumentError("unknown registration method");
 }
 
+}  // namespace
 }  // namespace visforce::registration

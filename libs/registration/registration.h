@@ -21,14 +21,22 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 
 namespace visforce::registration {
+
+// The most corresponding holes RegisterPointSets accepts (kRobust is linear
+// in them: ~1 s at the limit, see bench/solver_limits_bench).
+inline constexpr int kMaxRegistrationPoints = 10000;
+// |p| of every hole must be at most this (m).
+inline constexpr double kMaxRegistrationCoordinateM = 100.0;
 
 using PointList = std::vector<Eigen::Vector3d>;
 using CovarianceList = std::vector<Eigen::Matrix3d>;
@@ -110,6 +118,11 @@ struct RegistrationOptions {
   // this many random ones (std::mt19937 seeded with `seed`).
   int max_subsets = 2000;
   std::uint32_t seed = 1;
+
+  // Called between kRobust's subsets and iterations; a non-OK status (e.g.
+  // the caller's CANCELLED or DEADLINE_EXCEEDED) stops the fit and is
+  // returned as is. Unset = never interrupted.
+  std::function<absl::Status()> check_interrupt;
 };
 
 // Per-hole matching errors of a given motion (fields shared by
@@ -197,15 +210,23 @@ struct RegistrationResult : MatchingErrors {
 
 // Registers the workpiece holes onto the mount holes with options.method.
 // Errors (InvalidArgument unless noted), each naming the set/hole and why:
-// fewer than 3 holes, sizes differ, non-finite coordinates, all holes
+// fewer than 3 or more than kMaxRegistrationPoints holes, sizes differ,
+// coordinates non-finite or beyond kMaxRegistrationCoordinateM, all holes
 // coincident or collinear, covariance list of the wrong size / covariance
 // non-finite, asymmetric or not positive definite, kWeighted without
 // covariances, kRobust with fewer than 5 holes; FailedPrecondition when the
 // method cannot decide on this data (paper axis undetermined, no consistent
-// 3-hole subset, solver failure).
+// 3-hole subset, fewer than 3 holes within kRobust's threshold, solver
+// failure, a result CheckRegistrationResult refuses); whatever
+// check_interrupt returned.
 absl::StatusOr<RegistrationResult> RegisterPointSets(
     const PointList& p_workpiece_world, const PointList& p_mount_world,
     const RegistrationOptions& options = {});
+
+// The one check of a result before it is returned: finite rotation (a
+// rotation), translation and errors, and at least 3 inliers;
+// FailedPrecondition saying what is not.
+absl::Status CheckRegistrationResult(const RegistrationResult& result);
 
 // Matching errors of a given motion_world (checked as a rigid transform).
 // inlier_rms_3d_m = rms_3d_m.

@@ -687,6 +687,88 @@ TEST(RobustTest, RandomSubsetsWhenThereAreMany) {
   }
 }
 
+// `n` holes spread over a 1 m x 1 m x 0.1 m volume ~1.5 m from the tracker,
+// moved by a random motion; both sets with `sigma` isotropic noise.
+Scene MakeCloud(std::mt19937& rng, int n) {
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  Scene s;
+  s.motion_true = geometry::MakeTransform(RandomRotation(rng, 30 * kDeg),
+                                          Vector3d(u(rng), u(rng), u(rng)));
+  for (int i = 0; i < n; ++i) {
+    s.wp_true.push_back(Vector3d(u(rng), u(rng), 1.5 + 0.2 * u(rng)));
+    s.mount_true.push_back(s.motion_true * s.wp_true.back());
+  }
+  return s;
+}
+
+TEST(RobustTest, LargeSetsUseTheLinearisedLeaveOneOut) {
+  // 3000 holes (beyond the exact refits), 30 of them mis-probed by 3 mm:
+  // exactly those are flagged, and the fit is the inliers' SVD fit.
+  std::mt19937 rng(61);
+  const Scene s = MakeCloud(rng, 3000);
+  const Matrix3d cov = TrackerCovariance(0.1e-3, 1);
+  const PointList wp = AddNoise(s.wp_true, cov, rng);
+  PointList mount = AddNoise(s.mount_true, cov, rng);
+  std::vector<int> bad;
+  for (int i = 7; i < 3000; i += 100) {
+    mount[i] += Vector3d(0.6, 0.0, 0.8) * 3e-3;
+    bad.push_back(i);
+  }
+  absl::StatusOr<RegistrationResult> r =
+      RegisterPointSets(wp, mount, WithMethod(RegistrationMethod::kRobust));
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->outlier_indices, bad);
+  EXPECT_LT(PlacementError(r->motion_world, s), 0.05e-3);
+}
+
+TEST(RobustTest, TooTightAThresholdIsAnErrorNotAnEmptyFit) {
+  // Issue 13: a 0.1 mm threshold on 0.2 mm noise answered OK with all 8
+  // holes outliers and rms 0.
+  std::mt19937 rng(62);
+  const Scene s = MakeScene(rng, 30 * kDeg);
+  const Matrix3d cov = TrackerCovariance(0.2e-3, 1);
+  RegistrationOptions o = WithMethod(RegistrationMethod::kRobust);
+  o.min_outlier_threshold_m = 1e-7;
+  o.outlier_threshold_factor = 1e-12;
+  absl::StatusOr<RegistrationResult> r = RegisterPointSets(
+      AddNoise(s.wp_true, cov, rng), AddNoise(s.mount_true, cov, rng), o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(r.status().message(), HasSubstr("holes agree"));
+  EXPECT_THAT(r.status().message(), HasSubstr("at least 3"));
+}
+
+TEST(RobustTest, InterruptStopsTheSearch) {
+  std::mt19937 rng(63);
+  const Scene s = MakeCloud(rng, 500);
+  RegistrationOptions o = WithMethod(RegistrationMethod::kRobust);
+  int calls = 0;
+  o.check_interrupt = [&calls] {
+    return ++calls >= 3 ? absl::DeadlineExceededError("test deadline")
+                        : absl::OkStatus();
+  };
+  absl::StatusOr<RegistrationResult> r =
+      RegisterPointSets(s.wp_true, s.mount_true, o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_EQ(calls, 3);
+}
+
+TEST(RegistrationErrorsTest, FarHolesAndTooManyHoles) {
+  std::mt19937 rng(64);
+  const Scene s = MakeScene(rng, 30 * kDeg);
+  PointList mount = s.mount_true;
+  mount[5].z() = 1e308;
+  absl::StatusOr<RegistrationResult> r = RegisterPointSets(s.wp_true, mount);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(r.status().message(), HasSubstr("mount hole 5"));
+  const Scene big = MakeCloud(rng, kMaxRegistrationPoints + 1);
+  r = RegisterPointSets(big.wp_true, big.mount_true);
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.status().message(), HasSubstr("at most 10000"));
+}
+
 TEST(RobustTest, NeedsFiveHoles) {
   const PointList wp = {{0, 0, 0}, {0.1, 0, 0}, {0, 0.1, 0}, {0.1, 0.1, 0.01}};
   absl::StatusOr<RegistrationResult> r =

@@ -203,9 +203,11 @@ PlanningServiceImpl::PlanningServiceImpl(
       X_flange_tool_(X_flange_tool) {}
 
 grpc::Status PlanningServiceImpl::RegisterPointSets(
-    grpc::ServerContext*, const v1::RegisterPointSetsRequest* request,
+    grpc::ServerContext* context, const v1::RegisterPointSetsRequest* request,
     v1::RegisterPointSetsResponse* response) {
-  return Reply(DoRegister(*request), response);
+  return Reply(DoRegister(*request, service_kit::InterruptOf(
+                                        *context, "RegisterPointSets")),
+               response);
 }
 
 grpc::Status PlanningServiceImpl::ComputeTargetPose(
@@ -221,7 +223,8 @@ grpc::Status PlanningServiceImpl::PlanApproach(
 }
 
 absl::StatusOr<v1::RegisterPointSetsResponse> PlanningServiceImpl::DoRegister(
-    const v1::RegisterPointSetsRequest& request) const {
+    const v1::RegisterPointSetsRequest& request,
+    std::function<absl::Status()> check_interrupt) const {
   auto method = MethodFromProto(request.method());
   if (!method.ok()) return method.status();
   const int n = request.workpiece_points_size();
@@ -255,6 +258,7 @@ absl::StatusOr<v1::RegisterPointSetsResponse> PlanningServiceImpl::DoRegister(
 
   registration::RegistrationOptions options;
   options.method = *method;
+  options.check_interrupt = std::move(check_interrupt);
   if (weighted) {
     if (wp->covariances.empty() && mount->covariances.empty()) {
       return absl::InvalidArgumentError(

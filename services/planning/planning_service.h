@@ -3,6 +3,7 @@
 #define VISFORCE_SERVICES_PLANNING_PLANNING_SERVICE_H_
 
 #include <Eigen/Geometry>
+#include <functional>
 #include <memory>
 
 #include "absl/status/status.h"
@@ -62,7 +63,8 @@ class PlanningServiceImpl final
                       const Eigen::Isometry3d& X_flange_tool);
 
   absl::StatusOr<visforce::v1::RegisterPointSetsResponse> DoRegister(
-      const visforce::v1::RegisterPointSetsRequest& request) const;
+      const visforce::v1::RegisterPointSetsRequest& request,
+      std::function<absl::Status()> check_interrupt) const;
   absl::StatusOr<visforce::v1::TargetPose> DoComputeTargetPose(
       const visforce::v1::ComputeTargetPoseRequest& request) const;
   absl::StatusOr<visforce::v1::ApproachPlan> DoPlanApproach(

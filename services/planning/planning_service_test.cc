@@ -550,6 +550,19 @@ TEST_F(PlanningServiceTest, RegisterBadRequestsNameTheField) {
               grpc::StatusCode::INVALID_ARGUMENT,
               "outlier_threshold_m: -0.001 m must be positive");
 
+  // Issue 13: a 0.1 mm threshold under 0.1 mm table rounding left every
+  // hole an outlier and answered OK with rms 0.
+  v1::RegisterPointSetsRequest tight =
+      Table1Request(v1::REGISTRATION_METHOD_ROBUST);
+  tight.set_outlier_threshold_m(0.1 * kMm);
+  ExpectError(Register(stub(), tight, &r),
+              grpc::StatusCode::FAILED_PRECONDITION, "a fit needs at least 3");
+
+  v1::RegisterPointSetsRequest far = Table1Request(v1::REGISTRATION_METHOD_SVD);
+  far.mutable_mount_points(6)->mutable_position()->set_x(1e308);
+  ExpectError(Register(stub(), far, &r), grpc::StatusCode::INVALID_ARGUMENT,
+              "mount hole 6");
+
   // Collinear holes: the library's reason comes through.
   v1::RegisterPointSetsRequest line;
   for (int i = 0; i < 4; ++i) {
