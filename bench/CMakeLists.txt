@@ -17,3 +17,11 @@ if(OpenCV_FOUND)
 else()
   message(STATUS "hand_eye_bench: OpenCV not found, its rows are left out")
 endif()
+
+# Memory and time of the largest accepted solver requests (issue 13).
+add_executable(solver_limits_bench solver_limits_bench.cc)
+target_include_directories(solver_limits_bench PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_options(solver_limits_bench PRIVATE ${VISFORCE_WARNINGS})
+target_link_libraries(solver_limits_bench PRIVATE visforce_calibration
+  visforce_registration visforce_geometry Eigen3::Eigen absl::status
+  absl::statusor)
