@@ -7,7 +7,8 @@
 // The "all pairs" row forms every relative motion (max_pair_step = n - 1),
 // as the hand-eye solvers did before the spread pairs. Not a test: numbers
 // depend on the machine and its load.
-// Usage: solver_limits_bench [--quick]  (--quick: the small cases only)
+// Usage: solver_limits_bench [--before]  (--before adds all pairs at 2000
+// samples: ~1 min and >1 GB)
 
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -122,7 +123,7 @@ bool RegisterRobust(int n) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  const bool before = argc > 1 && std::strcmp(argv[1], "--before") == 0;
   std::printf("%-44s %10s %12s\n", "case", "wall", "peak RSS");
   for (int n : {100, 1000}) {
     Measure("SolveHandEye " + std::to_string(n) + " samples",
@@ -130,9 +131,11 @@ int main(int argc, char** argv) {
   }
   Measure("SolveHandEye 1000 samples, all pairs (before)",
           [] { return SolveHandEye(1000, true); });
-  if (!quick) {
+  if (before) {
     Measure("SolveHandEye 2000 samples, all pairs (before)",
             [] { return SolveHandEye(2000, true); });
+  }
+  {
     Measure("SolveHandEye " +
                 std::to_string(visforce::calibration::kMaxHandEyeSamples) +
                 " samples (the limit)",
@@ -145,7 +148,7 @@ int main(int argc, char** argv) {
     Measure("RegisterPointSets robust " + std::to_string(n) + " holes",
             [n] { return RegisterRobust(n); });
   }
-  if (!quick) {
+  {
     Measure(
         "RegisterPointSets robust " +
             std::to_string(visforce::registration::kMaxRegistrationPoints) +
