@@ -26,6 +26,7 @@
 
 #include "libs/calibration/hand_eye.h"
 #include "libs/geometry/rotation.h"
+#include "libs/geometry/transform.h"
 #include "libs/registration/registration.h"
 
 namespace {
@@ -35,12 +36,7 @@ using visforce::calibration::HandEyeSample;
 
 constexpr double kDeg = M_PI / 180.0;
 
-Eigen::Isometry3d Pose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  X.linear() = R;
-  X.translation() = t;
-  return X;
-}
+using visforce::geometry::MakeTransform;
 
 // n samples of a tool-down cell: +-25 deg tilts, +-0.1 m shifts; tracker
 // 0.2 mm / 1 mrad, robot 0.05 mm / 0.01 deg.
@@ -50,25 +46,26 @@ std::vector<HandEyeSample> HandEyeSamples(int n, uint32_t seed) {
   std::normal_distribution<double> g(0, 1);
   auto g3 = [&] { return Eigen::Vector3d(g(rng), g(rng), g(rng)); };
   auto u3 = [&] { return Eigen::Vector3d(u(rng), u(rng), u(rng)); };
-  const Eigen::Isometry3d A =
-      Pose(visforce::geometry::ExpSO3(u3()), Eigen::Vector3d(2.0, -0.5, 0.8));
-  const Eigen::Isometry3d C =
-      Pose(visforce::geometry::ExpSO3(u3()), Eigen::Vector3d(0.05, 0, 0.14));
+  const Eigen::Isometry3d A = MakeTransform(visforce::geometry::ExpSO3(u3()),
+                                            Eigen::Vector3d(2.0, -0.5, 0.8));
+  const Eigen::Isometry3d C = MakeTransform(visforce::geometry::ExpSO3(u3()),
+                                            Eigen::Vector3d(0.05, 0, 0.14));
   const Eigen::Isometry3d nominal =
-      Pose(visforce::geometry::ExpSO3(Eigen::Vector3d(0, M_PI, 0)),
-           Eigen::Vector3d(1.6, 0.2, 1.1));
+      MakeTransform(visforce::geometry::ExpSO3(Eigen::Vector3d(0, M_PI, 0)),
+                    Eigen::Vector3d(1.6, 0.2, 1.1));
   std::vector<HandEyeSample> out;
   for (int i = 0; i < n; ++i) {
     const Eigen::Isometry3d B =
         nominal *
-        Pose(visforce::geometry::ExpSO3(25 * kDeg * u3()), 0.1 * u3());
+        MakeTransform(visforce::geometry::ExpSO3(25 * kDeg * u3()), 0.1 * u3());
     const Eigen::Isometry3d D = A * B * C;
     HandEyeSample s;
     s.X_world_eebody =
-        Pose(D.linear() * visforce::geometry::ExpSO3(1e-3 * g3()),
-             D.translation() + 2e-4 * g3());
-    s.X_base_tool = Pose(B.linear() * visforce::geometry::ExpSO3(1.7e-4 * g3()),
-                         B.translation() + 5e-5 * g3());
+        MakeTransform(D.linear() * visforce::geometry::ExpSO3(1e-3 * g3()),
+                      D.translation() + 2e-4 * g3());
+    s.X_base_tool =
+        MakeTransform(B.linear() * visforce::geometry::ExpSO3(1.7e-4 * g3()),
+                      B.translation() + 5e-5 * g3());
     out.push_back(s);
   }
   return out;
@@ -105,8 +102,8 @@ bool RegisterRobust(int n) {
   std::uniform_real_distribution<double> u(-0.5, 0.5);
   std::normal_distribution<double> g(0, 1e-4);
   const Eigen::Isometry3d M =
-      Pose(visforce::geometry::ExpSO3(Eigen::Vector3d(0.1, -0.2, 0.3)),
-           Eigen::Vector3d(0.2, 0.1, -0.3));
+      MakeTransform(visforce::geometry::ExpSO3(Eigen::Vector3d(0.1, -0.2, 0.3)),
+                    Eigen::Vector3d(0.2, 0.1, -0.3));
   visforce::registration::PointList wp, mount;
   for (int i = 0; i < n; ++i) {
     wp.emplace_back(u(rng), u(rng), 1.5 + 0.2 * u(rng));
