@@ -500,7 +500,7 @@ TEST(HandEyeNoiseScaleTest, CleanDataAtSeveralNoiseLevelsIsSolved) {
   for (const auto& level : levels) {
     SCOPED_TRACE(level[1]);
     int refused = 0, flagged = 0, solved = 0;
-    std::vector<double> scale;
+    std::vector<double> scale, m2_C;
     for (int seed = 0; seed < 30; ++seed) {
       const MarkerScenario m =
           MakeMarkerScenario(900 + seed, 20, level[0] * kMm, level[1] * kMm);
@@ -512,11 +512,15 @@ TEST(HandEyeNoiseScaleTest, CleanDataAtSeveralNoiseLevelsIsSolved) {
       ++solved;
       flagged += static_cast<int>(r->outlier_indices.size());
       scale.push_back(r->diagnostics.noise_scale);
+      m2_C.push_back(Mahalanobis2(r->X_tool_eebody, m.scenario.X_tool_eebody,
+                                  r->covariance_tool_eebody));
     }
     std::printf(
         "tracker %.2f / %.2f mm, default model: refused %d of 30, clean "
-        "samples flagged %d of %d, noise_scale median %.2f\n",
-        level[0], level[1], refused, flagged, 20 * solved, Median(scale));
+        "samples flagged %d of %d, noise_scale median %.2f, mean "
+        "Mahalanobis^2 of C %.1f (6 if the model's shape were right)\n",
+        level[0], level[1], refused, flagged, 20 * solved, Median(scale),
+        Mean(m2_C));
     EXPECT_EQ(refused, 0);
     EXPECT_LE(flagged, 20 * solved / 50);  // at most 2% of the clean samples
   }
