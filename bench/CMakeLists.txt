@@ -33,3 +33,9 @@ visforce_bench(lockstep_bench
 visforce_bench(rsi_interval_bench
   SOURCES rsi_interval_bench.cc
   DEPS visforce_sim_wire)
+
+# Memory and time of the largest accepted solver requests (issue 13).
+visforce_bench(solver_limits_bench
+  SOURCES solver_limits_bench.cc
+  DEPS visforce_calibration visforce_registration visforce_geometry
+       Eigen3::Eigen absl::status absl::statusor)
