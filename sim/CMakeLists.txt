@@ -8,7 +8,7 @@ visforce_proto_library(visforce_scenario_proto
 
 add_library(visforce_cell_truth INTERFACE)
 target_include_directories(visforce_cell_truth INTERFACE ${PROJECT_SOURCE_DIR})
-target_link_libraries(visforce_cell_truth INTERFACE visforce_geometry_proto
+target_link_libraries(visforce_cell_truth INTERFACE visforce_geometry
   absl::statusor Eigen3::Eigen)
 
 add_subdirectory(physics)

@@ -14,7 +14,7 @@
 #include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
-#include "libs/geometry/proto_conversions.h"
+#include "libs/geometry/spatial.h"
 
 namespace visforce::force {
 

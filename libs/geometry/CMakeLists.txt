@@ -1,6 +1,6 @@
 visforce_library(visforce_geometry
   SOURCES rotation.cc transform.cc kuka.cc average.cc
-  HEADERS rotation.h transform.h kuka.h average.h
+  HEADERS rotation.h transform.h kuka.h average.h spatial.h
   DEPS Eigen3::Eigen absl::status absl::statusor absl::strings)
 
 visforce_test(geometry_test

@@ -16,6 +16,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "libs/geometry/kuka.h"
+#include "libs/geometry/spatial.h"
 #include "visforce/v1/common.pb.h"
 
 namespace visforce::geometry {
@@ -49,18 +50,10 @@ absl::StatusOr<Eigen::Isometry3d> FromProto(
     absl::string_view expected_parent = "",
     absl::string_view expected_child = "");
 
-struct Wrench {
-  Eigen::Vector3d force = Eigen::Vector3d::Zero();   // N
-  Eigen::Vector3d torque = Eigen::Vector3d::Zero();  // N·m
-};
 v1::Wrench ToProto(const Wrench& w, absl::string_view frame);
 absl::StatusOr<Wrench> FromProto(const v1::Wrench& w, absl::string_view field,
                                  absl::string_view expected_frame = "");
 
-struct Twist {
-  Eigen::Vector3d linear = Eigen::Vector3d::Zero();   // m/s
-  Eigen::Vector3d angular = Eigen::Vector3d::Zero();  // rad/s
-};
 v1::Twist ToProto(const Twist& t, absl::string_view frame);
 absl::StatusOr<Twist> FromProto(const v1::Twist& t, absl::string_view field,
                                 absl::string_view expected_frame = "");

@@ -30,9 +30,9 @@ target_compile_definitions(scenario_test PRIVATE
 visforce_library(visforce_sim_physics
   SOURCES model_xml.cc cell_physics.cc
   HEADERS model_xml.h cell_physics.h
-  DEPS visforce_sim_scenario visforce_cell_truth visforce_kinematics
-       mujoco::mujoco Eigen3::Eigen absl::status absl::statusor
-       absl::strings absl::str_format)
+  DEPS visforce_sim_scenario visforce_cell_truth visforce_geometry_proto
+       visforce_kinematics mujoco::mujoco Eigen3::Eigen absl::status
+       absl::statusor absl::strings absl::str_format)
 
 visforce_test(physics_test
   SOURCES physics_test.cc

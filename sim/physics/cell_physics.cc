@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "libs/geometry/proto_conversions.h"
 #include "sim/scenario_loader.h"
 
 namespace visforce::sim {

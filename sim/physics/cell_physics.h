@@ -55,7 +55,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "libs/geometry/proto_conversions.h"
+#include "libs/geometry/spatial.h"
 #include "libs/kinematics/kr210.h"
 #include "sim/cell_truth.h"
 #include "sim/physics/model_xml.h"
