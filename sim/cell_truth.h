@@ -4,7 +4,6 @@
 #ifndef VISFORCE_SIM_CELL_TRUTH_H_
 #define VISFORCE_SIM_CELL_TRUTH_H_
 
-#include <array>
 #include <string>
 
 #include <Eigen/Core>
@@ -14,8 +13,6 @@
 #include "libs/geometry/spatial.h"
 
 namespace visforce::sim {
-
-using JointArray = std::array<double, 6>;
 
 class CellTruth {
  public:

@@ -20,7 +20,7 @@
 
 namespace {
 
-using visforce::kinematics::Joints;
+using visforce::geometry::Joints;
 
 struct Result {
   double rate = 0;  // simulated s per wall s

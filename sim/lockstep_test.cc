@@ -91,7 +91,7 @@ TEST(LockstepCellTest, ClosedLoopAxisStepIsFollowed) {
   auto q0 = geometry::FromProto(s.robot().initial_joints(), "q0");
   ASSERT_TRUE(q0.ok());
   (*cell)->StepFor(0.5);
-  const JointArray& actual = (*cell)->robot().actual();
+  const geometry::Joints& actual = (*cell)->robot().actual();
   EXPECT_NEAR(actual[0], (*q0)[0] + step, 1e-5);
   for (int j = 1; j < 6; ++j) EXPECT_NEAR(actual[j], (*q0)[j], 1e-12) << j;
   // The physics servo follows the robot within one cycle's ramp.

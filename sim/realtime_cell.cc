@@ -160,7 +160,7 @@ void RealtimeCell::Run() {
                  kMaxChunkS);
     last = now;
     // The robot's actual axes (the KUKA emulator's servo model).
-    const JointArray q = rsi_->robot().actual;
+    const geometry::Joints q = rsi_->robot().actual;
     {
       absl::MutexLock lock(&mu_);
       physics_->SetJoints(q, wall_s).IgnoreError();  // finite by construction

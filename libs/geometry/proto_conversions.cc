@@ -178,20 +178,20 @@ absl::StatusOr<KukaFrame> FromProto(const v1::KukaFrame& k,
   return out;
 }
 
-v1::JointPositions ToProto(const JointArray& q) {
+v1::JointPositions ToProto(const Joints& q) {
   v1::JointPositions out;
   for (double v : q) out.add_positions(v);
   return out;
 }
 
-absl::StatusOr<JointArray> FromProto(const v1::JointPositions& q,
-                                     absl::string_view field) {
+absl::StatusOr<Joints> FromProto(const v1::JointPositions& q,
+                                 absl::string_view field) {
   if (q.positions_size() != 6) {
     return absl::InvalidArgumentError(absl::StrCat(
         field, ".positions: ", q.positions_size(),
         " values, need 6 (A1..A6, radians)"));
   }
-  JointArray out;
+  Joints out;
   for (int i = 0; i < 6; ++i) {
     out[i] = q.positions(i);
     if (!std::isfinite(out[i])) {

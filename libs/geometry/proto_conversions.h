@@ -7,7 +7,6 @@
 #ifndef VISFORCE_LIBS_GEOMETRY_PROTO_CONVERSIONS_H_
 #define VISFORCE_LIBS_GEOMETRY_PROTO_CONVERSIONS_H_
 
-#include <array>
 #include <string>
 
 #include <Eigen/Core>
@@ -62,11 +61,10 @@ v1::KukaFrame ToProto(const KukaFrame& k);
 absl::StatusOr<KukaFrame> FromProto(const v1::KukaFrame& k,
                                     absl::string_view field);
 
-using JointArray = std::array<double, 6>;
-v1::JointPositions ToProto(const JointArray& q);
+v1::JointPositions ToProto(const Joints& q);
 // Exactly 6 finite values.
-absl::StatusOr<JointArray> FromProto(const v1::JointPositions& q,
-                                     absl::string_view field);
+absl::StatusOr<Joints> FromProto(const v1::JointPositions& q,
+                                 absl::string_view field);
 
 }  // namespace visforce::geometry
 

@@ -86,7 +86,7 @@ TEST(ProtoConversions, MatrixIsRowMajorAndNeedsNineValues) {
 }
 
 TEST(ProtoConversions, JointsNeedSixFiniteValues) {
-  const JointArray q = {0.1, -1.5, 1.4, 0, 0.3, -0.2};
+  const Joints q = {0.1, -1.5, 1.4, 0, 0.3, -0.2};
   auto back = FromProto(ToProto(q), "target");
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(*back, q);

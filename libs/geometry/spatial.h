@@ -1,10 +1,12 @@
-// The cell's spatial value types, free of protos and gRPC so that libraries
-// and the twin can use them without generated code. Their proto forms (and
+// The cell's spatial value types (wrench, twist, the robot's joint values),
+// free of protos and gRPC so that libraries and the twin can use them without
+// generated code. Their proto forms (and
 // the checks a request needs) are in libs/geometry/proto_conversions.h.
 #ifndef VISFORCE_LIBS_GEOMETRY_SPATIAL_H_
 #define VISFORCE_LIBS_GEOMETRY_SPATIAL_H_
 
 #include <Eigen/Core>
+#include <array>
 
 namespace visforce::geometry {
 
@@ -21,6 +23,11 @@ struct Twist {
   Eigen::Vector3d linear = Eigen::Vector3d::Zero();   // m/s
   Eigen::Vector3d angular = Eigen::Vector3d::Zero();  // rad/s
 };
+
+// The robot's joint values A1..A6: radians, KUKA sign convention (see
+// libs/kinematics/kr210.h), as the controller reports them.
+inline constexpr int kNumJoints = 6;
+using Joints = std::array<double, kNumJoints>;
 
 }  // namespace visforce::geometry
 

@@ -2,7 +2,8 @@
 visforce_library(visforce_kinematics
   SOURCES kr210.cc
   HEADERS kr210.h
-  DEPS Eigen3::Eigen absl::status absl::statusor absl::strings)
+  DEPS visforce_geometry Eigen3::Eigen absl::status absl::statusor
+       absl::strings)
 
 visforce_test(kinematics_test
   SOURCES kr210_test.cc

@@ -12,6 +12,9 @@
 namespace visforce::kinematics {
 namespace {
 
+using geometry::Joints;
+using geometry::kNumJoints;
+
 constexpr double kTwoPi = 2 * kPi;
 constexpr double kRadToDeg = 180.0 / kPi;
 // A joint this little beyond a limit (rounding at a limit) is clamped onto

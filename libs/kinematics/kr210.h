@@ -41,22 +41,22 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "libs/geometry/spatial.h"
 
 namespace visforce::kinematics {
 
-inline constexpr int kNumJoints = 6;
 inline constexpr double kPi = 3.14159265358979323846;
 inline constexpr double kDegToRad = kPi / 180.0;
 
-// A1..A6 in radians, KUKA sign convention (see the top of this file).
-using Joints = std::array<double, kNumJoints>;
+// Joint values are geometry::Joints (libs/geometry/spatial.h): A1..A6 in
+// radians, KUKA sign convention (see the top of this file).
 // Per-joint weights of the joint-space distance.
-using JointWeights = std::array<double, kNumJoints>;
+using JointWeights = std::array<double, geometry::kNumJoints>;
 inline constexpr JointWeights kUniformWeights = {1, 1, 1, 1, 1, 1};
 
 // Rows 0-2: linear velocity of the tool point (m/s per rad/s); rows 3-5:
 // angular velocity (rad/s per rad/s); both in the base frame.
-using Jacobian = Eigen::Matrix<double, 6, kNumJoints>;
+using Jacobian = Eigen::Matrix<double, 6, geometry::kNumJoints>;
 
 struct JointLimit {
   double lower_rad = 0;
@@ -82,7 +82,7 @@ struct Kr210Parameters {
   double a3_m = -0.041;  // A3 to the forearm (A4) axis, along link-3 Z
   double d4_m = 1.200;   // A3 to the wrist centre, along link-3 X (A4 axis)
   double d6_m = 0.215;   // wrist centre to the flange, along link-6 X
-  std::array<JointLimit, kNumJoints> limits = {{
+  std::array<JointLimit, geometry::kNumJoints> limits = {{
       {-185 * kDegToRad, 185 * kDegToRad, 123 * kDegToRad},  // A1
       {-140 * kDegToRad, -5 * kDegToRad, 115 * kDegToRad},   // A2
       {-120 * kDegToRad, 155 * kDegToRad, 112 * kDegToRad},  // A3
@@ -93,13 +93,13 @@ struct Kr210Parameters {
 };
 
 // KUKA HOME: (0, -90, 90, 0, 0, 0) deg.
-Joints HomeJoints();
+geometry::Joints HomeJoints();
 
 // Link frames for visualisation, URDF placement: X_base_link[0] is link 1 (at
 // the A1 joint origin, height d1) ... X_base_link[5] is link 6 = the flange.
 // Frame i's origin lies on the axis of joint i+1.
 struct LinkFrames {
-  std::array<Eigen::Isometry3d, kNumJoints> X_base_link;
+  std::array<Eigen::Isometry3d, geometry::kNumJoints> X_base_link;
 };
 
 struct IkOptions {
@@ -110,7 +110,7 @@ struct IkOptions {
   // shoulder singularity, A4 at the wrist singularity) and to sort the
   // solutions nearest first. Without it those free joints take 0 and the
   // solutions come in branch order.
-  std::optional<Joints> reference;
+  std::optional<geometry::Joints> reference;
   // |A5| below this is treated as the wrist singularity: A5 = 0, A4 = the
   // reference A4, A6 takes the whole rotation about the aligned A4/A6 axes.
   // The snap changes the orientation by at most about this angle.
@@ -124,7 +124,7 @@ struct IkSolutions {
   // All solutions within the joint limits (multi-turn equivalents included),
   // nearest to IkOptions::reference first when one was given. Never empty in
   // an OK result.
-  std::vector<Joints> solutions;
+  std::vector<geometry::Joints> solutions;
   bool wrist_singular = false;     // A4 taken from the reference
   bool shoulder_singular = false;  // A1 taken from the reference
 };
@@ -142,10 +142,10 @@ class Kr210Kinematics {
   // X_base_flange * X_flange_tool. Joints outside the limits are allowed
   // (FK is pure geometry); non-finite joints are InvalidArgument.
   absl::StatusOr<Eigen::Isometry3d> Forward(
-      const Joints& q, const Eigen::Isometry3d& X_flange_tool =
-                           Eigen::Isometry3d::Identity()) const;
+      const geometry::Joints& q, const Eigen::Isometry3d& X_flange_tool =
+                                     Eigen::Isometry3d::Identity()) const;
 
-  absl::StatusOr<LinkFrames> Frames(const Joints& q) const;
+  absl::StatusOr<LinkFrames> Frames(const geometry::Joints& q) const;
 
   // All joint solutions reaching X_base_tool. Errors:
   //  InvalidArgument: target/tool not a rigid transform, reference not finite;
@@ -157,8 +157,8 @@ class Kr210Kinematics {
 
   // The solution nearest to `current` (weighted joint distance); `current`
   // also resolves singularities (overrides options.reference).
-  absl::StatusOr<Joints> InverseNearest(
-      const Eigen::Isometry3d& X_base_tool, const Joints& current,
+  absl::StatusOr<geometry::Joints> InverseNearest(
+      const Eigen::Isometry3d& X_base_tool, const geometry::Joints& current,
       IkOptions options = {},
       const JointWeights& weights = kUniformWeights) const;
 
@@ -168,17 +168,17 @@ class Kr210Kinematics {
 
   // OK if every joint is finite and within its limits; otherwise OutOfRange
   // (InvalidArgument for non-finite) naming each offending joint.
-  absl::Status CheckJointLimits(const Joints& q) const;
+  absl::Status CheckJointLimits(const geometry::Joints& q) const;
 
   // Analytic geometric Jacobian of the tool point (see Jacobian above).
   absl::StatusOr<Jacobian> GeometricJacobian(
-      const Joints& q, const Eigen::Isometry3d& X_flange_tool =
-                           Eigen::Isometry3d::Identity()) const;
+      const geometry::Joints& q, const Eigen::Isometry3d& X_flange_tool =
+                                     Eigen::Isometry3d::Identity()) const;
 
   // Lower bound on the time of any joint motion from `from` to `to`: every
   // joint at its max speed, max_i |to_i - from_i| / v_max_i (s).
-  absl::StatusOr<double> MinimumMotionTime(const Joints& from,
-                                           const Joints& to) const;
+  absl::StatusOr<double> MinimumMotionTime(const geometry::Joints& from,
+                                           const geometry::Joints& to) const;
 
  private:
   explicit Kr210Kinematics(const Kr210Parameters& p) : p_(p) {}
@@ -187,15 +187,17 @@ class Kr210Kinematics {
 };
 
 // sqrt(sum_i w_i (a_i - b_i)^2), rad.
-double WeightedJointDistance(const Joints& a, const Joints& b,
+double WeightedJointDistance(const geometry::Joints& a,
+                             const geometry::Joints& b,
                              const JointWeights& weights = kUniformWeights);
 
 // The candidate with the smallest WeightedJointDistance to `current`
 // (the first on ties). InvalidArgument if `candidates` is empty or a weight
 // is negative or not finite.
-absl::StatusOr<Joints> Nearest(const std::vector<Joints>& candidates,
-                               const Joints& current,
-                               const JointWeights& weights = kUniformWeights);
+absl::StatusOr<geometry::Joints> Nearest(
+    const std::vector<geometry::Joints>& candidates,
+    const geometry::Joints& current,
+    const JointWeights& weights = kUniformWeights);
 
 }  // namespace visforce::kinematics
 

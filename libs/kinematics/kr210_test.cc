@@ -13,6 +13,9 @@
 namespace visforce::kinematics {
 namespace {
 
+using geometry::Joints;
+using geometry::kNumJoints;
+
 using ::testing::HasSubstr;
 
 constexpr double kDeg = kDegToRad;

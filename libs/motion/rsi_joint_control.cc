@@ -12,8 +12,8 @@
 namespace visforce::motion {
 namespace {
 
-using kinematics::Joints;
-using kinematics::kNumJoints;
+using geometry::Joints;
+using geometry::kNumJoints;
 constexpr double kRadToDeg = 180.0 / kinematics::kPi;
 
 Eigen::VectorXd ToVector(const Joints& q) {

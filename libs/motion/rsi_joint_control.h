@@ -94,7 +94,7 @@ struct MoveRecord {
   MoveResult result = MoveResult::kRunning;
   // Why it failed, for a person (empty when done or running).
   std::string message;
-  kinematics::Joints target{};
+  geometry::Joints target{};
   double planned_duration_s = 0;
   // RSI cycles stepped since the move started (x cycle_s = its time).
   uint64_t cycles = 0;
@@ -108,9 +108,9 @@ struct ControlStatus {
   uint64_t telegrams = 0;
   uint64_t ipoc = 0;  // of the last telegram
   std::optional<drivers::rsi::RobotState> last_telegram;
-  kinematics::Joints session_start{};
-  kinematics::Joints commanded{};   // session_start + AK
-  kinematics::Joints correction{};  // the AK of the last reply
+  geometry::Joints session_start{};
+  geometry::Joints commanded{};   // session_start + AK
+  geometry::Joints correction{};  // the AK of the last reply
   std::string last_fault;
   std::optional<MoveRecord> move;  // the running or the last move
 };
@@ -131,7 +131,7 @@ class RsiJointControl {
   // max_following_error_rad from the commanded ones (the move would start
   // from where the robot is not); InvalidArgument for a target outside the
   // joint limits (naming the axis) or a speed fraction outside (0, 1].
-  absl::StatusOr<uint64_t> MoveJoints(const kinematics::Joints& target,
+  absl::StatusOr<uint64_t> MoveJoints(const geometry::Joints& target,
                                       double speed_fraction);
 
   // A decelerating stop of the running move (no-op when none runs).
@@ -151,11 +151,11 @@ class RsiJointControl {
   explicit RsiJointControl(const RsiJointControlOptions& options,
                            trajectory::JointLimits full_limits);
   void StartSession(const drivers::rsi::RobotState& telegram,
-                    const kinematics::Joints& measured);
+                    const geometry::Joints& measured);
   void Fail(const std::string& message, uint64_t ipoc);
   // Ends the running move with `result` and keeps it in history_.
   void EndMove(MoveResult result, std::string message, uint64_t ipoc);
-  void Step(const kinematics::Joints& measured, uint64_t ipoc);
+  void Step(const geometry::Joints& measured, uint64_t ipoc);
 
   RsiJointControlOptions options_;
   trajectory::JointLimits full_limits_;  // speed fraction 1
@@ -166,7 +166,7 @@ class RsiJointControl {
   double move_time_s_ = 0;  // along trajectory_ (or the brake)
   double settle_time_s_ = 0;
   struct Brake {
-    kinematics::Joints from{}, velocity{};
+    geometry::Joints from{}, velocity{};
     double duration_s = 0, time_s = 0;
     std::string reason;
   };
@@ -175,7 +175,7 @@ class RsiJointControl {
 };
 
 // "A1 10.000 deg, ..." for messages.
-std::string JointsToString(const kinematics::Joints& q);
+std::string JointsToString(const geometry::Joints& q);
 
 }  // namespace visforce::motion
 

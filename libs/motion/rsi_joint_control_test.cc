@@ -16,7 +16,7 @@ namespace visforce::motion {
 namespace {
 
 using ::testing::HasSubstr;
-using kinematics::Joints;
+using geometry::Joints;
 using kinematics::kDegToRad;
 
 // The scenario's robot.initial_joints.

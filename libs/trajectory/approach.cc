@@ -16,9 +16,9 @@ constexpr double kRadToDeg = 180.0 / kinematics::kPi;
 // Fewest IK steps along the stand-off -> contact line.
 constexpr int kMinLineSteps = 10;
 
-Eigen::VectorXd ToVector(const kinematics::Joints& q) {
-  Eigen::VectorXd v(kinematics::kNumJoints);
-  for (int i = 0; i < kinematics::kNumJoints; ++i) v(i) = q[i];
+Eigen::VectorXd ToVector(const geometry::Joints& q) {
+  Eigen::VectorXd v(geometry::kNumJoints);
+  for (int i = 0; i < geometry::kNumJoints; ++i) v(i) = q[i];
   return v;
 }
 
@@ -77,7 +77,7 @@ absl::Status Unreachable(const absl::Status& ik, const std::string& what) {
 
 absl::StatusOr<ApproachPlan> PlanApproach(
     const kinematics::Kr210Kinematics& kinematics,
-    const kinematics::Joints& current_joints,
+    const geometry::Joints& current_joints,
     const std::optional<Eigen::Isometry3d>& X_base_tool_current,
     const Eigen::Isometry3d& X_base_tool_target,
     const ApproachOptions& options) {
@@ -122,7 +122,7 @@ absl::StatusOr<ApproachPlan> PlanApproach(
   const Eigen::Vector3d n = options.insertion_axis_tool.normalized();
   const Eigen::Isometry3d X_standoff =
       X_base_tool_target * Along(n, -options.standoff_m);
-  absl::StatusOr<kinematics::Joints> q_standoff =
+  absl::StatusOr<geometry::Joints> q_standoff =
       kinematics.InverseNearest(X_standoff, current_joints, ik);
   if (!q_standoff.ok()) {
     return Unreachable(
@@ -137,13 +137,13 @@ absl::StatusOr<ApproachPlan> PlanApproach(
   const int steps = std::max(
       kMinLineSteps,
       static_cast<int>(std::ceil(options.standoff_m / options.line_step_m)));
-  kinematics::Joints q = *q_standoff;
+  geometry::Joints q = *q_standoff;
   for (int k = 1; k <= steps; ++k) {
     const double before_m =
         options.standoff_m * (1.0 - static_cast<double>(k) / steps);
     const double prev_before_m =
         options.standoff_m * (1.0 - static_cast<double>(k - 1) / steps);
-    absl::StatusOr<kinematics::Joints> next = kinematics.InverseNearest(
+    absl::StatusOr<geometry::Joints> next = kinematics.InverseNearest(
         X_base_tool_target * Along(n, -before_m), q, ik);
     if (!next.ok()) {
       return Unreachable(
@@ -153,7 +153,7 @@ absl::StatusOr<ApproachPlan> PlanApproach(
                                        "the reach %.1f mm before contact",
                                        before_m * 1e3));
     }
-    for (int i = 0; i < kinematics::kNumJoints; ++i) {
+    for (int i = 0; i < geometry::kNumJoints; ++i) {
       const double step = std::abs((*next)[i] - q[i]);
       if (step > options.max_joint_step_rad) {
         return absl::FailedPreconditionError(absl::StrFormat(
@@ -168,7 +168,7 @@ absl::StatusOr<ApproachPlan> PlanApproach(
     }
     q = *next;
   }
-  const kinematics::Joints q_contact = q;
+  const geometry::Joints q_contact = q;
 
   absl::StatusOr<JointLimits> limits =
       Kr210Limits(kinematics.parameters(), options.speed_fraction,

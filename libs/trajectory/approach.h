@@ -55,7 +55,7 @@ struct ApproachWaypoint {
   std::string name;  // "current", "standoff", "contact"
   Eigen::Isometry3d X_base_tool = Eigen::Isometry3d::Identity();
   geometry::KukaFrame kuka;  // X_base_tool as X Y Z (m) A B C (rad)
-  kinematics::Joints joints{};
+  geometry::Joints joints{};
 };
 
 struct ApproachPlan {
@@ -77,7 +77,7 @@ struct ApproachPlan {
 //    out of reach or the stand-off → contact line cannot be followed.
 absl::StatusOr<ApproachPlan> PlanApproach(
     const kinematics::Kr210Kinematics& kinematics,
-    const kinematics::Joints& current_joints,
+    const geometry::Joints& current_joints,
     const std::optional<Eigen::Isometry3d>& X_base_tool_current,
     const Eigen::Isometry3d& X_base_tool_target,
     const ApproachOptions& options = {});

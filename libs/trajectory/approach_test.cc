@@ -14,7 +14,7 @@ namespace {
 
 using Eigen::Isometry3d;
 using Eigen::Vector3d;
-using kinematics::Joints;
+using geometry::Joints;
 using ::testing::HasSubstr;
 
 constexpr double kDeg = kinematics::kDegToRad;

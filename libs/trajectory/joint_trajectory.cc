@@ -161,7 +161,7 @@ absl::StatusOr<JointLimits> Kr210Limits(
                      " 1/s must be positive and finite"));
   }
   JointLimits out;
-  const int n = kinematics::kNumJoints;
+  const int n = geometry::kNumJoints;
   out.max_velocity_rad_s.resize(n);
   out.max_acceleration_rad_s2.resize(n);
   out.lower_rad.resize(n);

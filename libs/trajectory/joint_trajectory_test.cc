@@ -113,7 +113,7 @@ TEST(JointTrajectoryTest, Kr210HandComputedDuration) {
   // Never below the every-joint-at-full-speed bound of the kinematics.
   auto kin = kinematics::Kr210Kinematics::Create();
   ASSERT_TRUE(kin.ok());
-  kinematics::Joints a{}, b{};
+  geometry::Joints a{}, b{};
   for (int i = 0; i < 6; ++i) a[i] = home(i), b[i] = to(i);
   auto bound = kin->MinimumMotionTime(a, b);
   ASSERT_TRUE(bound.ok());

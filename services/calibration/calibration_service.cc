@@ -594,10 +594,10 @@ absl::Status CalibrationServiceImpl::DoGenerateHandEyePoses(
       GenerateCalibrationPoses(*nominal, options, reachable);
   if (!poses.ok()) return poses.status();
 
-  kinematics::Joints previous = kinematics::HomeJoints();
+  geometry::Joints previous = kinematics::HomeJoints();
   for (size_t i = 0; i < poses->X_base_tool.size(); ++i) {
     const Eigen::Isometry3d& X = poses->X_base_tool[i];
-    absl::StatusOr<kinematics::Joints> q =
+    absl::StatusOr<geometry::Joints> q =
         kinematics_.InverseNearest(X, previous, ik);
     if (!q.ok()) {
       return absl::InternalError(absl::StrCat(

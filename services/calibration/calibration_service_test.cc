@@ -367,7 +367,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
     EXPECT_LT(TranslationError(first, NominalToolPose()), 1e-12);
     EXPECT_LT(RotationError(first, NominalToolPose()), 1e-9);
 
-    kinematics::Joints previous = kinematics::HomeJoints();
+    geometry::Joints previous = kinematics::HomeJoints();
     double max_tilt = 0, max_shift = 0;
     for (int i = 0; i < response.x_base_tool_size(); ++i) {
       const Eigen::Isometry3d X = FromPose(response.x_base_tool(i));
@@ -376,7 +376,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
       max_tilt = std::max(max_tilt, RotationError(X, NominalToolPose()));
       max_shift = std::max(max_shift, TranslationError(X, NominalToolPose()));
       ASSERT_EQ(response.joints(i).positions_size(), 6);
-      kinematics::Joints q;
+      geometry::Joints q;
       for (int j = 0; j < 6; ++j) q[j] = response.joints(i).positions(j);
       EXPECT_TRUE(kinematics->CheckJointLimits(q).ok()) << "pose " << i;
       // The joints reach the pose ...
@@ -390,7 +390,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
       auto all = kinematics->Inverse(X, ik);
       ASSERT_TRUE(all.ok());
       double best = 1e9;
-      for (const kinematics::Joints& c : all->solutions) {
+      for (const geometry::Joints& c : all->solutions) {
         best = std::min(best, kinematics::WeightedJointDistance(c, previous));
       }
       EXPECT_NEAR(kinematics::WeightedJointDistance(q, previous), best, 1e-9)

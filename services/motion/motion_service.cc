@@ -425,7 +425,7 @@ grpc::Status MotionServiceImpl::StreamState(
 grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
                                            const v1::MoveJointsRequest* request,
                                            v1::MoveResult* response) {
-  absl::StatusOr<geometry::JointArray> target =
+  absl::StatusOr<geometry::Joints> target =
       geometry::FromProto(request->target(), "target");
   if (!target.ok()) return service_kit::ToGrpcStatus(target.status());
   const double fraction =

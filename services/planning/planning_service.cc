@@ -331,7 +331,7 @@ absl::StatusOr<v1::TargetPose> PlanningServiceImpl::DoComputeTargetPose(
   if (!X_world_eebody.ok()) return X_world_eebody.status();
 
   // IK reference: the current joints, else HOME.
-  kinematics::Joints reference = kinematics::HomeJoints();
+  geometry::Joints reference = kinematics::HomeJoints();
   if (request.current_joints().positions_size() > 0) {
     auto q = geometry::FromProto(request.current_joints(), "current_joints");
     if (!q.ok()) return q.status();

@@ -36,7 +36,7 @@ namespace v1 = ::visforce::v1;
 using Eigen::Isometry3d;
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
-using kinematics::Joints;
+using geometry::Joints;
 using ::testing::_;
 using ::testing::DoAll;
 using ::testing::HasSubstr;

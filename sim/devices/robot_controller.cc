@@ -65,7 +65,7 @@ absl::StatusOr<RobotController> RobotController::Create(
   absl::StatusOr<kinematics::Kr210Kinematics> kin =
       kinematics::Kr210Kinematics::Create(options.kinematics);
   if (!kin.ok()) return kin.status();
-  absl::StatusOr<JointArray> initial =
+  absl::StatusOr<geometry::Joints> initial =
       geometry::FromProto(model.initial_joints(), "robot.initial_joints");
   if (!initial.ok()) return initial.status();
   if (absl::Status s = kin->CheckJointLimits(*initial); !s.ok()) {
@@ -87,7 +87,7 @@ RobotController::RobotController(const RobotModel& model, uint64_t seed,
                                  const RobotControllerOptions& options,
                                  kinematics::Kr210Kinematics kin,
                                  const Eigen::Isometry3d& X_flange_tool,
-                                 const JointArray& initial)
+                                 const geometry::Joints& initial)
     : options_(options),
       kin_(std::move(kin)),
       X_flange_tool_(X_flange_tool),
@@ -104,7 +104,8 @@ RobotController::RobotController(const RobotModel& model, uint64_t seed,
   status_.actual = initial;
 }
 
-Eigen::Isometry3d RobotController::X_base_tool(const JointArray& q) const {
+Eigen::Isometry3d RobotController::X_base_tool(
+    const geometry::Joints& q) const {
   // Joints are finite by construction (initial checked, corrections parsed
   // finite and clamped), so FK cannot fail here.
   absl::StatusOr<Eigen::Isometry3d> X = kin_.Forward(q, X_flange_tool_);
@@ -130,7 +131,7 @@ drivers::rsi::RobotState RobotController::Telegram() {
 
 void RobotController::ApplyCorrection(const drivers::rsi::AxisVector& ak) {
   const auto& limits = kin_.parameters().limits;
-  JointArray target;
+  geometry::Joints target;
   std::string fault;
   for (int i = 0; i < 6; ++i) {
     target[i] = status_.start[i] + ak[i];
@@ -233,7 +234,7 @@ void RobotController::Restart() {
   status_.session_late_replies = 0;
   status_.start = status_.actual;
   status_.commanded = status_.actual;
-  status_.correction = JointArray{};
+  status_.correction = geometry::Joints{};
 }
 
 }  // namespace visforce::sim::devices

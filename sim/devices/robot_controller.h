@@ -89,10 +89,10 @@ struct RobotControllerStatus {
   uint64_t joint_limit_faults = 0;
   uint64_t ignored_cartesian_corrections = 0;
   std::string last_fault;
-  JointArray start{};       // axis positions at RSI start, rad
-  JointArray correction{};  // last applied AK, rad
-  JointArray commanded{};   // rad
-  JointArray actual{};      // rad (true, without the reported noise)
+  geometry::Joints start{};       // axis positions at RSI start, rad
+  geometry::Joints correction{};  // last applied AK, rad
+  geometry::Joints commanded{};   // rad
+  geometry::Joints actual{};      // rad (true, without the reported noise)
 };
 
 class RobotController {
@@ -120,22 +120,22 @@ class RobotController {
   void Restart();
 
   const RobotControllerStatus& status() const { return status_; }
-  const JointArray& actual() const { return status_.actual; }
-  const JointArray& commanded() const { return status_.commanded; }
+  const geometry::Joints& actual() const { return status_.actual; }
+  const geometry::Joints& commanded() const { return status_.commanded; }
   bool running() const { return status_.state == RsiState::kRunning; }
   double cycle_s() const { return cycle_s_; }
   const Eigen::Isometry3d& X_flange_tool() const { return X_flange_tool_; }
   const kinematics::Kr210Kinematics& kinematics() const { return kin_; }
 
   // X_base_tool at `q` (FK with the scenario's tool).
-  Eigen::Isometry3d X_base_tool(const JointArray& q) const;
+  Eigen::Isometry3d X_base_tool(const geometry::Joints& q) const;
 
  private:
   RobotController(const RobotModel& model, uint64_t seed,
                   const RobotControllerOptions& options,
                   kinematics::Kr210Kinematics kin,
                   const Eigen::Isometry3d& X_flange_tool,
-                  const JointArray& initial);
+                  const geometry::Joints& initial);
   void Stop(StopReason reason, const std::string& message);
   void ApplyCorrection(const drivers::rsi::AxisVector& ak);
   void ServoStep();

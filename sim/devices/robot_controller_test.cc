@@ -147,7 +147,7 @@ TEST(RobotControllerTest, AxisCorrectionIsAbsoluteRelativeToRsiStart) {
   m.set_servo_time_constant_s(0);
   absl::StatusOr<RobotController> c = RobotController::Create(m, 1);
   ASSERT_TRUE(c.ok());
-  const JointArray start = c->actual();
+  const geometry::Joints start = c->actual();
   auto cycle = [&](const drivers::rsi::SensorReply* r) {
     c->Telegram();
     c->EndCycle(r);
@@ -209,7 +209,7 @@ TEST(RobotControllerTest, StopsAfterMaxConsecutiveLateReplies) {
   EXPECT_EQ(s.wrong_ipoc_replies, 4u);
   EXPECT_EQ(s.replies, 1u);
   // Stopped: corrections are no longer applied; late replies not counted.
-  const JointArray held = c->actual();
+  const geometry::Joints held = c->actual();
   drivers::rsi::SensorReply move = Reply(*c, {0.1, 0, 0, 0, 0, 0});
   c->EndCycle(&move);
   c->EndCycle(nullptr);

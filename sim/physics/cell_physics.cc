@@ -149,7 +149,7 @@ absl::StatusOr<std::unique_ptr<CellPhysics>> CellPhysics::Create(
 double CellPhysics::time_s() const { return mj_->d->time; }
 double CellPhysics::step_s() const { return mj_->m->opt.timestep; }
 
-absl::Status CellPhysics::SetJoints(const JointArray& q, double ramp_s) {
+absl::Status CellPhysics::SetJoints(const geometry::Joints& q, double ramp_s) {
   for (int i = 0; i < 6; ++i) {
     if (!std::isfinite(q[i])) {
       return absl::InvalidArgumentError(
@@ -167,8 +167,8 @@ absl::Status CellPhysics::SetJoints(const JointArray& q, double ramp_s) {
   return absl::OkStatus();
 }
 
-void CellPhysics::ApplyServoTarget(const JointArray& q_at,
-                                   const JointArray& q_next) {
+void CellPhysics::ApplyServoTarget(const geometry::Joints& q_at,
+                                   const geometry::Joints& q_next) {
   MjState& mj = *mj_;
   const Eigen::Isometry3d X_at =
       frames_.X_world_base * *kin_.Forward(q_at) * frames_.X_flange_sensor;
@@ -199,7 +199,7 @@ void CellPhysics::ApplyServoTarget(const JointArray& q_at,
 }
 
 void CellPhysics::Step() {
-  const JointArray q_prev = q_now_;
+  const geometry::Joints q_prev = q_now_;
   bool ramping = false;
   if (ramp_done_ < ramp_steps_) {
     ++ramp_done_;

@@ -120,10 +120,10 @@ class CellPhysics : public CellTruth {
   // jump at the next step), then holds. InvalidArgument if a value is not
   // finite or ramp_s < 0. Joint limits are not checked here (the controller
   // model does).
-  absl::Status SetJoints(const JointArray& q, double ramp_s = 0);
+  absl::Status SetJoints(const geometry::Joints& q, double ramp_s = 0);
   // The joint state driving the servo target now, and the one it ramps to.
-  const JointArray& joints() const { return q_now_; }
-  const JointArray& target_joints() const { return q_to_; }
+  const geometry::Joints& joints() const { return q_now_; }
+  const geometry::Joints& target_joints() const { return q_to_; }
 
   // One physics step of physics_step_s.
   void Step();
@@ -191,7 +191,8 @@ class CellPhysics : public CellTruth {
 
   // Servo target at the pose of joints q_at, moving towards q_next (one step
   // later).
-  void ApplyServoTarget(const JointArray& q_at, const JointArray& q_next);
+  void ApplyServoTarget(const geometry::Joints& q_at,
+                        const geometry::Joints& q_next);
   Eigen::Isometry3d SensorPoseWorld() const;
   void ComputeContactWrenchWorld(Eigen::Vector3d* f_world,
                                  Eigen::Vector3d* t_world_at_wp) const;
@@ -203,9 +204,9 @@ class CellPhysics : public CellTruth {
   std::string xml_;
   std::unique_ptr<MjState> mj_;
 
-  JointArray q_now_{};
-  JointArray q_from_{};
-  JointArray q_to_{};
+  geometry::Joints q_now_{};
+  geometry::Joints q_from_{};
+  geometry::Joints q_to_{};
   long ramp_steps_ = 0;
   long ramp_done_ = 0;
   double step_target_s_ = 0;

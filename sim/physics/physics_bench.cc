@@ -18,8 +18,8 @@
 
 namespace {
 
+using visforce::geometry::Joints;
 using visforce::sim::CellPhysics;
-using visforce::sim::JointArray;
 
 constexpr double kCycleS = 0.004;
 constexpr double kSensorPeriodS = 0.001;
@@ -31,7 +31,7 @@ struct Rig {
   visforce::kinematics::Kr210Kinematics kin =
       *visforce::kinematics::Kr210Kinematics::Create();
 
-  JointArray JointsFor(const Eigen::Isometry3d& X_mount_wp) const {
+  Joints JointsFor(const Eigen::Isometry3d& X_mount_wp) const {
     visforce::kinematics::IkOptions options;
     options.X_flange_tool = frames.X_flange_tool;
     const Eigen::Isometry3d X_base_tool = frames.X_world_base.inverse() *
@@ -60,13 +60,13 @@ struct Rig {
 // Runs `seconds` of lockstep with a small joint dither (so nothing comes to
 // rest) and returns simulated seconds per wall second.
 double Run(Rig& rig, double seconds, int* contacts) {
-  const JointArray q0 = rig.physics->target_joints();
+  const Joints q0 = rig.physics->target_joints();
   const int cycles = static_cast<int>(seconds / kCycleS);
   const int reads = static_cast<int>(std::lround(kCycleS / kSensorPeriodS));
   double sink = 0;
   const auto start = std::chrono::steady_clock::now();
   for (int c = 0; c < cycles; ++c) {
-    JointArray q = q0;
+    Joints q = q0;
     q[5] += 2e-6 * std::sin(2 * 3.14159265358979 * 2.0 * c * kCycleS);
     (void)rig.physics->SetJoints(q, kCycleS);
     for (int r = 0; r < reads; ++r) {

@@ -46,7 +46,7 @@ class Driver {
 
   // Joints placing the workpiece at X_mount_wp (nearest the current joints),
   // corrected for the servo's sag if CompensateSag() was called.
-  JointArray JointsFor(const Eigen::Isometry3d& X_mount_wp) const {
+  geometry::Joints JointsFor(const Eigen::Isometry3d& X_mount_wp) const {
     const Eigen::Isometry3d X_base_tool =
         frames_.X_world_base.inverse() * frames_.X_world_mount * correction_ *
         X_mount_wp * frames_.X_tool_workpiece.inverse();
@@ -87,7 +87,7 @@ class Driver {
     }
   }
 
-  void Cycle(const JointArray& q) {
+  void Cycle(const geometry::Joints& q) {
     ASSERT_TRUE(p_->SetJoints(q, kRsiCycleS).ok());
     p_->StepFor(kRsiCycleS);
   }
@@ -228,7 +228,7 @@ TEST(CellPhysicsTest, RejectsBadInputs) {
   EXPECT_THAT(std::string(bad.status().message()),
               ::testing::HasSubstr("hole_01"));
   auto p = Make(Default());
-  JointArray q = p->joints();
+  geometry::Joints q = p->joints();
   q[2] = std::nan("");
   EXPECT_EQ(p->SetJoints(q).code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(p->SetJoints(p->joints(), -1).code(),
@@ -245,8 +245,8 @@ TEST(CellPhysicsTest, StaticPayloadReadsWeightAndMoment) {
   auto p = Make(s);
   ASSERT_NE(p, nullptr);
   Driver drive(p.get());
-  const JointArray q0 = p->joints();
-  const std::vector<JointArray> configs = {
+  const geometry::Joints q0 = p->joints();
+  const std::vector<geometry::Joints> configs = {
       q0,
       {q0[0], q0[1], q0[2], q0[3] + 0.9, q0[4] + 0.6, q0[5] - 1.2},
       {q0[0] + 0.3, q0[1] - 0.1, q0[2] - 0.2, q0[3] - 1.2, q0[4] + 1.5,
@@ -355,7 +355,7 @@ TEST(CellPhysicsTest, FaceContactGivesTheCommandedForce) {
     Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
     twist.head<3>() = X_base_tool->linear().col(2) * v * kRsiCycleS;
     const Eigen::Matrix<double, 6, 1> dq = J->fullPivLu().solve(twist);
-    JointArray q = p->target_joints();
+    geometry::Joints q = p->target_joints();
     for (int j = 0; j < 6; ++j) q[j] += dq[j];
     drive.Cycle(q);
   }
@@ -382,7 +382,7 @@ TEST(CellPhysicsTest, FaceContactGivesTheCommandedForce) {
     Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
     twist.head<3>() = X_base_tool->linear().col(2) * 10e-6;
     const Eigen::Matrix<double, 6, 1> dq = J->fullPivLu().solve(twist);
-    JointArray q = p->target_joints();
+    geometry::Joints q = p->target_joints();
     for (int j = 0; j < 6; ++j) q[j] += dq[j];
     const double before = -p->F_contact_tool().force.z();
     drive.Cycle(q);
@@ -391,7 +391,7 @@ TEST(CellPhysicsTest, FaceContactGivesTheCommandedForce) {
     std::printf("cell stiffness along the tool axis: %.3g N/m\n", stiffness);
     EXPECT_GT(stiffness, 3e6);
     EXPECT_LT(stiffness, 3e7);
-    JointArray back = p->target_joints();
+    geometry::Joints back = p->target_joints();
     for (int j = 0; j < 6; ++j) back[j] -= dq[j];
     drive.Cycle(back);
     drive.Hold(0.1);

@@ -101,7 +101,7 @@ TEST(KukaRsiEmulatorTest, RsiServerReceivesTheRobotState) {
   absl::StatusOr<kinematics::Kr210Kinematics> kin =
       kinematics::Kr210Kinematics::Create();
   ASSERT_TRUE(kin.ok());
-  kinematics::Joints q;
+  geometry::Joints q;
   for (int i = 0; i < 6; ++i) q[i] = model.initial_joints().positions(i);
   const geometry::KukaFrame k = geometry::KukaFromTransform(*kin->Forward(q));
   EXPECT_NEAR(s->actual_pose->x, k.x, 1e-8);
