@@ -15,6 +15,7 @@
 #include "ceres/rotation.h"
 #include "libs/geometry/average.h"
 #include "libs/geometry/rotation.h"
+#include "libs/geometry/transform.h"
 
 namespace visforce::calibration {
 namespace {
@@ -29,19 +30,6 @@ constexpr double kRadToDeg = 180.0 / M_PI;
 constexpr double kMaxPairRotationRad = 170.0 / kRadToDeg;
 
 // ---------------------------------------------------------------- checks --
-
-absl::Status CheckTransformInput(const Eigen::Isometry3d& X,
-                                 const std::string& what, double tolerance) {
-  if (absl::Status s = geometry::CheckRotation(X.linear(), what, tolerance);
-      !s.ok()) {
-    return s;
-  }
-  if (!X.translation().allFinite()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("%s: translation has non-finite entries", what));
-  }
-  return absl::OkStatus();
-}
 
 absl::Status CheckCovariance3(const Eigen::Matrix3d& S,
                               const std::string& what) {
@@ -126,13 +114,13 @@ absl::Status ValidateInputs(const std::vector<HandEyeSample>& samples,
   }
   for (size_t i = 0; i < samples.size(); ++i) {
     const HandEyeSample& s = samples[i];
-    if (absl::Status st = CheckTransformInput(
+    if (absl::Status st = geometry::CheckTransform(
             s.X_base_tool, absl::StrFormat("sample %d X_base_tool", i),
             options.rotation_tolerance);
         !st.ok()) {
       return st;
     }
-    if (absl::Status st = CheckTransformInput(
+    if (absl::Status st = geometry::CheckTransform(
             s.X_world_eebody, absl::StrFormat("sample %d X_world_eebody", i),
             options.rotation_tolerance);
         !st.ok()) {
@@ -746,13 +734,13 @@ absl::StatusOr<HandEyeResult> RefineHandEye(
     const Eigen::Isometry3d& X_tool_eebody_initial,
     const HandEyeOptions& options) {
   if (absl::Status s = ValidateInputs(samples, options); !s.ok()) return s;
-  if (absl::Status s = CheckTransformInput(X_world_base_initial,
-                                           "initial X_world_base", 1e-6);
+  if (absl::Status s = geometry::CheckTransform(X_world_base_initial,
+                                                "initial X_world_base");
       !s.ok()) {
     return s;
   }
-  if (absl::Status s = CheckTransformInput(X_tool_eebody_initial,
-                                           "initial X_tool_eebody", 1e-6);
+  if (absl::Status s = geometry::CheckTransform(X_tool_eebody_initial,
+                                                "initial X_tool_eebody");
       !s.ok()) {
     return s;
   }

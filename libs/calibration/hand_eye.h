@@ -163,8 +163,9 @@ struct HandEyeResult {
   HandEyeDiagnostics diagnostics;
 };
 
-// Errors: InvalidArgument for fewer than 3 samples, non-finite or
-// non-orthonormal rotations, non-finite translations, bad noise or options
+// Errors: InvalidArgument for fewer than 3 samples, a pose that fails
+// geometry::CheckTransform (non-finite or non-orthonormal rotation,
+// non-finite translation, last row not [0 0 0 1]), bad noise or options
 // (each names the sample or field); FailedPrecondition for pure translations,
 // (nearly) parallel rotation axes, or too many outliers.
 absl::StatusOr<HandEyeResult> SolveHandEye(

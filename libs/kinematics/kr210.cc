@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "libs/geometry/transform.h"
 
 namespace visforce::kinematics {
 namespace {
@@ -25,7 +26,6 @@ constexpr double kLimitSlackRad = 1e-9;
 constexpr double kDuplicateRad = 1e-9;
 // Slack on the law-of-cosines argument: |c| up to 1 + this is clamped to 1.
 constexpr double kCosineSlack = 1e-12;
-constexpr double kOrthonormalTolerance = 1e-6;
 
 Eigen::Matrix3d Rx(double t) {
   return Eigen::AngleAxisd(t, Eigen::Vector3d::UnitX()).toRotationMatrix();
@@ -41,31 +41,6 @@ Eigen::Matrix3d Rz(double t) {
 double Wrap(double t) { return t - kTwoPi * std::floor((t + kPi) / kTwoPi); }
 
 std::string JointName(int i) { return absl::StrCat("A", i + 1); }
-
-absl::Status CheckRigid(const Eigen::Isometry3d& X, const char* what) {
-  if (!X.matrix().allFinite()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(what, ": transform has non-finite entries"));
-  }
-  const Eigen::RowVector4d last = X.matrix().row(3);
-  if ((last - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-9) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("%s: last row is [%g %g %g %g], not [0 0 0 1]", what,
-                        last(0), last(1), last(2), last(3)));
-  }
-  const Eigen::Matrix3d R = X.linear();
-  const double err =
-      (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-  if (err > kOrthonormalTolerance) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s: rotation is not orthonormal (|R^T R - I| = %.1e)", what, err));
-  }
-  if (R.determinant() < 0) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(what, ": rotation is a reflection (det R < 0)"));
-  }
-  return absl::OkStatus();
-}
 
 absl::Status CheckFinite(const Joints& q, const char* what) {
   for (int i = 0; i < kNumJoints; ++i) {
@@ -193,7 +168,8 @@ absl::StatusOr<Kr210Kinematics> Kr210Kinematics::Create(
 absl::StatusOr<Eigen::Isometry3d> Kr210Kinematics::Forward(
     const Joints& q, const Eigen::Isometry3d& X_flange_tool) const {
   if (absl::Status s = CheckFinite(q, "Forward"); !s.ok()) return s;
-  if (absl::Status s = CheckRigid(X_flange_tool, "X_flange_tool"); !s.ok()) {
+  if (absl::Status s = geometry::CheckTransform(X_flange_tool, "X_flange_tool");
+      !s.ok()) {
     return s;
   }
   return ComputeFrames(p_, q).X_base_link[5] * X_flange_tool;
@@ -226,10 +202,12 @@ absl::Status Kr210Kinematics::CheckJointLimits(const Joints& q) const {
 
 absl::StatusOr<IkSolutions> Kr210Kinematics::Inverse(
     const Eigen::Isometry3d& X_base_tool, const IkOptions& options) const {
-  if (absl::Status s = CheckRigid(X_base_tool, "X_base_tool"); !s.ok()) {
+  if (absl::Status s = geometry::CheckTransform(X_base_tool, "X_base_tool");
+      !s.ok()) {
     return s;
   }
-  if (absl::Status s = CheckRigid(options.X_flange_tool, "X_flange_tool");
+  if (absl::Status s =
+          geometry::CheckTransform(options.X_flange_tool, "X_flange_tool");
       !s.ok()) {
     return s;
   }
@@ -446,7 +424,8 @@ absl::Status Kr210Kinematics::CheckReachable(
 absl::StatusOr<Jacobian> Kr210Kinematics::GeometricJacobian(
     const Joints& q, const Eigen::Isometry3d& X_flange_tool) const {
   if (absl::Status s = CheckFinite(q, "GeometricJacobian"); !s.ok()) return s;
-  if (absl::Status s = CheckRigid(X_flange_tool, "X_flange_tool"); !s.ok()) {
+  if (absl::Status s = geometry::CheckTransform(X_flange_tool, "X_flange_tool");
+      !s.ok()) {
     return s;
   }
   const LinkFrames f = ComputeFrames(p_, q);
