@@ -67,6 +67,7 @@
 #include "libs/calibration/pose_generator.h"
 #include "libs/geometry/average.h"
 #include "libs/geometry/rotation.h"
+#include "libs/geometry/statistics.h"
 
 #ifdef VISFORCE_HAVE_OPENCV
 #include <opencv2/calib3d.hpp>
@@ -75,6 +76,8 @@
 
 namespace visforce::calibration {
 namespace {
+
+using geometry::Quantile;
 
 constexpr double kDeg = M_PI / 180.0;
 constexpr double kMm = 1e-3;
@@ -403,15 +406,6 @@ Errors ErrorsOf(const Estimate& e, const Problem& p) {
 }
 
 // Linear interpolation between order statistics; q in [0, 1].
-double Quantile(std::vector<double> v, double q) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const double pos = q * (v.size() - 1);
-  const size_t lo = static_cast<size_t>(std::floor(pos));
-  const size_t hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (pos - lo) * (v[hi] - v[lo]);
-}
-
 struct Cell {
   std::vector<double> err[4];      // successful runs only
   std::vector<double> by_seed[4];  // one per seed, NaN where it failed

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "libs/geometry/statistics.h"
 #include "libs/kinematics/kr210.h"
 #include "libs/motion/rsi_joint_control.h"
 #include "sim/lockstep.h"
@@ -21,6 +22,7 @@
 namespace {
 
 using visforce::geometry::Joints;
+using visforce::geometry::Median;
 
 struct Result {
   double rate = 0;  // simulated s per wall s
@@ -50,11 +52,6 @@ bool MoveAndWait(visforce::sim::LockstepCell& cell,
     return false;
   }
   return true;
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 }  // namespace

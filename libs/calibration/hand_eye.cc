@@ -15,12 +15,14 @@
 #include "ceres/rotation.h"
 #include "libs/geometry/average.h"
 #include "libs/geometry/rotation.h"
+#include "libs/geometry/statistics.h"
 #include "libs/geometry/transform.h"
 
 namespace visforce::calibration {
 namespace {
 
 using geometry::LogSO3;
+using geometry::Median;
 using geometry::ProjectToSO3;
 using geometry::Skew;
 
@@ -280,17 +282,6 @@ absl::StatusOr<std::vector<Matrix6d>> SqrtInformation(
     out[i] = llt.matrixL().solve(Matrix6d::Identity());
   }
   return out;
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  double m = v[mid];
-  if (v.size() % 2 == 0) {
-    m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
-  }
-  return m;
 }
 
 }  // namespace

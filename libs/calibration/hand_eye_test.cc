@@ -11,10 +11,12 @@
 #include <vector>
 
 #include "libs/calibration/pose_generator.h"
+#include "libs/geometry/statistics.h"
 
 namespace visforce::calibration {
 namespace {
 
+using geometry::Median;
 using ::testing::HasSubstr;
 
 constexpr double kDeg = M_PI / 180.0;
@@ -47,12 +49,6 @@ double RotationError(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
 double TranslationError(const Eigen::Isometry3d& a,
                         const Eigen::Isometry3d& b) {
   return (a.translation() - b.translation()).norm();
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 // ---- Synthetic cell: truth, noise, samples. ----

@@ -10,9 +10,12 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_format.h"
 #include "libs/geometry/rotation.h"
+#include "libs/geometry/statistics.h"
 
 namespace visforce::calibration {
 namespace {
+
+using geometry::Median;
 
 constexpr double kRadToDeg = 180.0 / M_PI;
 
@@ -172,16 +175,6 @@ Solution SolveLeastSquares(const TransformVector& X,
   }
   const Eigen::Matrix<double, 6, 1> x = A.colPivHouseholderQr().solve(rhs);
   return {x.head<3>(), x.tail<3>()};
-}
-
-double Median(std::vector<double> v) {
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  double m = v[mid];
-  if (v.size() % 2 == 0) {
-    m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
-  }
-  return m;
 }
 
 absl::StatusOr<PivotResult> Solve(const TransformVector& X,

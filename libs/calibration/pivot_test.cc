@@ -11,10 +11,12 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "libs/geometry/statistics.h"
 
 namespace visforce::calibration {
 namespace {
 
+using geometry::Median;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 
@@ -33,12 +35,6 @@ Eigen::Isometry3d Pose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
   X.linear() = R;
   X.translation() = t;
   return X;
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 struct PivotNoise {

@@ -10,6 +10,7 @@
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "libs/geometry/rotation.h"
+#include "libs/geometry/statistics.h"
 #include "libs/geometry/transform.h"
 
 namespace visforce::registration {
@@ -18,6 +19,7 @@ namespace {
 using Eigen::Isometry3d;
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
+using geometry::Median;
 using ::testing::HasSubstr;
 
 constexpr double kPi = 3.14159265358979323846;
@@ -328,12 +330,6 @@ double PlacementError(const Isometry3d& est, const Scene& s) {
     sum += (est * p - s.motion_true * p).squaredNorm();
   }
   return std::sqrt(sum / s.wp_true.size());
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.size() % 2 ? v[v.size() / 2]
-                      : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
 }
 
 TEST(SyntheticTest, NoiseFreeAllMethodsRecoverTheTruth) {

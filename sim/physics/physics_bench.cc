@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "libs/geometry/statistics.h"
 #include "libs/kinematics/kr210.h"
 #include "sim/physics/cell_physics.h"
 #include "sim/scenario_loader.h"
@@ -19,6 +20,7 @@
 namespace {
 
 using visforce::geometry::Joints;
+using visforce::geometry::Median;
 using visforce::sim::CellPhysics;
 
 constexpr double kCycleS = 0.004;
@@ -80,11 +82,6 @@ double Run(Rig& rig, double seconds, int* contacts) {
   *contacts = rig.physics->contact_count();
   if (!std::isfinite(sink)) std::printf("non-finite reading\n");
   return cycles * kCycleS / wall;
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 }  // namespace
