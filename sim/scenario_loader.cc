@@ -1,41 +1,21 @@
 #include "sim/scenario_loader.h"
 
-#include <google/protobuf/io/tokenizer.h>
-#include <google/protobuf/text_format.h>
-#include <google/protobuf/util/json_util.h>
-
 #include <Eigen/SVD>
 #include <cmath>
-#include <fstream>
 #include <map>
 #include <set>
-#include <sstream>
 
-#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/kinematics/kr210.h"
+#include "libs/service_kit/config.h"
 
 namespace visforce::sim {
 namespace {
 
 using absl::StrCat;
 using absl::StrFormat;
-
-// Keeps the first parse error with its position (1-based, as editors count).
-class FirstErrorCollector : public google::protobuf::io::ErrorCollector {
- public:
-  void AddError(int line, google::protobuf::io::ColumnNumber column,
-                const std::string& message) override {
-    if (!error_.empty()) return;
-    error_ = StrCat(line + 1, ":", column + 1, ": ", message);
-  }
-  const std::string& error() const { return error_; }
-
- private:
-  std::string error_;
-};
 
 absl::Status Bad(absl::string_view field, absl::string_view why) {
   return absl::InvalidArgumentError(StrCat(field, ": ", why));
@@ -440,38 +420,24 @@ absl::Status ValidateScenario(const Scenario& sc) {
 absl::StatusOr<Scenario> ParseScenarioText(absl::string_view text,
                                            absl::string_view name, bool json) {
   Scenario scenario;
-  if (json) {
-    google::protobuf::util::JsonParseOptions options;
-    options.ignore_unknown_fields = false;
-    const auto status = google::protobuf::util::JsonStringToMessage(
-        google::protobuf::StringPiece(text.data(), text.size()), &scenario,
-        options);
-    if (!status.ok()) {
-      return absl::InvalidArgumentError(
-          StrCat(name, ": ", status.message().as_string()));
-    }
-  } else {
-    FirstErrorCollector errors;
-    google::protobuf::TextFormat::Parser parser;
-    parser.RecordErrorsTo(&errors);
-    parser.AllowUnknownField(false);
-    if (!parser.ParseFromString(std::string(text), &scenario)) {
-      return absl::InvalidArgumentError(StrCat(
-          name, ":", errors.error().empty() ? " parse error" : errors.error()));
-    }
+  if (absl::Status s =
+          service_kit::ParseOptionsText(text, name, json, &scenario);
+      !s.ok()) {
+    return s;
   }
   if (auto s = ValidateScenario(scenario); !s.ok()) return PrefixError(s, name);
   return scenario;
 }
 
 absl::StatusOr<Scenario> LoadScenarioFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    return absl::NotFoundError(StrCat(path, ": cannot open scenario file"));
+  Scenario scenario;
+  if (absl::Status s =
+          service_kit::LoadOptionsFile(path, &scenario, "scenario");
+      !s.ok()) {
+    return s;
   }
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return ParseScenarioText(buffer.str(), path, absl::EndsWith(path, ".json"));
+  if (auto s = ValidateScenario(scenario); !s.ok()) return PrefixError(s, path);
+  return scenario;
 }
 
 Eigen::Vector3d GravityWorld(const Scenario& scenario) {

@@ -58,11 +58,12 @@ absl::Status ParseOptionsText(absl::string_view text, absl::string_view name,
 }
 
 absl::Status LoadOptionsFile(const std::string& path,
-                             google::protobuf::Message* options) {
+                             google::protobuf::Message* options,
+                             absl::string_view kind) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     return absl::NotFoundError(
-        absl::StrCat(path, ": cannot open config file"));
+        absl::StrCat(path, ": cannot open ", kind, " file"));
   }
   std::stringstream buffer;
   buffer << in.rdbuf();

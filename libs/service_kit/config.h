@@ -16,9 +16,12 @@ namespace visforce::service_kit {
 // Parses `path` into `options` (which keeps its defaults for fields the file
 // does not set). A ".json" file is read as proto JSON; anything else
 // (".textproto", ".pbtxt", ".txtpb", ...) as text proto. Unknown fields are
-// errors. The error message is one line: "<path>:<line>:<col>: <reason>".
+// errors. The error message is one line: "<path>:<line>:<col>: <reason>";
+// a file that cannot be opened is NotFound "<path>: cannot open <kind> file"
+// (`kind`: what the file is to its reader, "config", "scenario").
 absl::Status LoadOptionsFile(const std::string& path,
-                             google::protobuf::Message* options);
+                             google::protobuf::Message* options,
+                             absl::string_view kind = "config");
 
 // Same, from text already in memory; `name` is used in messages.
 absl::Status ParseOptionsText(absl::string_view text, absl::string_view name,

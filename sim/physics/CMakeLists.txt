@@ -18,8 +18,8 @@ visforce_library(visforce_sim_scenario
   SOURCES ../scenario_loader.cc
   HEADERS ../scenario_loader.h
   DEPS visforce_scenario_proto visforce_geometry_proto visforce_kinematics
-       Eigen3::Eigen absl::status absl::statusor absl::strings
-       absl::str_format)
+       visforce_service_kit Eigen3::Eigen absl::status absl::statusor
+       absl::strings absl::str_format)
 
 visforce_test(scenario_test
   SOURCES ../scenario_loader_test.cc
