@@ -17,9 +17,16 @@ visforce_library(visforce_drivers_rsi
   DEPS visforce_drivers_udp absl::status absl::statusor absl::strings
        absl::str_format absl::synchronization absl::time Threads::Threads)
 
+# The codec's CartesianPose <-> geometry::KukaFrame (the codec itself stays
+# free of the geometry library).
+visforce_library(visforce_drivers_rsi_kuka_frame
+  SOURCES rsi/kuka_frame.cc
+  HEADERS rsi/kuka_frame.h
+  DEPS visforce_drivers_rsi visforce_geometry)
+
 visforce_test(rsi_test
-  SOURCES rsi/rsi_codec_test.cc rsi/rsi_server_test.cc
-  DEPS visforce_drivers_rsi)
+  SOURCES rsi/rsi_codec_test.cc rsi/rsi_server_test.cc rsi/kuka_frame_test.cc
+  DEPS visforce_drivers_rsi visforce_drivers_rsi_kuka_frame)
 
 visforce_library(visforce_drivers_netft
   SOURCES netft/rdt_codec.cc netft/rdt_client.cc

@@ -2,8 +2,8 @@ visforce_library(visforce_motion_service
   SOURCES motion_service.cc
   HEADERS motion_service.h
   DEPS visforce_service_options_proto visforce_api_proto visforce_service_kit
-       visforce_motion visforce_drivers_rsi visforce_geometry_proto
-       visforce_sample_time)
+       visforce_motion visforce_drivers_rsi visforce_drivers_rsi_kuka_frame
+       visforce_geometry_proto visforce_sample_time)
 
 add_executable(visforce-motion main.cc)
 target_compile_options(visforce-motion PRIVATE ${VISFORCE_WARNINGS})

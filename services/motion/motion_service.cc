@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "spdlog/spdlog.h"
+#include "libs/drivers/rsi/kuka_frame.h"
 #include "libs/geometry/kuka.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/geometry/transform.h"
@@ -83,10 +84,6 @@ absl::Status ValidateOptions(const MotionOptions& options) {
 }
 
 namespace {
-
-geometry::KukaFrame ToKukaFrame(const drivers::rsi::CartesianPose& p) {
-  return geometry::KukaFrame{p.x, p.y, p.z, p.a, p.b, p.c};
-}
 
 v1::MotionMode ToProto(ControlMode mode, bool connected) {
   if (!connected) return v1::MOTION_MODE_DISCONNECTED;
@@ -336,15 +333,15 @@ v1::RobotState MotionServiceImpl::StateLocked(
     *out.mutable_time() = service_kit::ToSampleTime(last_receive_s_, t.ipoc);
   }
   if (pose_.has_value()) {
-    const geometry::KukaFrame k = ToKukaFrame(*pose_);
+    const geometry::KukaFrame k = drivers::rsi::ToKukaFrame(*pose_);
     const Eigen::Isometry3d X_base_tool = geometry::TransformFromKuka(k);
     *out.mutable_x_base_tool() = geometry::ToProto(X_base_tool, "base", "tool");
     *out.mutable_kuka() = geometry::ToProto(k);
     if (previous_pose_.has_value() && pose_ipoc_ > previous_pose_ipoc_) {
       // Body twist over the last IPOC step (IPOC counts milliseconds).
       const double dt = static_cast<double>(pose_ipoc_ - previous_pose_ipoc_) * 1e-3;
-      const Eigen::Isometry3d X_prev =
-          geometry::TransformFromKuka(ToKukaFrame(*previous_pose_));
+      const Eigen::Isometry3d X_prev = geometry::TransformFromKuka(
+          drivers::rsi::ToKukaFrame(*previous_pose_));
       const Eigen::Matrix<double, 6, 1> xi =
           geometry::LogSE3(X_prev.inverse() * X_base_tool) / dt;
       geometry::Twist V;

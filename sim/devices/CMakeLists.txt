@@ -5,8 +5,8 @@ visforce_library(visforce_sim_devices
   HEADERS robot_controller.h ft_sensor.h tracker.h seeding.h
   DEPS visforce_scenario_proto visforce_cell_truth visforce_geometry_proto
        visforce_kinematics visforce_registration visforce_drivers_rsi
-       visforce_drivers_netft Eigen3::Eigen absl::status absl::statusor
-       absl::strings absl::str_format)
+       visforce_drivers_rsi_kuka_frame visforce_drivers_netft Eigen3::Eigen
+       absl::status absl::statusor absl::strings absl::str_format)
 
 visforce_test(sim_devices_test
   SOURCES robot_controller_test.cc ft_sensor_test.cc tracker_test.cc

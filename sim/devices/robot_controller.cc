@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "libs/drivers/rsi/kuka_frame.h"
 #include "libs/geometry/kuka.h"
 #include "libs/geometry/proto_conversions.h"
 #include "sim/devices/seeding.h"
@@ -16,8 +17,7 @@ namespace {
 constexpr double kRadToDeg = 180.0 / kinematics::kPi;
 
 drivers::rsi::CartesianPose ToRsiPose(const Eigen::Isometry3d& X) {
-  const geometry::KukaFrame k = geometry::KukaFromTransform(X);
-  return drivers::rsi::CartesianPose{k.x, k.y, k.z, k.a, k.b, k.c};
+  return drivers::rsi::ToCartesianPose(geometry::KukaFromTransform(X));
 }
 
 }  // namespace
