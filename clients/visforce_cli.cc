@@ -28,7 +28,7 @@
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/reflection_client.h"
-#include "libs/service_kit/rpc_interceptor.h"
+#include "libs/service_kit/status.h"
 
 namespace {
 

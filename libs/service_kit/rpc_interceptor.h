@@ -12,9 +12,6 @@
 
 namespace visforce::service_kit {
 
-// "OK", "INVALID_ARGUMENT", ... as in the gRPC status code names.
-const char* StatusCodeName(grpc::StatusCode code);
-
 // Counts every RPC by service, method and status code
 // (visforce_<svc>_grpc_requests_total) and times it
 // (visforce_<svc>_grpc_request_duration_seconds, from the call's start to

@@ -14,6 +14,10 @@ grpc::Status ToGrpcStatus(const absl::Status& status);
 // For clients of other services: back into absl so libs/ code can use it.
 absl::Status FromGrpcStatus(const grpc::Status& status);
 
+// "OK", "INVALID_ARGUMENT", ... as in the gRPC status code names (metrics
+// labels, the CLI's error line); "UNKNOWN" for a value outside the codes.
+const char* StatusCodeName(grpc::StatusCode code);
+
 }  // namespace visforce::service_kit
 
 #endif  // VISFORCE_LIBS_SERVICE_KIT_STATUS_H_

@@ -33,5 +33,15 @@ TEST(StatusMapping, RoundTripsEveryCanonicalCode) {
   }
 }
 
+TEST(StatusCodeName, IsTheCanonicalNameOfEveryCode) {
+  // absl spells the canonical google.rpc.Code names the same way.
+  for (int code = 0; code <= 16; ++code) {
+    EXPECT_EQ(StatusCodeName(static_cast<grpc::StatusCode>(code)),
+              absl::StatusCodeToString(static_cast<absl::StatusCode>(code)))
+        << code;
+  }
+  EXPECT_STREQ(StatusCodeName(static_cast<grpc::StatusCode>(99)), "UNKNOWN");
+}
+
 }  // namespace
 }  // namespace visforce::service_kit
