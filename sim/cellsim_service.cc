@@ -590,19 +590,11 @@ grpc::Status CellSimServiceImpl::ClearFaults(grpc::ServerContext*,
   return grpc::Status::OK;
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  explicit Instance(const CellSimOptions& options) : service(options) {}
-  CellSimServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const CellSimOptions& options, service_kit::ServiceHost& host) {
-  auto instance = std::make_unique<Instance>(options);
+  auto instance =
+      std::make_unique<service_kit::OwningInstance<CellSimServiceImpl>>(
+          options);
   if (auto s = instance->service.Start(); !s.ok()) return s;
   host.AddService(&instance->service,
                   visforce::v1::CellSimService::service_full_name());

@@ -17,6 +17,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 
 #include <google/protobuf/message.h>
 
@@ -32,6 +33,21 @@ namespace visforce::service_kit {
 class ServiceInstance {
  public:
   virtual ~ServiceInstance() = default;
+};
+
+// The ServiceInstance of a service that is one object (or one owning
+// pointer): `service`, built from the constructor's arguments, lives until
+// the server has stopped. What every service's `create` returns:
+//   auto instance =
+//       std::make_unique<OwningInstance<FooServiceImpl>>(options, metrics);
+//   host.AddService(&instance->service, ...);
+template <typename Service>
+class OwningInstance : public ServiceInstance {
+ public:
+  template <typename... Args>
+  explicit OwningInstance(Args&&... args)
+      : service(std::forward<Args>(args)...) {}
+  Service service;
 };
 
 struct ServiceMainSpec {

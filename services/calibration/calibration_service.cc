@@ -688,21 +688,6 @@ grpc::Status CalibrationServiceImpl::ActivateCalibration(
 
 // ------------------------------------------------------------- Create --
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  Instance(std::unique_ptr<CalibrationStore> store,
-           kinematics::Kr210Kinematics kinematics,
-           const Eigen::Isometry3d& X_flange_tool,
-           service_kit::Metrics& metrics)
-      : service(std::move(store), std::move(kinematics), X_flange_tool,
-                metrics) {}
-  CalibrationServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const CalibrationOptions& options, service_kit::ServiceHost& host) {
   absl::StatusOr<Eigen::Isometry3d> X_flange_tool =
@@ -715,8 +700,9 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
       CalibrationStore::Open(options.database_path());
   if (!store.ok()) return store.status();
   auto instance =
-      std::make_unique<Instance>(*std::move(store), *std::move(kinematics),
-                                 *X_flange_tool, host.metrics());
+      std::make_unique<service_kit::OwningInstance<CalibrationServiceImpl>>(
+          *std::move(store), *std::move(kinematics), *X_flange_tool,
+          host.metrics());
   host.AddService(&instance->service,
                   visforce::v1::CalibrationService::service_full_name());
   return instance;

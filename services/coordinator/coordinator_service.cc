@@ -40,19 +40,11 @@ absl::Status ValidateOptions(const CoordinatorOptions& options) {
   return absl::OkStatus();
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  explicit Instance(const CoordinatorOptions& options) : service(options) {}
-  CoordinatorServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const CoordinatorOptions& options, service_kit::ServiceHost& host) {
-  auto instance = std::make_unique<Instance>(options);
+  auto instance =
+      std::make_unique<service_kit::OwningInstance<CoordinatorServiceImpl>>(
+          options);
   const std::string name = visforce::v1::CoordinatorService::service_full_name();
   host.AddService(&instance->service, name,
                   service_kit::NotBuiltYet(

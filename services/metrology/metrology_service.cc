@@ -36,19 +36,11 @@ absl::Status ValidateOptions(const MetrologyOptions& options) {
   return absl::OkStatus();
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  explicit Instance(const MetrologyOptions& options) : service(options) {}
-  MetrologyServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const MetrologyOptions& options, service_kit::ServiceHost& host) {
-  auto instance = std::make_unique<Instance>(options);
+  auto instance =
+      std::make_unique<service_kit::OwningInstance<MetrologyServiceImpl>>(
+          options);
   const std::string name = visforce::v1::MetrologyService::service_full_name();
   host.AddService(&instance->service, name,
                   service_kit::NotBuiltYet(

@@ -518,23 +518,14 @@ grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,
   return grpc::Status::OK;
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  explicit Instance(std::unique_ptr<MotionServiceImpl> s)
-      : service(std::move(s)) {}
-  std::unique_ptr<MotionServiceImpl> service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const MotionOptions& options, service_kit::ServiceHost& host) {
   absl::StatusOr<std::unique_ptr<MotionServiceImpl>> service =
       MotionServiceImpl::Start(options, host.metrics());
   if (!service.ok()) return service.status();
-  auto instance = std::make_unique<Instance>(*std::move(service));
+  auto instance = std::make_unique<
+      service_kit::OwningInstance<std::unique_ptr<MotionServiceImpl>>>(
+      *std::move(service));
   const std::string name = visforce::v1::MotionService::service_full_name();
   std::map<std::string, std::string> unimplemented;
   for (const auto& [method, why] :

@@ -463,17 +463,6 @@ absl::StatusOr<v1::ApproachPlan> PlanningServiceImpl::DoPlanApproach(
   return response;
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  explicit Instance(std::unique_ptr<PlanningServiceImpl> s)
-      : service(std::move(s)) {}
-  std::unique_ptr<PlanningServiceImpl> service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const PlanningOptions& options, service_kit::ServiceHost& host) {
   auto source = std::make_shared<CalibrationServiceHandEyeSource>(
@@ -481,7 +470,9 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
       absl::Seconds(options.calibration_timeout_s()));
   auto service = PlanningServiceImpl::Create(options, std::move(source));
   if (!service.ok()) return service.status();
-  auto instance = std::make_unique<Instance>(std::move(*service));
+  auto instance = std::make_unique<
+      service_kit::OwningInstance<std::unique_ptr<PlanningServiceImpl>>>(
+      std::move(*service));
   host.AddService(instance->service.get(),
                   visforce::v1::PlanningService::service_full_name());
   return instance;

@@ -348,19 +348,6 @@ grpc::Status SensorServiceImpl::GetStatus(grpc::ServerContext*,
   return grpc::Status::OK;
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  Instance(const SensorOptions& options,
-           std::unique_ptr<drivers::netft::RdtClient> client,
-           service_kit::Metrics& metrics)
-      : service(options, std::move(client), metrics) {}
-  SensorServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const SensorOptions& options, service_kit::ServiceHost& host) {
   // The stream's samples go to the service, which exists only after the
@@ -384,8 +371,9 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
   };
   auto client = drivers::netft::RdtClient::Start(o);
   if (!client.ok()) return client.status();
-  auto instance = std::make_unique<Instance>(options, std::move(*client),
-                                             host.metrics());
+  auto instance =
+      std::make_unique<service_kit::OwningInstance<SensorServiceImpl>>(
+          options, std::move(*client), host.metrics());
   sink->store(&instance->service);
   host.AddService(&instance->service,
                   visforce::v1::SensorService::service_full_name());

@@ -541,20 +541,11 @@ grpc::Status TrackingServiceImpl::GetStatus(
   return grpc::Status::OK;
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  Instance(const TrackingOptions& options, service_kit::Metrics& metrics)
-      : service(options, metrics) {}
-  TrackingServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const TrackingOptions& options, service_kit::ServiceHost& host) {
-  auto instance = std::make_unique<Instance>(options, host.metrics());
+  auto instance =
+      std::make_unique<service_kit::OwningInstance<TrackingServiceImpl>>(
+          options, host.metrics());
   host.AddService(&instance->service,
                   visforce::v1::TrackingService::service_full_name());
   host.OnShutdown([service = &instance->service] { service->Shutdown(); });
