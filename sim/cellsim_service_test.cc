@@ -71,12 +71,12 @@ class CellSimServiceTest : public ::testing::Test {
       while (!stop_echo_) {
         auto d = rsi_sink_->Receive(absl::Milliseconds(20));
         if (!d.ok()) continue;
-        auto state = drivers::rsi::ParseRobotState(absl::string_view(
+        auto state = drivers::rsi::DecodeRobotState(absl::string_view(
             reinterpret_cast<const char*>(d->data.data()), d->data.size()));
         if (!state.ok()) continue;
         drivers::rsi::SensorReply reply;
         reply.ipoc = state->ipoc;
-        auto xml = drivers::rsi::BuildSensorReply(reply);
+        auto xml = drivers::rsi::EncodeSensorReply(reply);
         if (xml.ok()) rsi_sink_->SendTo(*xml, d->from).IgnoreError();
       }
     });

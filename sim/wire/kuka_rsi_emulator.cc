@@ -118,7 +118,7 @@ std::optional<drivers::rsi::SensorReply> KukaRsiEmulator::AwaitReply(
       continue;
     }
     absl::StatusOr<drivers::rsi::SensorReply> reply =
-        drivers::rsi::ParseSensorReply(
+        drivers::rsi::DecodeSensorReply(
             absl::string_view(reinterpret_cast<const char*>(buffer.data()),
                               got->size),
             options_.reply);
@@ -164,7 +164,7 @@ void KukaRsiEmulator::Run() {
     std::optional<drivers::rsi::SensorReply> reply;
     if (telegram.has_value()) {
       absl::StatusOr<std::string> xml =
-          drivers::rsi::BuildRobotState(*telegram, options_.decimals);
+          drivers::rsi::EncodeRobotState(*telegram, options_.decimals);
       const SteadyClock::time_point sent_at = SteadyClock::now();
       const bool lost = Lost();
       absl::Status s =

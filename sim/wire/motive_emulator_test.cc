@@ -231,7 +231,7 @@ TEST(MotiveEmulatorTest, WireIsYUpUnlessZUp) {
       if (v->message_id ==
           static_cast<uint16_t>(natnet::MessageId::kFrameOfData)) {
         absl::StatusOr<natnet::FrameOfData> f =
-            natnet::ParseFrameOfData(d->data, identity);
+            natnet::DecodeFrameOfData(d->data, identity);
         ASSERT_TRUE(f.ok()) << f.status();
         frame = *f;
       }

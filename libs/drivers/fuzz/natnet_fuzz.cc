@@ -1,4 +1,4 @@
-// libFuzzer target: every NatNet parser. The first byte picks the server
+// libFuzzer target: every NatNet decoder. The first byte picks the server
 // version and up axis, the rest is the datagram.
 #include <cstddef>
 #include <cstdint>
@@ -16,19 +16,19 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   o.up_axis = (data[0] & 0x80) ? UpAxis::kZUp : UpAxis::kYUp;
   absl::Span<const uint8_t> d(data + 1, size - 1);
   (void)SplitPacket(d);
-  (void)ParseConnect(d);
-  absl::StatusOr<ServerInfo> info = ParseServerInfo(d);
+  (void)DecodeConnect(d);
+  absl::StatusOr<ServerInfo> info = DecodeServerInfo(d);
   if (info.ok()) (void)EncodeServerInfo(*info);
-  absl::StatusOr<FrameOfData> frame = ParseFrameOfData(d, o);
+  absl::StatusOr<FrameOfData> frame = DecodeFrameOfData(d, o);
   if (frame.ok()) {
     absl::StatusOr<std::vector<uint8_t>> again = EncodeFrameOfData(*frame, o);
-    if (again.ok()) (void)ParseFrameOfData(*again, o);
+    if (again.ok()) (void)DecodeFrameOfData(*again, o);
   }
-  absl::StatusOr<ModelDefinitions> defs = ParseModelDefinitions(d, o);
+  absl::StatusOr<ModelDefinitions> defs = DecodeModelDefinitions(d, o);
   if (defs.ok()) {
     absl::StatusOr<std::vector<uint8_t>> again =
         EncodeModelDefinitions(*defs, o);
-    if (again.ok()) (void)ParseModelDefinitions(*again, o);
+    if (again.ok()) (void)DecodeModelDefinitions(*again, o);
   }
   return 0;
 }

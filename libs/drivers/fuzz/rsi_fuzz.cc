@@ -1,5 +1,5 @@
-// libFuzzer target: the RSI telegram parsers, plus the invariant that a
-// telegram we build from a parsed state parses back to the same IPOC.
+// libFuzzer target: the RSI telegram decoders, plus the invariant that a
+// telegram we encode from a decoded state decodes back to the same IPOC.
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -10,19 +10,19 @@
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace visforce::drivers::rsi;
   absl::string_view xml(reinterpret_cast<const char*>(data), size);
-  absl::StatusOr<RobotState> state = ParseRobotState(xml);
+  absl::StatusOr<RobotState> state = DecodeRobotState(xml);
   if (state.ok()) {
-    absl::StatusOr<std::string> again = BuildRobotState(*state, 9);
+    absl::StatusOr<std::string> again = EncodeRobotState(*state, 9);
     if (again.ok()) {
-      absl::StatusOr<RobotState> back = ParseRobotState(*again);
+      absl::StatusOr<RobotState> back = DecodeRobotState(*again);
       if (!back.ok() || back->ipoc != state->ipoc) std::abort();
     }
   }
-  absl::StatusOr<SensorReply> reply = ParseSensorReply(xml);
+  absl::StatusOr<SensorReply> reply = DecodeSensorReply(xml);
   if (reply.ok()) {
-    absl::StatusOr<std::string> again = BuildSensorReply(*reply);
+    absl::StatusOr<std::string> again = EncodeSensorReply(*reply);
     if (again.ok()) {
-      absl::StatusOr<SensorReply> back = ParseSensorReply(*again);
+      absl::StatusOr<SensorReply> back = DecodeSensorReply(*again);
       if (!back.ok() || back->ipoc != reply->ipoc ||
           back->stop != reply->stop) {
         std::abort();

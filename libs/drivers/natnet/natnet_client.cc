@@ -65,7 +65,7 @@ absl::StatusOr<std::unique_ptr<NatNetClient>> NatNetClient::Connect(
         view->message_id != static_cast<uint16_t>(MessageId::kServerInfo)) {
       continue;
     }
-    absl::StatusOr<ServerInfo> parsed = ParseServerInfo(d);
+    absl::StatusOr<ServerInfo> parsed = DecodeServerInfo(d);
     if (!parsed.ok()) return parsed.status();
     info = *parsed;
   }
@@ -187,7 +187,7 @@ void NatNetClient::Handle(absl::Span<const uint8_t> datagram) {
       return;
     case MessageId::kModelDef: {
       absl::StatusOr<ModelDefinitions> defs =
-          ParseModelDefinitions(datagram, codec_);
+          DecodeModelDefinitions(datagram, codec_);
       absl::MutexLock lock(&mu_);
       if (!defs.ok()) {
         ++counters_.parse_errors;
@@ -207,7 +207,7 @@ void NatNetClient::Handle(absl::Span<const uint8_t> datagram) {
 }
 
 void NatNetClient::HandleFrame(absl::Span<const uint8_t> datagram) {
-  absl::StatusOr<FrameOfData> frame = ParseFrameOfData(datagram, codec_);
+  absl::StatusOr<FrameOfData> frame = DecodeFrameOfData(datagram, codec_);
   if (!frame.ok()) {
     absl::MutexLock lock(&mu_);
     ++counters_.parse_errors;

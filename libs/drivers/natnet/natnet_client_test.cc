@@ -48,7 +48,7 @@ class FakeMotive {
       if (!v.ok()) continue;
       switch (static_cast<MessageId>(v->message_id)) {
         case MessageId::kConnect: {
-          if (!ParseConnect(d->data).ok()) break;
+          if (!DecodeConnect(d->data).ok()) break;
           ++connects_;
           ServerInfo info;
           info.sender.app_name = "Motive";

@@ -559,7 +559,7 @@ absl::StatusOr<PacketView> SplitPacket(absl::Span<const uint8_t> datagram) {
   return v;
 }
 
-absl::StatusOr<ConnectRequest> ParseConnect(
+absl::StatusOr<ConnectRequest> DecodeConnect(
     absl::Span<const uint8_t> datagram) {
   ByteReader r(datagram, ByteOrder::kLittle);
   NN_ASSIGN_OR_RETURN(uint16_t id, OpenPacket(r));
@@ -597,7 +597,8 @@ absl::StatusOr<ConnectRequest> ParseConnect(
   return req;
 }
 
-absl::StatusOr<ServerInfo> ParseServerInfo(absl::Span<const uint8_t> datagram) {
+absl::StatusOr<ServerInfo> DecodeServerInfo(
+    absl::Span<const uint8_t> datagram) {
   ByteReader r(datagram, ByteOrder::kLittle);
   NN_ASSIGN_OR_RETURN(uint16_t id, OpenPacket(r));
   NN_RETURN_IF_ERROR(
@@ -634,8 +635,8 @@ absl::StatusOr<ServerInfo> ParseServerInfo(absl::Span<const uint8_t> datagram) {
   return info;
 }
 
-absl::StatusOr<FrameOfData> ParseFrameOfData(absl::Span<const uint8_t> datagram,
-                                             const CodecOptions& o) {
+absl::StatusOr<FrameOfData> DecodeFrameOfData(
+    absl::Span<const uint8_t> datagram, const CodecOptions& o) {
   NN_RETURN_IF_ERROR(CheckOptions(o));
   const Axes axes(o);
   ByteReader r(datagram, ByteOrder::kLittle);
@@ -770,7 +771,7 @@ absl::StatusOr<FrameOfData> ParseFrameOfData(absl::Span<const uint8_t> datagram,
   return f;
 }
 
-absl::StatusOr<ModelDefinitions> ParseModelDefinitions(
+absl::StatusOr<ModelDefinitions> DecodeModelDefinitions(
     absl::Span<const uint8_t> datagram, const CodecOptions& o) {
   NN_RETURN_IF_ERROR(CheckOptions(o));
   const Axes axes(o);

@@ -8,7 +8,7 @@
 //
 // The payload layout of model definitions and frames depends on the server's
 // NatNet (bitstream) version, which the client learns from NAT_SERVERINFO;
-// the parsers take it as an argument. Supported: 3.0 - 4.x. Version rules:
+// the decoders take it as an argument. Supported: 3.0 - 4.x. Version rules:
 //   3.0+  no per-rigid-body marker lists in frames; labeled marker residual;
 //         high-resolution timestamps in the frame suffix; rigid body
 //         descriptions carry marker offsets and active labels.
@@ -87,7 +87,7 @@ struct NatNetVersion {
   }
 };
 
-// OK for the versions the frame/model parsers understand (3.0 - 4.x).
+// OK for the versions the frame/model decoders understand (3.0 - 4.x).
 absl::Status CheckSupportedVersion(const NatNetVersion& version);
 
 enum class UpAxis { kYUp, kZUp };
@@ -136,8 +136,9 @@ struct ServerInfo {
   std::array<uint8_t, 4> multicast_address{};
 };
 
-absl::StatusOr<ConnectRequest> ParseConnect(absl::Span<const uint8_t> datagram);
-absl::StatusOr<ServerInfo> ParseServerInfo(absl::Span<const uint8_t> datagram);
+absl::StatusOr<ConnectRequest> DecodeConnect(
+    absl::Span<const uint8_t> datagram);
+absl::StatusOr<ServerInfo> DecodeServerInfo(absl::Span<const uint8_t> datagram);
 
 // --- frame of data ----------------------------------------------------------
 
@@ -207,8 +208,8 @@ struct FrameOfData {
   bool models_changed() const { return params & 0x02; }
 };
 
-absl::StatusOr<FrameOfData> ParseFrameOfData(absl::Span<const uint8_t> datagram,
-                                             const CodecOptions& options);
+absl::StatusOr<FrameOfData> DecodeFrameOfData(
+    absl::Span<const uint8_t> datagram, const CodecOptions& options);
 
 // --- model definitions ------------------------------------------------------
 
@@ -292,7 +293,7 @@ struct ModelDefinitions {
   int skipped_unknown = 0;  // 4.1+ descriptions of unknown type
 };
 
-absl::StatusOr<ModelDefinitions> ParseModelDefinitions(
+absl::StatusOr<ModelDefinitions> DecodeModelDefinitions(
     absl::Span<const uint8_t> datagram, const CodecOptions& options);
 
 // --- encoders (the cell twin plays Motive; tests round-trip) ----------------
@@ -304,7 +305,7 @@ absl::StatusOr<std::vector<uint8_t>> EncodeConnect(
     const ConnectRequest& request);
 // NAT_SERVERINFO with the NatNet 3+ connection info when present.
 absl::StatusOr<std::vector<uint8_t>> EncodeServerInfo(const ServerInfo& info);
-// Inverse of the parsers under the same options. Fails when the payload
+// Inverse of the decoders under the same options. Fails when the payload
 // would exceed 65535 bytes, a name exceeds 255 bytes, or the version does not
 // allow a field that is set (assets before 4.1).
 absl::StatusOr<std::vector<uint8_t>> EncodeFrameOfData(

@@ -62,7 +62,7 @@ Bytes ServerInfoPacket() {
 TEST(ServerInfo, ParsesHandWrittenPacket) {
   const Bytes p = ServerInfoPacket();
   ASSERT_EQ(p.size(), 4u + 279u);
-  absl::StatusOr<ServerInfo> info = ParseServerInfo(p);
+  absl::StatusOr<ServerInfo> info = DecodeServerInfo(p);
   ASSERT_TRUE(info.ok()) << info.status();
   EXPECT_EQ(info->sender.app_name, "Motive");
   EXPECT_EQ(info->sender.app_version, (std::array<uint8_t, 4>{3, 1, 0, 0}));
@@ -80,18 +80,18 @@ TEST(ServerInfo, AcceptsSenderOnlyAndRejectsOddSizes) {
   p.resize(4 + 264);
   p[2] = 0x08;  // payload 264 = 0x0108
   p[3] = 0x01;
-  absl::StatusOr<ServerInfo> info = ParseServerInfo(p);
+  absl::StatusOr<ServerInfo> info = DecodeServerInfo(p);
   ASSERT_TRUE(info.ok()) << info.status();
   EXPECT_FALSE(info->has_connection_info);
   EXPECT_EQ(info->sender.natnet_version.major, 4);
 
   p.resize(4 + 270);
   p[2] = 0x0E;  // 270: neither
-  EXPECT_THAT(ParseServerInfo(p).status().message(), HasSubstr("270 bytes"));
+  EXPECT_THAT(DecodeServerInfo(p).status().message(), HasSubstr("270 bytes"));
 
   Bytes wrong = ServerInfoPacket();
   wrong[0] = 0x07;
-  EXPECT_THAT(ParseServerInfo(wrong).status().message(),
+  EXPECT_THAT(DecodeServerInfo(wrong).status().message(),
               HasSubstr("message id is 7"));
 }
 
@@ -99,20 +99,20 @@ TEST(ServerInfo, RejectsEveryTruncation) {
   const Bytes p = ServerInfoPacket();
   for (size_t n = 0; n < p.size(); ++n) {
     Bytes cut(p.begin(), p.begin() + n);
-    EXPECT_FALSE(ParseServerInfo(cut).ok()) << n;
+    EXPECT_FALSE(DecodeServerInfo(cut).ok()) << n;
   }
 }
 
 TEST(Connect, ParsesBareGreetingAndFullRequest) {
   const Bytes bare = {0x00, 0x00, 0x00, 0x00};
-  absl::StatusOr<ConnectRequest> r = ParseConnect(bare);
+  absl::StatusOr<ConnectRequest> r = DecodeConnect(bare);
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_FALSE(r->sender.has_value());
 
   Bytes ping;
   Put(&ping, {0x00, 0x00, 0x05, 0x00});
   PutText(&ping, "Ping");
-  r = ParseConnect(ping);
+  r = DecodeConnect(ping);
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_EQ(r->sender->app_name, "Ping");
 
@@ -124,7 +124,7 @@ TEST(Connect, ParsesBareGreetingAndFullRequest) {
   Put(&full, {4, 2, 0, 0});  // client NatNet version
   Put(&full, {0x01});        // subscribed data only
   Put(&full, {4, 1, 0, 0});  // requested bitstream 4.1
-  r = ParseConnect(full);
+  r = DecodeConnect(full);
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_EQ(r->sender->app_name, "visforce");
   EXPECT_EQ(r->sender->natnet_version, (NatNetVersion{4, 2, 0, 0}));
@@ -133,7 +133,7 @@ TEST(Connect, ParsesBareGreetingAndFullRequest) {
   EXPECT_EQ(r->options->bitstream_version, (NatNetVersion{4, 1, 0, 0}));
 
   const Bytes unterminated = {0x00, 0x00, 0x02, 0x00, 'h', 'i'};
-  EXPECT_THAT(ParseConnect(unterminated).status().message(),
+  EXPECT_THAT(DecodeConnect(unterminated).status().message(),
               HasSubstr("no NUL terminator"));
 }
 
@@ -219,7 +219,7 @@ Bytes Frame31() {
 TEST(FrameOfData, ParsesHandWritten31FrameYUp) {
   const Bytes p = Frame31();
   ASSERT_EQ(p.size(), 4u + 181u);
-  absl::StatusOr<FrameOfData> f = ParseFrameOfData(p, Options(3, 1));
+  absl::StatusOr<FrameOfData> f = DecodeFrameOfData(p, Options(3, 1));
   ASSERT_TRUE(f.ok()) << f.status();
   EXPECT_EQ(f->frame_number, 1234);
   ASSERT_EQ(f->marker_sets.size(), 1u);
@@ -276,7 +276,7 @@ TEST(FrameOfData, ParsesHandWritten31FrameYUp) {
 TEST(FrameOfData, ZUpIsIdentityAndScaleApplies) {
   CodecOptions o = Options(3, 1, UpAxis::kZUp);
   o.metres_per_unit = 0.001;  // Motive streaming millimetres
-  absl::StatusOr<FrameOfData> f = ParseFrameOfData(Frame31(), o);
+  absl::StatusOr<FrameOfData> f = DecodeFrameOfData(Frame31(), o);
   ASSERT_TRUE(f.ok()) << f.status();
   const RigidBody& rb = f->rigid_bodies[0];
   EXPECT_TRUE(rb.p_world.isApprox(Eigen::Vector3d(0.001, 0.002, 0.003)));
@@ -288,9 +288,9 @@ TEST(FrameOfData, ZUpIsIdentityAndScaleApplies) {
 TEST(FrameOfData, YUpMappingIsAProperRotation) {
   // The marker set marker (1,2,3) and the labeled marker (0.5,0.25,-1) in
   // Motive: distances and handedness survive the mapping.
-  absl::StatusOr<FrameOfData> y = ParseFrameOfData(Frame31(), Options(3, 1));
+  absl::StatusOr<FrameOfData> y = DecodeFrameOfData(Frame31(), Options(3, 1));
   absl::StatusOr<FrameOfData> z =
-      ParseFrameOfData(Frame31(), Options(3, 1, UpAxis::kZUp));
+      DecodeFrameOfData(Frame31(), Options(3, 1, UpAxis::kZUp));
   ASSERT_TRUE(y.ok() && z.ok());
   const Eigen::Vector3d a_y = y->marker_sets[0].p_world[0];
   const Eigen::Vector3d b_y = y->labeled_markers[0].p_world;
@@ -384,7 +384,7 @@ Bytes Frame41() {
 TEST(FrameOfData, ParsesHandWritten41Frame) {
   const Bytes p = Frame41();
   ASSERT_EQ(p.size(), 4u + 309u);
-  absl::StatusOr<FrameOfData> f = ParseFrameOfData(p, Options(4, 1));
+  absl::StatusOr<FrameOfData> f = DecodeFrameOfData(p, Options(4, 1));
   ASSERT_TRUE(f.ok()) << f.status();
   EXPECT_EQ(f->frame_number, 42);
   ASSERT_EQ(f->rigid_bodies.size(), 1u);
@@ -426,12 +426,12 @@ TEST(FrameOfData, ChecksDeclaredBlockSizes) {
   // datagram offset 47. Claim 40 instead of 38.
   ASSERT_EQ(p[47], 0x26);
   p[47] = 0x28;
-  absl::StatusOr<FrameOfData> f = ParseFrameOfData(p, Options(4, 1));
+  absl::StatusOr<FrameOfData> f = DecodeFrameOfData(p, Options(4, 1));
   ASSERT_FALSE(f.ok());
   EXPECT_THAT(f.status().message(), HasSubstr("rigid bodies"));
   EXPECT_THAT(f.status().message(), HasSubstr("declares 40 bytes"));
   p[47] = 0x25;  // 37: the body's params run past the block
-  f = ParseFrameOfData(p, Options(4, 1));
+  f = DecodeFrameOfData(p, Options(4, 1));
   ASSERT_FALSE(f.ok());
   EXPECT_THAT(std::string(f.status().message()),
               HasSubstr("rigid bodies: count 1 at offset 43 needs at least 38 "
@@ -440,14 +440,14 @@ TEST(FrameOfData, ChecksDeclaredBlockSizes) {
 
 TEST(FrameOfData, VersionDecidesTheLayout) {
   // The 3.1 frame read as 4.1 (and the reverse) must fail, not misparse.
-  EXPECT_FALSE(ParseFrameOfData(Frame31(), Options(4, 1)).ok());
-  EXPECT_FALSE(ParseFrameOfData(Frame41(), Options(3, 1)).ok());
+  EXPECT_FALSE(DecodeFrameOfData(Frame31(), Options(4, 1)).ok());
+  EXPECT_FALSE(DecodeFrameOfData(Frame41(), Options(3, 1)).ok());
   // 4.0 has the same layout as 3.x.
-  EXPECT_TRUE(ParseFrameOfData(Frame31(), Options(4, 0)).ok());
-  absl::StatusOr<FrameOfData> old = ParseFrameOfData(Frame31(), Options(2, 9));
+  EXPECT_TRUE(DecodeFrameOfData(Frame31(), Options(4, 0)).ok());
+  absl::StatusOr<FrameOfData> old = DecodeFrameOfData(Frame31(), Options(2, 9));
   ASSERT_FALSE(old.ok());
   EXPECT_EQ(old.status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_FALSE(ParseFrameOfData(Frame31(), Options(0, 0)).ok());
+  EXPECT_FALSE(DecodeFrameOfData(Frame31(), Options(0, 0)).ok());
 }
 
 // Rewrites the payload byte count so truncation hits the field parsers.
@@ -464,7 +464,7 @@ TEST(FrameOfData, EveryTruncationFailsWithAnOffset) {
     const size_t full = packet.size() - 4;
     for (size_t n = 0; n < full; ++n) {
       absl::StatusOr<FrameOfData> f =
-          ParseFrameOfData(Truncated(packet, n), opt);
+          DecodeFrameOfData(Truncated(packet, n), opt);
       if (n == full - 4) {
         EXPECT_TRUE(f.ok()) << "the end-of-data tag is optional";
         continue;
@@ -474,7 +474,7 @@ TEST(FrameOfData, EveryTruncationFailsWithAnOffset) {
     }
     // Cut datagram but an honest header: the payload check catches it.
     Bytes cut(packet.begin(), packet.end() - 1);
-    EXPECT_THAT(ParseFrameOfData(cut, opt).status().message(),
+    EXPECT_THAT(DecodeFrameOfData(cut, opt).status().message(),
                 HasSubstr("payload"));
     // Extra bytes inside the payload are an error.
     Bytes longer = packet;
@@ -482,7 +482,7 @@ TEST(FrameOfData, EveryTruncationFailsWithAnOffset) {
     size_t n = full + 3;
     longer[2] = n & 0xFF;
     longer[3] = n >> 8;
-    EXPECT_THAT(ParseFrameOfData(longer, opt).status().message(),
+    EXPECT_THAT(DecodeFrameOfData(longer, opt).status().message(),
                 HasSubstr("unexpected bytes"));
   }
 }
@@ -496,11 +496,11 @@ TEST(FrameOfData, RejectsHostileCountsAndValues) {
   huge[36] = 0xFF;
   huge[37] = 0xFF;
   huge[38] = 0x7F;
-  EXPECT_THAT(ParseFrameOfData(huge, Options(3, 1)).status().message(),
+  EXPECT_THAT(DecodeFrameOfData(huge, Options(3, 1)).status().message(),
               HasSubstr("rigid bodies: count 2147483647"));
   Bytes negative = p;
   negative[38] = 0xFF;
-  EXPECT_THAT(ParseFrameOfData(negative, Options(3, 1)).status().message(),
+  EXPECT_THAT(DecodeFrameOfData(negative, Options(3, 1)).status().message(),
               HasSubstr("negative count"));
   // A NaN rigid body x (offset 39 id, 43 x).
   Bytes nan = p;
@@ -508,12 +508,12 @@ TEST(FrameOfData, RejectsHostileCountsAndValues) {
   nan[44] = 0x00;
   nan[45] = 0xC0;
   nan[46] = 0x7F;
-  EXPECT_THAT(ParseFrameOfData(nan, Options(3, 1)).status().message(),
+  EXPECT_THAT(DecodeFrameOfData(nan, Options(3, 1)).status().message(),
               HasSubstr("non-finite"));
   // A tracked body with a zero quaternion (qy, qw at 59 and 67).
   Bytes zero_q = p;
   for (int i = 0; i < 4; ++i) zero_q[59 + i] = zero_q[67 + i] = 0;
-  EXPECT_THAT(ParseFrameOfData(zero_q, Options(3, 1)).status().message(),
+  EXPECT_THAT(DecodeFrameOfData(zero_q, Options(3, 1)).status().message(),
               HasSubstr("quaternion norm 0"));
   // A marker set name without its NUL before the end of the datagram.
   Bytes no_nul;
@@ -521,7 +521,7 @@ TEST(FrameOfData, RejectsHostileCountsAndValues) {
                 0x01, 0x00, 0x00, 0x00,  // frame 1
                 0x01, 0x00, 0x00, 0x00,  // 1 marker set
                 'a',  'b',  'c',  'd',  'e', 'f', 'g', 'h'});
-  EXPECT_THAT(ParseFrameOfData(no_nul, Options(3, 1)).status().message(),
+  EXPECT_THAT(DecodeFrameOfData(no_nul, Options(3, 1)).status().message(),
               HasSubstr("no NUL terminator"));
 }
 
@@ -534,7 +534,7 @@ TEST(FrameOfData, RandomCorruptionNeverCrashes) {
     Bytes p = trial % 2 ? base31 : base41;
     for (int k = 0; k < 1 + trial % 4; ++k) p[rng() % p.size()] = rng();
     if (trial % 3 == 0) p.resize(rng() % (p.size() + 1));
-    if (ParseFrameOfData(p, trial % 2 ? Options(3, 1) : Options(4, 1)).ok()) {
+    if (DecodeFrameOfData(p, trial % 2 ? Options(3, 1) : Options(4, 1)).ok()) {
       ++ok;
     }
   }
@@ -587,7 +587,7 @@ Bytes ModelDefs41() {
 TEST(ModelDefinitions, ParsesHandWritten41Descriptions) {
   const Bytes p = ModelDefs41();
   ASSERT_EQ(p.size(), 4u + 150u);
-  absl::StatusOr<ModelDefinitions> d = ParseModelDefinitions(p, Options(4, 1));
+  absl::StatusOr<ModelDefinitions> d = DecodeModelDefinitions(p, Options(4, 1));
   ASSERT_TRUE(d.ok()) << d.status();
   ASSERT_EQ(d->marker_sets.size(), 1u);
   EXPECT_EQ(d->marker_sets[0].name, "ee");
@@ -630,7 +630,7 @@ TEST(ModelDefinitions, Parses30And42RigidBodies) {
   Put(&p30, {0x03, 0x00, 0x00, 0x00});  // label 3
   ASSERT_EQ(p30.size(), 4u + 51u);
   absl::StatusOr<ModelDefinitions> d =
-      ParseModelDefinitions(p30, Options(3, 0));
+      DecodeModelDefinitions(p30, Options(3, 0));
   ASSERT_TRUE(d.ok()) << d.status();
   ASSERT_EQ(d->rigid_bodies.size(), 1u);
   EXPECT_EQ(d->rigid_bodies[0].parent_id, 1);
@@ -639,7 +639,7 @@ TEST(ModelDefinitions, Parses30And42RigidBodies) {
   EXPECT_EQ(d->rigid_bodies[0].markers[0].active_label, 3);
   EXPECT_TRUE(d->rigid_bodies[0].markers[0].name.empty());
   // The same bytes read as 4.0 expect marker names and run out.
-  EXPECT_FALSE(ParseModelDefinitions(p30, Options(4, 0)).ok());
+  EXPECT_FALSE(DecodeModelDefinitions(p30, Options(4, 0)).ok());
 
   // 4.2: byte count, orientation after the offset, names.
   Bytes p42;
@@ -655,10 +655,10 @@ TEST(ModelDefinitions, Parses30And42RigidBodies) {
              0x3F, 0xF3, 0x04, 0x35, 0x3F});  // 90 deg Z
   Put(&p42, {0x00, 0x00, 0x00, 0x00});        // 0 markers
   ASSERT_EQ(p42.size(), 4u + 55u);
-  d = ParseModelDefinitions(p42, Options(4, 2));
+  d = DecodeModelDefinitions(p42, Options(4, 2));
   ASSERT_TRUE(d.ok()) << d.status();
   EXPECT_NEAR(d->rigid_bodies[0].q_parent_body.z(), std::sqrt(0.5), 1e-7);
-  EXPECT_FALSE(ParseModelDefinitions(p42, Options(4, 1)).ok());
+  EXPECT_FALSE(DecodeModelDefinitions(p42, Options(4, 1)).ok());
 }
 
 TEST(ModelDefinitions, RejectsUnknownTypeBefore41AndBadSizes) {
@@ -667,20 +667,20 @@ TEST(ModelDefinitions, RejectsUnknownTypeBefore41AndBadSizes) {
   Put(&p, {0x01, 0x00, 0x00, 0x00});  // 1 dataset
   Put(&p, {0x2A, 0x00, 0x00, 0x00});  // type 42
   Put(&p, {0x00, 0x00, 0x00, 0x00});
-  EXPECT_THAT(ParseModelDefinitions(p, Options(3, 1)).status().message(),
+  EXPECT_THAT(DecodeModelDefinitions(p, Options(3, 1)).status().message(),
               HasSubstr("cannot be skipped"));
 
   Bytes q = ModelDefs41();
   // Marker set size (datagram offset 12) 13 -> 14.
   ASSERT_EQ(q[12], 0x0D);
   q[12] = 0x0E;
-  absl::StatusOr<ModelDefinitions> d = ParseModelDefinitions(q, Options(4, 1));
+  absl::StatusOr<ModelDefinitions> d = DecodeModelDefinitions(q, Options(4, 1));
   ASSERT_FALSE(d.ok());
   EXPECT_THAT(d.status().message(), HasSubstr("dataset 0"));
 
   const Bytes full = ModelDefs41();
   for (size_t n = 0; n < full.size() - 4; ++n) {
-    EXPECT_FALSE(ParseModelDefinitions(Truncated(full, n), Options(4, 1)).ok())
+    EXPECT_FALSE(DecodeModelDefinitions(Truncated(full, n), Options(4, 1)).ok())
         << n;
   }
 }
@@ -695,7 +695,7 @@ Eigen::Quaterniond RandomUnit(std::mt19937& rng) {
 
 TEST(RoundTrip, EncoderMatchesHandWrittenBytes) {
   // Parse the hand-written 4.1 frame, encode it again: same bytes.
-  absl::StatusOr<FrameOfData> f = ParseFrameOfData(Frame41(), Options(4, 1));
+  absl::StatusOr<FrameOfData> f = DecodeFrameOfData(Frame41(), Options(4, 1));
   ASSERT_TRUE(f.ok());
   // The untracked body came back as identity; restore the wire's zeros by
   // comparing everything but its 16 quaternion bytes.
@@ -709,7 +709,7 @@ TEST(RoundTrip, EncoderMatchesHandWrittenBytes) {
     EXPECT_EQ((*again)[i], want[i]) << "byte " << i;
   }
   absl::StatusOr<std::vector<uint8_t>> info = [] {
-    absl::StatusOr<ServerInfo> s = ParseServerInfo(ServerInfoPacket());
+    absl::StatusOr<ServerInfo> s = DecodeServerInfo(ServerInfoPacket());
     return EncodeServerInfo(*s);
   }();
   ASSERT_TRUE(info.ok());
@@ -768,7 +768,7 @@ TEST(RoundTrip, RandomFramesAllVersionsAndAxes) {
       in.params = 0x02;
       absl::StatusOr<std::vector<uint8_t>> bytes = EncodeFrameOfData(in, o);
       ASSERT_TRUE(bytes.ok()) << bytes.status();
-      absl::StatusOr<FrameOfData> out = ParseFrameOfData(*bytes, o);
+      absl::StatusOr<FrameOfData> out = DecodeFrameOfData(*bytes, o);
       ASSERT_TRUE(out.ok()) << out.status();
       ASSERT_EQ(out->rigid_bodies.size(), 3u);
       for (int i = 0; i < 3; ++i) {
@@ -833,7 +833,7 @@ TEST(RoundTrip, ModelDefinitionsAllTypes) {
     }
     absl::StatusOr<std::vector<uint8_t>> bytes = EncodeModelDefinitions(in, o);
     ASSERT_TRUE(bytes.ok()) << bytes.status();
-    absl::StatusOr<ModelDefinitions> out = ParseModelDefinitions(*bytes, o);
+    absl::StatusOr<ModelDefinitions> out = DecodeModelDefinitions(*bytes, o);
     ASSERT_TRUE(out.ok()) << out.status();
     EXPECT_EQ(out->marker_sets[0].marker_names.size(), 3u);
     EXPECT_EQ(out->rigid_bodies[0].name, "ee_body");
@@ -863,7 +863,7 @@ TEST(RoundTrip, ConnectAndLimits) {
   absl::StatusOr<std::vector<uint8_t>> bytes = EncodeConnect(req);
   ASSERT_TRUE(bytes.ok());
   EXPECT_EQ(bytes->size(), 4u + 269u);
-  absl::StatusOr<ConnectRequest> back = ParseConnect(*bytes);
+  absl::StatusOr<ConnectRequest> back = DecodeConnect(*bytes);
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(back->options->bitstream_version, (NatNetVersion{4, 1, 0, 0}));
   EXPECT_EQ(EncodeEmpty(MessageId::kKeepAlive),

@@ -14,7 +14,7 @@ constexpr double kDeg = kPi / 180.0;
 // A RIst the controller sends (mm, deg) is the transform the pendant shows:
 // translation in m, R = Rz(A) Ry(B) Rx(C).
 TEST(KukaFrameTest, TelegramPoseIsThePendantTransform) {
-  absl::StatusOr<RobotState> s = ParseRobotState(
+  absl::StatusOr<RobotState> s = DecodeRobotState(
       "<Rob><RIst X=\"1500\" Y=\"-200\" Z=\"1750\" A=\"90\" B=\"0\" C=\"0\"/>"
       "<IPOC>1</IPOC></Rob>");
   ASSERT_TRUE(s.ok()) << s.status();
@@ -59,9 +59,9 @@ TEST(KukaFrameTest, ThroughTheWireAndBack) {
   RobotState state;
   state.actual_pose = ToCartesianPose(geometry::KukaFromTransform(X));
   state.ipoc = 7;
-  absl::StatusOr<std::string> xml = BuildRobotState(state);
+  absl::StatusOr<std::string> xml = EncodeRobotState(state);
   ASSERT_TRUE(xml.ok()) << xml.status();
-  absl::StatusOr<RobotState> parsed = ParseRobotState(*xml);
+  absl::StatusOr<RobotState> parsed = DecodeRobotState(*xml);
   ASSERT_TRUE(parsed.ok()) << parsed.status();
   const Eigen::Isometry3d Y =
       geometry::TransformFromKuka(ToKukaFrame(*parsed->actual_pose));

@@ -178,7 +178,7 @@ absl::Status CheckDecimals(int decimals) {
 
 }  // namespace
 
-absl::StatusOr<RobotState> ParseRobotState(absl::string_view xml) {
+absl::StatusOr<RobotState> DecodeRobotState(absl::string_view xml) {
   if (absl::Status s = CheckSize(xml); !s.ok()) return s;
   absl::StatusOr<XmlElement> root = ParseXml(xml);
   if (!root.ok()) return root.status();
@@ -230,7 +230,7 @@ absl::StatusOr<RobotState> ParseRobotState(absl::string_view xml) {
   return state;
 }
 
-absl::StatusOr<std::string> BuildSensorReply(
+absl::StatusOr<std::string> EncodeSensorReply(
     const SensorReply& reply, const SensorReplyOptions& options) {
   if (!IsXmlName(options.stop_element)) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -273,8 +273,8 @@ absl::StatusOr<std::string> BuildSensorReply(
   return out;
 }
 
-absl::StatusOr<std::string> BuildRobotState(const RobotState& state,
-                                            int decimals) {
+absl::StatusOr<std::string> EncodeRobotState(const RobotState& state,
+                                             int decimals) {
   if (absl::Status s = CheckDecimals(decimals); !s.ok()) return s;
   std::string type = state.type.empty() ? "KUKA" : state.type;
   std::string out;
@@ -320,7 +320,7 @@ absl::StatusOr<std::string> BuildRobotState(const RobotState& state,
   return out;
 }
 
-absl::StatusOr<SensorReply> ParseSensorReply(
+absl::StatusOr<SensorReply> DecodeSensorReply(
     absl::string_view xml, const SensorReplyOptions& options) {
   if (absl::Status s = CheckSize(xml); !s.ok()) return s;
   absl::StatusOr<XmlElement> root = ParseXml(xml);

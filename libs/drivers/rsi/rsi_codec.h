@@ -68,11 +68,11 @@ struct RobotState {
   uint64_t ipoc = 0;
 };
 
-// Parses a <Rob> telegram. Errors: oversize, malformed XML, root not <Rob>,
+// Decodes a <Rob> telegram. Errors: oversize, malformed XML, root not <Rob>,
 // missing/duplicate/empty IPOC, a known element given twice, a missing
 // attribute in a known element, or a non-numeric / non-finite value.
 // Unknown elements and attributes are ignored.
-absl::StatusOr<RobotState> ParseRobotState(absl::string_view xml);
+absl::StatusOr<RobotState> DecodeRobotState(absl::string_view xml);
 
 // The PC's answer for one cycle.
 struct SensorReply {
@@ -89,15 +89,15 @@ struct SensorReplyOptions {
   int decimals = 6;                   // digits after the point on the wire
 };
 
-// Builds the <Sen> answer. Errors: a non-finite correction (named), an
+// Encodes the <Sen> answer. Errors: a non-finite correction (named), an
 // option that is not a plain XML name, or decimals outside [0, 12].
-absl::StatusOr<std::string> BuildSensorReply(
+absl::StatusOr<std::string> EncodeSensorReply(
     const SensorReply& reply, const SensorReplyOptions& options = {});
 
 // The other direction, used by the cell twin to play the controller.
-absl::StatusOr<std::string> BuildRobotState(const RobotState& state,
-                                            int decimals = 6);
-absl::StatusOr<SensorReply> ParseSensorReply(
+absl::StatusOr<std::string> EncodeRobotState(const RobotState& state,
+                                             int decimals = 6);
+absl::StatusOr<SensorReply> DecodeSensorReply(
     absl::string_view xml, const SensorReplyOptions& options = {});
 
 }  // namespace visforce::drivers::rsi

@@ -32,8 +32,8 @@ constexpr char kTelegram[] =
     "<IPOC>4208050208</IPOC>\r\n"
     "</Rob>";
 
-TEST(ParseRobotState, DecodesEveryFieldInSi) {
-  absl::StatusOr<RobotState> s = ParseRobotState(kTelegram);
+TEST(DecodeRobotState, DecodesEveryFieldInSi) {
+  absl::StatusOr<RobotState> s = DecodeRobotState(kTelegram);
   ASSERT_TRUE(s.ok()) << s.status();
   EXPECT_EQ(s->type, "KUKA");
   EXPECT_EQ(s->ipoc, 4208050208u);
@@ -57,7 +57,7 @@ TEST(ParseRobotState, DecodesEveryFieldInSi) {
   EXPECT_EQ(*s->late_telegrams, 3);
 }
 
-TEST(ParseRobotState, AttributeOrderWhitespaceQuotesAndUnknownsDoNotMatter) {
+TEST(DecodeRobotState, AttributeOrderWhitespaceQuotesAndUnknownsDoNotMatter) {
   constexpr char kXml[] =
       "<?xml version=\"1.0\"?>\n<!-- from a KRC4 -->\n"
       "<Rob Type='KUKA'>\n"
@@ -67,7 +67,7 @@ TEST(ParseRobotState, AttributeOrderWhitespaceQuotesAndUnknownsDoNotMatter) {
       "  <Tech C11=\"0\"><Nested>x</Nested></Tech>\n"
       "  <IPOC>\n   17 \n</IPOC >\n"
       "</Rob >\n";
-  absl::StatusOr<RobotState> s = ParseRobotState(kXml);
+  absl::StatusOr<RobotState> s = DecodeRobotState(kXml);
   ASSERT_TRUE(s.ok()) << s.status();
   EXPECT_EQ(s->type, "KUKA");
   EXPECT_EQ(s->ipoc, 17u);
@@ -79,14 +79,14 @@ TEST(ParseRobotState, AttributeOrderWhitespaceQuotesAndUnknownsDoNotMatter) {
   EXPECT_FALSE(s->late_telegrams.has_value());
 }
 
-TEST(ParseRobotState, MissingIpocIsAnError) {
+TEST(DecodeRobotState, MissingIpocIsAnError) {
   absl::StatusOr<RobotState> s =
-      ParseRobotState("<Rob TYPE=\"KUKA\"><Delay D=\"0\"/></Rob>");
+      DecodeRobotState("<Rob TYPE=\"KUKA\"><Delay D=\"0\"/></Rob>");
   ASSERT_FALSE(s.ok());
   EXPECT_THAT(s.status().message(), HasSubstr("IPOC"));
 }
 
-TEST(ParseRobotState, RejectsBadValues) {
+TEST(DecodeRobotState, RejectsBadValues) {
   struct Case {
     const char* xml;
     const char* expect;
@@ -121,40 +121,40 @@ TEST(ParseRobotState, RejectsBadValues) {
       {"garbage", "expected the root"},
   };
   for (const Case& c : cases) {
-    absl::StatusOr<RobotState> s = ParseRobotState(c.xml);
+    absl::StatusOr<RobotState> s = DecodeRobotState(c.xml);
     ASSERT_FALSE(s.ok()) << c.xml;
     EXPECT_EQ(s.status().code(), absl::StatusCode::kInvalidArgument);
     EXPECT_THAT(s.status().message(), HasSubstr(c.expect)) << c.xml;
   }
 }
 
-TEST(ParseRobotState, RejectsOversizePacket) {
+TEST(DecodeRobotState, RejectsOversizePacket) {
   std::string xml = "<Rob><IPOC>1</IPOC>";
   xml += std::string(kMaxPacketBytes, ' ');
   xml += "</Rob>";
-  absl::StatusOr<RobotState> s = ParseRobotState(xml);
+  absl::StatusOr<RobotState> s = DecodeRobotState(xml);
   ASSERT_FALSE(s.ok());
   EXPECT_THAT(s.status().message(), HasSubstr("exceeds"));
 }
 
-TEST(ParseRobotState, RejectsDeepNesting) {
+TEST(DecodeRobotState, RejectsDeepNesting) {
   std::string xml = "<Rob>";
   for (int i = 0; i < 40; ++i) xml += "<a>";
   for (int i = 0; i < 40; ++i) xml += "</a>";
   xml += "<IPOC>1</IPOC></Rob>";
-  absl::StatusOr<RobotState> s = ParseRobotState(xml);
+  absl::StatusOr<RobotState> s = DecodeRobotState(xml);
   ASSERT_FALSE(s.ok());
   EXPECT_THAT(s.status().message(), HasSubstr("nested deeper"));
 }
 
-TEST(ParseRobotState, EveryTruncationFailsCleanly) {
+TEST(DecodeRobotState, EveryTruncationFailsCleanly) {
   const std::string full = kTelegram;
   for (size_t n = 0; n < full.size(); ++n) {
-    EXPECT_FALSE(ParseRobotState(full.substr(0, n)).ok()) << n;
+    EXPECT_FALSE(DecodeRobotState(full.substr(0, n)).ok()) << n;
   }
 }
 
-TEST(ParseRobotState, RandomGarbageNeverCrashes) {
+TEST(DecodeRobotState, RandomGarbageNeverCrashes) {
   std::mt19937 rng(7);
   std::uniform_int_distribution<int> byte(0, 255);
   const std::string base = kTelegram;
@@ -165,19 +165,19 @@ TEST(ParseRobotState, RandomGarbageNeverCrashes) {
     for (int k = 0; k < flips; ++k) {
       s[rng() % s.size()] = static_cast<char>(byte(rng));
     }
-    if (ParseRobotState(s).ok()) ++parsed;
+    if (DecodeRobotState(s).ok()) ++parsed;
   }
   // Some flips land in values/whitespace and keep the telegram valid.
   EXPECT_LT(parsed, 2000);
 }
 
-TEST(BuildSensorReply, WritesExactTelegram) {
+TEST(EncodeSensorReply, WritesExactTelegram) {
   SensorReply r;
   r.axis_correction =
       AxisVector{1 * kDeg, -2 * kDeg, 0.5 * kDeg, 0, 0, -90 * kDeg};
   r.stop = false;
   r.ipoc = 4208050208u;
-  absl::StatusOr<std::string> xml = BuildSensorReply(r, {"ImFree", "Stop", 4});
+  absl::StatusOr<std::string> xml = EncodeSensorReply(r, {"ImFree", "Stop", 4});
   ASSERT_TRUE(xml.ok()) << xml.status();
   EXPECT_EQ(*xml,
             "<Sen Type=\"ImFree\">"
@@ -187,14 +187,14 @@ TEST(BuildSensorReply, WritesExactTelegram) {
             "<IPOC>4208050208</IPOC></Sen>");
 }
 
-TEST(BuildSensorReply, WritesRkorrMessageAndCustomStopName) {
+TEST(EncodeSensorReply, WritesRkorrMessageAndCustomStopName) {
   SensorReply r;
   r.cartesian_correction = CartesianPose{0.001, -0.0025, 0, 0, 0, kPi / 180};
   r.stop = true;
   r.message = "a<b";
   r.ipoc = 5;
   absl::StatusOr<std::string> xml =
-      BuildSensorReply(r, {"visforce", "STOP_RSI", 3});
+      EncodeSensorReply(r, {"visforce", "STOP_RSI", 3});
   ASSERT_TRUE(xml.ok()) << xml.status();
   EXPECT_EQ(*xml,
             "<Sen Type=\"visforce\"><EStr>a&lt;b</EStr>"
@@ -203,15 +203,15 @@ TEST(BuildSensorReply, WritesRkorrMessageAndCustomStopName) {
             "<STOP_RSI>1</STOP_RSI><IPOC>5</IPOC></Sen>");
 }
 
-TEST(BuildSensorReply, RejectsNonFiniteAndBadOptions) {
+TEST(EncodeSensorReply, RejectsNonFiniteAndBadOptions) {
   SensorReply r;
   r.axis_correction = AxisVector{0, 0, std::nan(""), 0, 0, 0};
-  absl::StatusOr<std::string> xml = BuildSensorReply(r);
+  absl::StatusOr<std::string> xml = EncodeSensorReply(r);
   ASSERT_FALSE(xml.ok());
   EXPECT_THAT(xml.status().message(), HasSubstr("AK A3"));
-  EXPECT_FALSE(BuildSensorReply(SensorReply{}, {"Im Free", "Stop", 6}).ok());
-  EXPECT_FALSE(BuildSensorReply(SensorReply{}, {"ImFree", "<x", 6}).ok());
-  EXPECT_FALSE(BuildSensorReply(SensorReply{}, {"ImFree", "Stop", 40}).ok());
+  EXPECT_FALSE(EncodeSensorReply(SensorReply{}, {"Im Free", "Stop", 6}).ok());
+  EXPECT_FALSE(EncodeSensorReply(SensorReply{}, {"ImFree", "<x", 6}).ok());
+  EXPECT_FALSE(EncodeSensorReply(SensorReply{}, {"ImFree", "Stop", 40}).ok());
 }
 
 TEST(RoundTrip, RobotStateThroughEncoderAndParser) {
@@ -225,9 +225,9 @@ TEST(RoundTrip, RobotStateThroughEncoderAndParser) {
     in.actual_axes = AxisVector{u(rng), u(rng), u(rng), u(rng), u(rng), u(rng)};
     in.late_telegrams = trial;
     in.ipoc = 1000000u * trial + 4;
-    absl::StatusOr<std::string> xml = BuildRobotState(in, 9);
+    absl::StatusOr<std::string> xml = EncodeRobotState(in, 9);
     ASSERT_TRUE(xml.ok()) << xml.status();
-    absl::StatusOr<RobotState> out = ParseRobotState(*xml);
+    absl::StatusOr<RobotState> out = DecodeRobotState(*xml);
     ASSERT_TRUE(out.ok()) << out.status();
     EXPECT_EQ(out->ipoc, in.ipoc);
     EXPECT_EQ(out->late_telegrams, in.late_telegrams);
@@ -248,9 +248,9 @@ TEST(RoundTrip, SensorReplyThroughEncoderAndParser) {
   in.message = "hi & bye";
   in.ipoc = 77;
   SensorReplyOptions opt{"ImFree", "Halt", 8};
-  absl::StatusOr<std::string> xml = BuildSensorReply(in, opt);
+  absl::StatusOr<std::string> xml = EncodeSensorReply(in, opt);
   ASSERT_TRUE(xml.ok());
-  absl::StatusOr<SensorReply> out = ParseSensorReply(*xml, opt);
+  absl::StatusOr<SensorReply> out = DecodeSensorReply(*xml, opt);
   ASSERT_TRUE(out.ok()) << out.status();
   EXPECT_EQ(out->ipoc, 77u);
   EXPECT_TRUE(out->stop);
@@ -259,7 +259,7 @@ TEST(RoundTrip, SensorReplyThroughEncoderAndParser) {
   EXPECT_NEAR((*out->axis_correction)[5], -0.06, 1e-9);
   EXPECT_FALSE(out->cartesian_correction.has_value());
   // A controller configured for another type string rejects the reply.
-  EXPECT_FALSE(ParseSensorReply(*xml, {"Other", "Halt", 8}).ok());
+  EXPECT_FALSE(DecodeSensorReply(*xml, {"Other", "Halt", 8}).ok());
 }
 
 TEST(MiniXml, DecodesEntitiesAndCdata) {

@@ -16,7 +16,7 @@ absl::StatusOr<std::unique_ptr<RsiServer>> RsiServer::Start(
     return absl::InvalidArgumentError("RSI cycle must be > 0");
   }
   // Validate the reply options once instead of failing every cycle.
-  absl::StatusOr<std::string> probe = BuildSensorReply({}, options.reply);
+  absl::StatusOr<std::string> probe = EncodeSensorReply({}, options.reply);
   if (!probe.ok()) return probe.status();
   absl::StatusOr<udp::UdpSocket> socket =
       udp::UdpSocket::Bind(options.bind_host, options.port);
@@ -92,7 +92,7 @@ bool CycleMonitor::Observe(absl::Time received) {
 
 void RsiServer::HandleDatagram(absl::Span<const uint8_t> data,
                                const udp::Endpoint& from, absl::Time received) {
-  absl::StatusOr<RobotState> state = ParseRobotState(absl::string_view(
+  absl::StatusOr<RobotState> state = DecodeRobotState(absl::string_view(
       reinterpret_cast<const char*>(data.data()), data.size()));
   if (!state.ok()) {
     absl::MutexLock lock(&mu_);
@@ -109,7 +109,7 @@ void RsiServer::HandleDatagram(absl::Span<const uint8_t> data,
     reply->stop = true;
   }
   reply->ipoc = state->ipoc;
-  absl::StatusOr<std::string> xml = BuildSensorReply(*reply, options_.reply);
+  absl::StatusOr<std::string> xml = EncodeSensorReply(*reply, options_.reply);
   if (!xml.ok()) {
     // A non-finite correction from the handler: halt instead.
     handler_failed = true;
@@ -117,7 +117,7 @@ void RsiServer::HandleDatagram(absl::Span<const uint8_t> data,
     SensorReply stop;
     stop.stop = true;
     stop.ipoc = state->ipoc;
-    xml = BuildSensorReply(stop, options_.reply);
+    xml = EncodeSensorReply(stop, options_.reply);
   }
   absl::Status sent = socket_.SendTo(*xml, from);
   const absl::Duration turnaround = absl::Now() - received;

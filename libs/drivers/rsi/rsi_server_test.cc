@@ -42,7 +42,7 @@ struct FakeController {
     absl::StatusOr<udp::UdpSocket::Datagram> d =
         socket.Receive(absl::Seconds(5));
     if (!d.ok()) return d.status();
-    return ParseSensorReply(absl::string_view(
+    return DecodeSensorReply(absl::string_view(
         reinterpret_cast<const char*>(d->data.data()), d->data.size()));
   }
 };
