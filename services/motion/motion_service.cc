@@ -422,22 +422,26 @@ grpc::Status MotionServiceImpl::StreamState(
 grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
                                            const v1::MoveJointsRequest* request,
                                            v1::MoveResult* response) {
+  return service_kit::ToGrpcStatus(DoMoveJoints(*request, context, response));
+}
+
+absl::Status MotionServiceImpl::DoMoveJoints(
+    const v1::MoveJointsRequest& request, grpc::ServerContext* context,
+    v1::MoveResult* response) {
   absl::StatusOr<geometry::Joints> target =
-      geometry::FromProto(request->target(), "target");
-  if (!target.ok()) return service_kit::ToGrpcStatus(target.status());
+      geometry::FromProto(request.target(), "target");
+  if (!target.ok()) return target.status();
   const double fraction =
-      request->speed_fraction() == 0 ? 0.1 : request->speed_fraction();
+      request.speed_fraction() == 0 ? 0.1 : request.speed_fraction();
   uint64_t id = 0;
   {
     absl::MutexLock lock(&mu_);
     if (stop_) {
-      return grpc::Status(grpc::StatusCode::UNAVAILABLE,
-                          "visforce-motion is shutting down");
+      return absl::UnavailableError("visforce-motion is shutting down");
     }
     const double now = service_kit::MonotonicSeconds();
     if (!ConnectedLocked(now)) {
-      return grpc::Status(
-          grpc::StatusCode::FAILED_PRECONDITION,
+      return absl::FailedPreconditionError(
           control_.status().telegrams == 0
               ? absl::StrCat("RSI is not connected: no telegram from the "
                              "controller yet on rsi.listen ",
@@ -447,11 +451,10 @@ grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
               : absl::StrFormat("RSI is not connected: the last telegram "
                                 "(IPOC %d) came %.1f s ago; restart the RSI "
                                 "program on the controller",
-                                control_.status().ipoc,
-                                now - last_receive_s_));
+                                control_.status().ipoc, now - last_receive_s_));
     }
     absl::StatusOr<uint64_t> started = control_.MoveJoints(*target, fraction);
-    if (!started.ok()) return service_kit::ToGrpcStatus(started.status());
+    if (!started.ok()) return started.status();
     id = *started;
   }
   const double start = service_kit::MonotonicSeconds();
@@ -483,16 +486,12 @@ grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
       .Increment();
   *response->mutable_final_state() = State();
   response->set_duration_s(service_kit::MonotonicSeconds() - start);
-  if (move.result == MoveResult::kDone) {
-    return grpc::Status::OK;
-  }
-  return grpc::Status(
-      grpc::StatusCode::ABORTED,
-      absl::StrFormat("MoveJoints %d to %s did not complete: %s (after %.3f s "
-                      "of %.3f s planned)",
-                      id, JointsToString(move.target), move.message,
-                      static_cast<double>(move.cycles) * cycle_s_,
-                      move.planned_duration_s));
+  if (move.result == MoveResult::kDone) return absl::OkStatus();
+  return absl::AbortedError(absl::StrFormat(
+      "MoveJoints %d to %s did not complete: %s (after %.3f s "
+      "of %.3f s planned)",
+      id, JointsToString(move.target), move.message,
+      static_cast<double>(move.cycles) * cycle_s_, move.planned_duration_s));
 }
 
 grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,

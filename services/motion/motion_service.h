@@ -65,6 +65,11 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
  private:
   MotionServiceImpl(const MotionOptions& options, RsiJointControl control,
                     service_kit::Metrics& metrics);
+  // MoveJoints' work; its status is the RPC's, through ToGrpcStatus (the
+  // response is filled in also when the move ends early).
+  absl::Status DoMoveJoints(const v1::MoveJointsRequest& request,
+                            grpc::ServerContext* context,
+                            v1::MoveResult* response) ABSL_LOCKS_EXCLUDED(mu_);
   absl::StatusOr<drivers::rsi::SensorReply> OnTelegram(
       const drivers::rsi::RobotState& telegram);
   void Watchdog();
