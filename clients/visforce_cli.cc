@@ -28,6 +28,7 @@
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/reflection_client.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/status.h"
 
 namespace {
@@ -57,7 +58,7 @@ grpc::Status Check(const std::shared_ptr<grpc::Channel>& channel,
 }
 
 int Health(const std::string& address, const std::string& service) {
-  auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
+  auto channel = visforce::service_kit::CreateClientChannel(address);
   HealthCheckResponse response;
   const grpc::Status s = Check(channel, service, &response);
   if (!s.ok()) {
@@ -70,7 +71,7 @@ int Health(const std::string& address, const std::string& service) {
 }
 
 int Wait(const std::string& address, double seconds) {
-  auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
+  auto channel = visforce::service_kit::CreateClientChannel(address);
   const auto deadline = std::chrono::steady_clock::now() +
                         std::chrono::duration<double>(seconds);
   std::string last = "no answer";
@@ -93,7 +94,7 @@ int Wait(const std::string& address, double seconds) {
 
 int Services(const std::string& address) {
   visforce::service_kit::client::ReflectionClient reflection(
-      grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
+      visforce::service_kit::CreateClientChannel(address));
   auto services = reflection.ListServices();
   if (!services.ok()) {
     std::fprintf(stderr, "%s: %s\n", address.c_str(),
@@ -123,7 +124,7 @@ int Call(const std::string& address, const std::string& full_method,
   }
   const std::string service = full_method.substr(0, slash);
   const std::string method_name = full_method.substr(slash + 1);
-  auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
+  auto channel = visforce::service_kit::CreateClientChannel(address);
   visforce::service_kit::client::ReflectionClient reflection(channel);
   auto pool = reflection.FetchPool(service);
   if (!pool.ok()) {

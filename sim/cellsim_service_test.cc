@@ -16,6 +16,7 @@
 #include "libs/drivers/rsi/rsi_codec.h"
 #include "libs/drivers/udp/udp_socket.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "sim/devices/robot_controller.h"
 #include "sim/scenario_loader.h"
 
@@ -51,9 +52,8 @@ class CellSimServiceTest : public ::testing::Test {
     ASSERT_TRUE(instance.ok()) << instance.status();
     instance_ = *std::move(instance);
     ASSERT_TRUE(host_.Start("127.0.0.1:0", "127.0.0.1:0").ok());
-    stub_ = v1::CellSimService::NewStub(grpc::CreateChannel(
-        absl::StrCat("127.0.0.1:", host_.port()),
-        grpc::InsecureChannelCredentials()));
+    stub_ = v1::CellSimService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host_.port())));
     auto scenario = sim::LoadScenarioFile(kDefaultScenarioPath);
     ASSERT_TRUE(scenario.ok()) << scenario.status();
     scenario_ = *scenario;

@@ -25,6 +25,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/http_get.h"
 #include "libs/service_kit/client/reflection_client.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/status.h"
 #include "tests/subprocess.h"
 
@@ -108,8 +109,7 @@ TEST_P(ServiceBinaryTest, ServesHealthReflectionMetricsAndStopsOnSigterm) {
   ASSERT_TRUE(line.ok()) << line.status();
   EXPECT_THAT(*line, HasSubstr("visforce-" + binary.name + " serving"));
   const ServingEndpoints endpoints = ParseServingLine(*line);
-  auto channel =
-      grpc::CreateChannel(endpoints.grpc, grpc::InsecureChannelCredentials());
+  auto channel = service_kit::CreateClientChannel(endpoints.grpc);
 
   // Health, for the server and for its service.
   for (const std::string& name : {std::string(), binary.service}) {

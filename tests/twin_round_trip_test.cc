@@ -22,6 +22,7 @@
 #include "absl/strings/str_replace.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/client/http_get.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "tests/subprocess.h"
 #include "visforce/v1/cellsim.grpc.pb.h"
 #include "visforce/v1/motion.grpc.pb.h"
@@ -106,8 +107,7 @@ Running StartService(const std::string& name, const std::string& config) {
   EXPECT_TRUE(line.ok()) << line.status();
   if (!line.ok()) return r;
   r.endpoints = ParseServingLine(*line);
-  r.channel = grpc::CreateChannel(r.endpoints.grpc,
-                                  grpc::InsecureChannelCredentials());
+  r.channel = service_kit::CreateClientChannel(r.endpoints.grpc);
   return r;
 }
 

@@ -1,9 +1,15 @@
 // gRPC client settings for processes that keep channels open to our
-// servers (services calling each other, tests driving the binaries).
+// servers (services calling each other, the CLI, tests driving the
+// binaries), and the one function that opens those channels.
 #ifndef VISFORCE_LIBS_SERVICE_KIT_GRPC_CLIENT_ENV_H_
 #define VISFORCE_LIBS_SERVICE_KIT_GRPC_CLIENT_ENV_H_
 
+#include <grpcpp/create_channel.h>
+#include <grpcpp/security/credentials.h>
+
 #include <cstdlib>
+#include <memory>
+#include <string>
 
 namespace visforce::service_kit {
 
@@ -17,6 +23,14 @@ namespace visforce::service_kit {
 inline void UsePromptClientPolling() {
   setenv("GRPC_CLIENT_CHANNEL_BACKUP_POLL_INTERVAL_MS", "100",
          /*overwrite=*/0);
+}
+
+// A channel to the gRPC server at `address` (HOST:PORT, as in the options).
+// Every client channel of the product is made here, so transport settings
+// (TLS credentials, later) apply to all of them; plain text today.
+inline std::shared_ptr<grpc::Channel> CreateClientChannel(
+    const std::string& address) {
+  return grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
 }
 
 }  // namespace visforce::service_kit

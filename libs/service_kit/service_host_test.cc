@@ -11,6 +11,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/http_get.h"
 #include "libs/service_kit/client/reflection_client.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "visforce/v1/planning.grpc.pb.h"
 
 namespace visforce::service_kit {
@@ -28,8 +29,8 @@ class ServiceHostTest : public ::testing::Test {
                      {{"/visforce.v1.PlanningService/PlanApproach",
                        "PlanApproach needs the KR210 trajectory planner"}});
     ASSERT_TRUE(host_.Start("127.0.0.1:0", "127.0.0.1:0").ok());
-    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(host_.port()),
-                                   grpc::InsecureChannelCredentials());
+    channel_ = service_kit::CreateClientChannel("127.0.0.1:" +
+                                                std::to_string(host_.port()));
   }
   void TearDown() override { host_.Shutdown(absl::Seconds(1)); }
 

@@ -20,6 +20,7 @@
 #include "libs/geometry/proto_conversions.h"
 #include "libs/kinematics/kr210.h"
 #include "libs/service_kit/client/http_get.h"
+#include "libs/service_kit/grpc_client_env.h"
 
 namespace visforce::calibration {
 namespace {
@@ -189,9 +190,8 @@ class TestServer {
     ASSERT_TRUE(instance.ok()) << instance.status();
     instance_ = *std::move(instance);
     ASSERT_TRUE(host_->Start("127.0.0.1:0", "127.0.0.1:0").ok());
-    stub_ = v1::CalibrationService::NewStub(
-        grpc::CreateChannel(absl::StrCat("127.0.0.1:", host_->port()),
-                            grpc::InsecureChannelCredentials()));
+    stub_ = v1::CalibrationService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host_->port())));
   }
   // (ServiceHost's shutdown takes about 2 s: servers are shared where the
   // tests allow it.)

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "sim/scenario_loader.h"
 #include "sim/wire/kuka_rsi_emulator.h"
 
@@ -56,9 +57,8 @@ class MotionServiceTest : public ::testing::Test {
     ASSERT_TRUE(instance.ok()) << instance.status();
     instance_ = *std::move(instance);
     ASSERT_TRUE(host_.Start("127.0.0.1:0", "127.0.0.1:0").ok());
-    stub_ = v1::MotionService::NewStub(
-        grpc::CreateChannel(absl::StrCat("127.0.0.1:", host_.port()),
-                            grpc::InsecureChannelCredentials()));
+    stub_ = v1::MotionService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host_.port())));
     const std::string rsi = State().rsi().listen_address();
     const uint16_t port =
         static_cast<uint16_t>(std::stoi(rsi.substr(rsi.find(':') + 1)));

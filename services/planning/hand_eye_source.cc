@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/status.h"
 
 namespace visforce::planning {
@@ -21,9 +22,8 @@ constexpr char kUsePoses[] =
 
 CalibrationServiceHandEyeSource::CalibrationServiceHandEyeSource(
     const std::string& address, absl::Duration timeout)
-    : CalibrationServiceHandEyeSource(
-          grpc::CreateChannel(address, grpc::InsecureChannelCredentials()),
-          address, timeout) {}
+    : CalibrationServiceHandEyeSource(service_kit::CreateClientChannel(address),
+                                      address, timeout) {}
 
 CalibrationServiceHandEyeSource::CalibrationServiceHandEyeSource(
     std::shared_ptr<grpc::Channel> channel, std::string address,

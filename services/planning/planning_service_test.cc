@@ -25,6 +25,7 @@
 #include "libs/geometry/rotation.h"
 #include "libs/geometry/transform.h"
 #include "libs/kinematics/kr210.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/service_host.h"
 #include "visforce/v1/calibration.grpc.pb.h"
 #include "visforce/v1/planning.grpc.pb.h"
@@ -206,9 +207,8 @@ class PlanningServer {
     host_.AddService(service_.get(), v1::PlanningService::service_full_name());
     const absl::Status s = host_.Start("127.0.0.1:0", "127.0.0.1:0");
     EXPECT_TRUE(s.ok()) << s;
-    stub_ = v1::PlanningService::NewStub(
-        grpc::CreateChannel(absl::StrCat("127.0.0.1:", host_.port()),
-                            grpc::InsecureChannelCredentials()));
+    stub_ = v1::PlanningService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host_.port())));
   }
   ~PlanningServer() { host_.Shutdown(absl::ZeroDuration()); }
   v1::PlanningService::Stub& stub() { return *stub_; }
@@ -853,9 +853,8 @@ TEST(PlanningCreateTest, UnreachableCalibrationIsUnavailableNamingTheAddress) {
   auto instance = Create(options, host);
   ASSERT_TRUE(instance.ok()) << instance.status();
   ASSERT_TRUE(host.Start("127.0.0.1:0", "127.0.0.1:0").ok());
-  auto stub = v1::PlanningService::NewStub(
-      grpc::CreateChannel(absl::StrCat("127.0.0.1:", host.port()),
-                          grpc::InsecureChannelCredentials()));
+  auto stub = v1::PlanningService::NewStub(service_kit::CreateClientChannel(
+      absl::StrCat("127.0.0.1:", host.port())));
   const Scene scene = MakeScene();
   v1::ComputeTargetPoseRequest request;
   request.mutable_workpiece_to_mount()->mutable_rotation()->set_w(1);
