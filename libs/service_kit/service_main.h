@@ -16,6 +16,7 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 
@@ -88,6 +89,30 @@ int RunServiceMain(
   spec.validate = [&]() { return validate(options); };
   spec.create = [&](ServiceHost& host) { return create(options, host); };
   return RunServiceMain(argc, argv, spec);
+}
+
+// Typed convenience for a service whose check parses options it keeps (an
+// address, a transform): `validate` returns what it parsed and `create` gets
+// it, so each such option is parsed once, at start-up.
+template <typename Options, typename Parsed>
+int RunServiceMain(
+    int argc, char** argv, const std::string& name, Options defaults,
+    std::function<absl::StatusOr<Parsed>(const Options&)> validate,
+    std::function<absl::StatusOr<std::unique_ptr<ServiceInstance>>(
+        const Options&, const Parsed&, ServiceHost&)>
+        create) {
+  std::optional<Parsed> parsed;
+  return RunServiceMain<Options>(
+      argc, argv, name, std::move(defaults),
+      [&](const Options& options) -> absl::Status {
+        absl::StatusOr<Parsed> p = validate(options);
+        if (!p.ok()) return p.status();
+        parsed = *std::move(p);
+        return absl::OkStatus();
+      },
+      [&](const Options& options, ServiceHost& host) {
+        return create(options, *parsed, host);
+      });
 }
 
 }  // namespace visforce::service_kit

@@ -36,13 +36,6 @@ constexpr double kDefaultMaxRotationErrorRad = 0.2 * kDeg;
 constexpr double kDefaultPoseRotationRad = 20 * kDeg;
 constexpr double kDefaultPoseTranslationM = 0.1;
 
-absl::StatusOr<Eigen::Isometry3d> FlangeToolFromOptions(
-    const CalibrationOptions& options) {
-  if (!options.has_x_flange_tool()) return Eigen::Isometry3d::Identity();
-  return geometry::FromProto(options.x_flange_tool(), "X_flange_tool", "flange",
-                             "tool");
-}
-
 absl::Status WithField(const absl::Status& status, absl::string_view field) {
   return absl::Status(status.code(),
                       absl::StrCat(field, ": ", status.message()));
@@ -257,12 +250,20 @@ absl::StatusOr<PivotOptions> PivotOptionsFromProto(
 
 }  // namespace
 
-absl::Status ValidateOptions(const CalibrationOptions& options) {
+absl::StatusOr<ParsedOptions> ValidateOptions(
+    const CalibrationOptions& options) {
   if (options.database_path().empty()) {
     return absl::InvalidArgumentError(
         "database_path: empty; name the SQLite file of the calibration store");
   }
-  return FlangeToolFromOptions(options).status();
+  ParsedOptions parsed;
+  if (options.has_x_flange_tool()) {
+    absl::StatusOr<Eigen::Isometry3d> X = geometry::FromProto(
+        options.x_flange_tool(), "X_flange_tool", "flange", "tool");
+    if (!X.ok()) return X.status();
+    parsed.X_flange_tool = *X;
+  }
+  return parsed;
 }
 
 CalibrationServiceImpl::CalibrationServiceImpl(
@@ -689,10 +690,8 @@ grpc::Status CalibrationServiceImpl::ActivateCalibration(
 // ------------------------------------------------------------- Create --
 
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const CalibrationOptions& options, service_kit::ServiceHost& host) {
-  absl::StatusOr<Eigen::Isometry3d> X_flange_tool =
-      FlangeToolFromOptions(options);
-  if (!X_flange_tool.ok()) return X_flange_tool.status();
+    const CalibrationOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host) {
   absl::StatusOr<kinematics::Kr210Kinematics> kinematics =
       kinematics::Kr210Kinematics::Create();
   if (!kinematics.ok()) return kinematics.status();
@@ -701,7 +700,7 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
   if (!store.ok()) return store.status();
   auto instance =
       std::make_unique<service_kit::OwningInstance<CalibrationServiceImpl>>(
-          *std::move(store), *std::move(kinematics), *X_flange_tool,
+          *std::move(store), *std::move(kinematics), parsed.X_flange_tool,
           host.metrics());
   host.AddService(&instance->service,
                   visforce::v1::CalibrationService::service_full_name());

@@ -20,8 +20,15 @@ namespace visforce::calibration {
 // Built-in defaults: loopback addresses and the default ports of README.md.
 CalibrationOptions DefaultOptions();
 
-// Checked once at start-up; the message names the offending field.
-absl::Status ValidateOptions(const CalibrationOptions& options);
+// What start-up parses out of CalibrationOptions and the service keeps.
+struct ParsedOptions {
+  Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();  // unset
+};
+
+// Checked once at start-up (the message names the offending field); returns
+// what it parsed, for Create, so nothing is parsed twice.
+absl::StatusOr<ParsedOptions> ValidateOptions(
+    const CalibrationOptions& options);
 
 // The CalibrationService handlers: each converts the request (field-named
 // INVALID_ARGUMENT on bad input), calls libs/calibration or the store, and
@@ -100,9 +107,11 @@ class CalibrationServiceImpl final
 };
 
 // Opens the store at options.database_path (a start-up failure names the
-// path and why), builds the service and registers it with `host`.
+// path and why), builds the service and registers it with `host`; `parsed`
+// is what ValidateOptions returned for `options`.
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const CalibrationOptions& options, service_kit::ServiceHost& host);
+    const CalibrationOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host);
 
 }  // namespace visforce::calibration
 

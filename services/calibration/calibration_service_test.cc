@@ -185,8 +185,9 @@ class TestServer {
     host_ = std::make_unique<service_kit::ServiceHost>("calibration");
     CalibrationOptions options = DefaultOptions();
     options.set_database_path(db_path_);
-    ASSERT_TRUE(ValidateOptions(options).ok());
-    auto instance = Create(options, *host_);
+    absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+    ASSERT_TRUE(parsed.ok()) << parsed.status();
+    auto instance = Create(options, *parsed, *host_);
     ASSERT_TRUE(instance.ok()) << instance.status();
     instance_ = *std::move(instance);
     ASSERT_TRUE(host_->Start("127.0.0.1:0", "127.0.0.1:0").ok());
@@ -1212,7 +1213,7 @@ TEST(CalibrationStartupTest, UnusableDatabaseFailsCreateNamingThePath) {
   service_kit::ServiceHost host("calibration");
   CalibrationOptions options = DefaultOptions();
   options.set_database_path(garbage);
-  auto instance = Create(options, host);
+  auto instance = Create(options, ParsedOptions{}, host);
   ASSERT_FALSE(instance.ok());
   EXPECT_EQ(instance.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(std::string(instance.status().message()), HasSubstr(garbage));
@@ -1220,19 +1221,28 @@ TEST(CalibrationStartupTest, UnusableDatabaseFailsCreateNamingThePath) {
 
   options.set_database_path(
       absl::StrCat(::testing::TempDir(), "/missing_dir_", getpid(), "/c.db"));
-  instance = Create(options, host);
+  instance = Create(options, ParsedOptions{}, host);
   ASSERT_FALSE(instance.ok());
   EXPECT_EQ(instance.status().code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(std::string(instance.status().message()),
               HasSubstr(options.database_path()));
 
   options.set_database_path("");
-  EXPECT_THAT(std::string(ValidateOptions(options).message()),
+  EXPECT_THAT(std::string(ValidateOptions(options).status().message()),
               HasSubstr("database_path: empty"));
   options.set_database_path("x.db");
   options.mutable_x_flange_tool()->set_parent_frame("base");
-  EXPECT_THAT(std::string(ValidateOptions(options).message()),
+  EXPECT_THAT(std::string(ValidateOptions(options).status().message()),
               HasSubstr("X_flange_tool.parent_frame"));
+
+  // A good tool comes back parsed, for Create.
+  Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();
+  X_flange_tool.translation() = Eigen::Vector3d(0.02, 0, 0.31);
+  *options.mutable_x_flange_tool() =
+      geometry::ToProto(X_flange_tool, "flange", "tool");
+  absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  EXPECT_TRUE(parsed->X_flange_tool.isApprox(X_flange_tool, 1e-12));
 }
 
 }  // namespace

@@ -2,7 +2,9 @@
 #include "services/calibration/calibration_service.h"
 
 int main(int argc, char** argv) {
-  return visforce::service_kit::RunServiceMain<visforce::calibration::CalibrationOptions>(
+  return visforce::service_kit::RunServiceMain<
+      visforce::calibration::CalibrationOptions,
+      visforce::calibration::ParsedOptions>(
       argc, argv, "calibration", visforce::calibration::DefaultOptions(),
       visforce::calibration::ValidateOptions, visforce::calibration::Create);
 }

@@ -37,11 +37,13 @@ MotionOptions DefaultOptions() {
   return options;
 }
 
-absl::Status ValidateOptions(const MotionOptions& options) {
+absl::StatusOr<ParsedOptions> ValidateOptions(const MotionOptions& options) {
   const auto& rsi = options.rsi();
-  if (auto s = service_kit::CheckAddress(rsi.listen(), "rsi.listen"); !s.ok()) {
-    return s;
-  }
+  ParsedOptions parsed;
+  absl::StatusOr<service_kit::HostPort> listen =
+      service_kit::ParseHostPort(rsi.listen(), "rsi.listen");
+  if (!listen.ok()) return listen.status();
+  parsed.rsi_listen = *std::move(listen);
   if (rsi.cycle_s() != 0.004 && rsi.cycle_s() != 0.012) {
     return absl::InvalidArgumentError(
         absl::StrCat("rsi.cycle_s: ", rsi.cycle_s(),
@@ -80,7 +82,7 @@ absl::Status ValidateOptions(const MotionOptions& options) {
         std::pair{options.calibration_address(), "calibration_address"}}) {
     if (auto s = service_kit::CheckAddress(value, field); !s.ok()) return s;
   }
-  return absl::OkStatus();
+  return parsed;
 }
 
 namespace {
@@ -116,7 +118,8 @@ const char* ResultName(MoveResult r) {
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
-    const MotionOptions& options, service_kit::Metrics& metrics) {
+    const MotionOptions& options, const ParsedOptions& parsed,
+    service_kit::Metrics& metrics) {
   RsiJointControlOptions control_options;
   control_options.cycle_s = options.rsi().cycle_s();
   control_options.controller_max_late_packets =
@@ -127,11 +130,10 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   std::unique_ptr<MotionServiceImpl> service(
       new MotionServiceImpl(options, *std::move(control), metrics));
 
-  auto listen = service_kit::ParseHostPort(options.rsi().listen(), "rsi.listen");
-  if (!listen.ok()) return listen.status();
+  const service_kit::HostPort& listen = parsed.rsi_listen;
   drivers::rsi::RsiServerOptions rsi;
-  rsi.bind_host = listen->host;
-  rsi.port = listen->port;
+  rsi.bind_host = listen.host;
+  rsi.port = listen.port;
   rsi.cycle = absl::Seconds(options.rsi().cycle_s());
   rsi.reply_budget = absl::Seconds(options.rsi().reply_budget_s() > 0
                                        ? options.rsi().reply_budget_s()
@@ -152,7 +154,7 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   }
   service->server_ = *std::move(server);
   service->rsi_listen_address_ =
-      absl::StrCat(listen->host, ":", service->server_->port());
+      absl::StrCat(listen.host, ":", service->server_->port());
   if (!service->server_->realtime_error().empty()) {
     spdlog::warn("RSI: {}", service->server_->realtime_error());
   }
@@ -518,9 +520,10 @@ grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,
 }
 
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const MotionOptions& options, service_kit::ServiceHost& host) {
+    const MotionOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host) {
   absl::StatusOr<std::unique_ptr<MotionServiceImpl>> service =
-      MotionServiceImpl::Start(options, host.metrics());
+      MotionServiceImpl::Start(options, parsed, host.metrics());
   if (!service.ok()) return service.status();
   auto instance = std::make_unique<
       service_kit::OwningInstance<std::unique_ptr<MotionServiceImpl>>>(

@@ -22,6 +22,7 @@
 #include "absl/time/time.h"
 #include "libs/drivers/rsi/rsi_server.h"
 #include "libs/motion/rsi_joint_control.h"
+#include "libs/service_kit/config.h"
 #include "libs/service_kit/metrics.h"
 #include "libs/service_kit/service_host.h"
 #include "libs/service_kit/service_main.h"
@@ -33,15 +34,22 @@ namespace visforce::motion {
 // Built-in defaults: loopback addresses and the default ports of README.md.
 MotionOptions DefaultOptions();
 
-// Checked once at start-up; the message names the offending field.
-absl::Status ValidateOptions(const MotionOptions& options);
+// What start-up parses out of MotionOptions and the service keeps.
+struct ParsedOptions {
+  service_kit::HostPort rsi_listen;  // rsi.listen
+};
+
+// Checked once at start-up (the message names the offending field); returns
+// what it parsed, for Create, so nothing is parsed twice.
+absl::StatusOr<ParsedOptions> ValidateOptions(const MotionOptions& options);
 
 class MotionServiceImpl final : public visforce::v1::MotionService::Service {
  public:
-  // Binds rsi.listen and starts answering the controller. UNAVAILABLE if
-  // the port cannot be bound.
+  // Binds rsi.listen (`parsed`, from ValidateOptions(options)) and starts
+  // answering the controller. UNAVAILABLE if the port cannot be bound.
   static absl::StatusOr<std::unique_ptr<MotionServiceImpl>> Start(
-      const MotionOptions& options, service_kit::Metrics& metrics);
+      const MotionOptions& options, const ParsedOptions& parsed,
+      service_kit::Metrics& metrics);
   ~MotionServiceImpl() override;
 
   // Stops a running move, then the watchdog and the RSI server; idempotent.
@@ -109,9 +117,11 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   drivers::rsi::RsiServerCounters exported_;  // watchdog thread only
 };
 
-// Builds the service, starts RSI and registers it with `host`.
+// Builds the service, starts RSI and registers it with `host`; `parsed` is
+// what ValidateOptions returned for `options`.
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const MotionOptions& options, service_kit::ServiceHost& host);
+    const MotionOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host);
 
 }  // namespace visforce::motion
 

@@ -52,8 +52,9 @@ class MotionServiceTest : public ::testing::Test {
   void SetUp() override {
     MotionOptions options = DefaultOptions();
     options.mutable_rsi()->set_listen("127.0.0.1:0");
-    ASSERT_TRUE(ValidateOptions(options).ok());
-    auto instance = Create(options, host_);
+    absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+    ASSERT_TRUE(parsed.ok()) << parsed.status();
+    auto instance = Create(options, *parsed, host_);
     ASSERT_TRUE(instance.ok()) << instance.status();
     instance_ = *std::move(instance);
     ASSERT_TRUE(host_.Start("127.0.0.1:0", "127.0.0.1:0").ok());

@@ -3,7 +3,7 @@
 
 int main(int argc, char** argv) {
   return visforce::service_kit::RunServiceMain<
-      visforce::planning::PlanningOptions>(
+      visforce::planning::PlanningOptions, visforce::planning::ParsedOptions>(
       argc, argv, "planning", visforce::planning::DefaultOptions(),
       visforce::planning::ValidateOptions, visforce::planning::Create);
 }

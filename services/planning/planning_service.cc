@@ -144,7 +144,7 @@ PlanningOptions DefaultOptions() {
   return options;
 }
 
-absl::Status ValidateOptions(const PlanningOptions& options) {
+absl::StatusOr<ParsedOptions> ValidateOptions(const PlanningOptions& options) {
   if (absl::Status s = service_kit::CheckAddress(options.calibration_address(),
                                                  "calibration_address");
       !s.ok()) {
@@ -165,32 +165,27 @@ absl::Status ValidateOptions(const PlanningOptions& options) {
     return absl::InvalidArgumentError(absl::StrCat(
         "joint_acceleration_per_speed: ", accel, " is outside (0, 100] 1/s"));
   }
+  ParsedOptions parsed;
   if (options.has_x_flange_tool()) {
     auto X = geometry::FromProto(options.x_flange_tool(), "X_flange_tool",
                                  "flange", "tool");
     if (!X.ok()) return X.status();
+    parsed.X_flange_tool = *X;
   }
-  return absl::OkStatus();
+  return parsed;
 }
 
 absl::StatusOr<std::unique_ptr<PlanningServiceImpl>>
 PlanningServiceImpl::Create(const PlanningOptions& options,
+                            const ParsedOptions& parsed,
                             std::shared_ptr<HandEyeSource> hand_eye) {
-  if (absl::Status s = ValidateOptions(options); !s.ok()) return s;
   if (hand_eye == nullptr) {
     return absl::InvalidArgumentError("PlanningServiceImpl: no HandEyeSource");
-  }
-  Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();
-  if (options.has_x_flange_tool()) {
-    auto X = geometry::FromProto(options.x_flange_tool(), "X_flange_tool",
-                                 "flange", "tool");
-    if (!X.ok()) return X.status();
-    X_flange_tool = *X;
   }
   auto kinematics = kinematics::Kr210Kinematics::Create();
   if (!kinematics.ok()) return kinematics.status();
   return std::unique_ptr<PlanningServiceImpl>(new PlanningServiceImpl(
-      options, std::move(hand_eye), *kinematics, X_flange_tool));
+      options, std::move(hand_eye), *kinematics, parsed.X_flange_tool));
 }
 
 PlanningServiceImpl::PlanningServiceImpl(
@@ -464,11 +459,13 @@ absl::StatusOr<v1::ApproachPlan> PlanningServiceImpl::DoPlanApproach(
 }
 
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const PlanningOptions& options, service_kit::ServiceHost& host) {
+    const PlanningOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host) {
   auto source = std::make_shared<CalibrationServiceHandEyeSource>(
       options.calibration_address(),
       absl::Seconds(options.calibration_timeout_s()));
-  auto service = PlanningServiceImpl::Create(options, std::move(source));
+  auto service =
+      PlanningServiceImpl::Create(options, parsed, std::move(source));
   if (!service.ok()) return service.status();
   auto instance = std::make_unique<
       service_kit::OwningInstance<std::unique_ptr<PlanningServiceImpl>>>(

@@ -21,8 +21,14 @@ namespace visforce::planning {
 // 2.5 x max speed per second.
 PlanningOptions DefaultOptions();
 
-// Checked once at start-up; the message names the offending field.
-absl::Status ValidateOptions(const PlanningOptions& options);
+// What start-up parses out of PlanningOptions and the service keeps.
+struct ParsedOptions {
+  Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();  // unset
+};
+
+// Checked once at start-up (the message names the offending field); returns
+// what it parsed, for Create, so nothing is parsed twice.
+absl::StatusOr<ParsedOptions> ValidateOptions(const PlanningOptions& options);
 
 // The PlanningService handlers: convert the request (field-named
 // INVALID_ARGUMENT on bad input), call libs/registration, libs/kinematics
@@ -39,9 +45,11 @@ absl::Status ValidateOptions(const PlanningOptions& options);
 class PlanningServiceImpl final
     : public visforce::v1::PlanningService::Service {
  public:
-  // InvalidArgument if the options do not pass ValidateOptions.
+  // `options` have passed ValidateOptions, which returned `parsed`.
+  // InvalidArgument without a HandEyeSource.
   static absl::StatusOr<std::unique_ptr<PlanningServiceImpl>> Create(
-      const PlanningOptions& options, std::shared_ptr<HandEyeSource> hand_eye);
+      const PlanningOptions& options, const ParsedOptions& parsed,
+      std::shared_ptr<HandEyeSource> hand_eye);
 
   grpc::Status RegisterPointSets(
       grpc::ServerContext* context,
@@ -75,9 +83,11 @@ class PlanningServiceImpl final
 };
 
 // Builds the service with a CalibrationServiceHandEyeSource on
-// options.calibration_address and registers it with `host`.
+// options.calibration_address and registers it with `host`; `parsed` is what
+// ValidateOptions returned for `options`.
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const PlanningOptions& options, service_kit::ServiceHost& host);
+    const PlanningOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host);
 
 }  // namespace visforce::planning
 

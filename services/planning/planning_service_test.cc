@@ -201,7 +201,10 @@ class PlanningServer {
  public:
   PlanningServer(const PlanningOptions& options,
                  std::shared_ptr<HandEyeSource> source) {
-    auto service = PlanningServiceImpl::Create(options, std::move(source));
+    absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+    EXPECT_TRUE(parsed.ok()) << parsed.status();
+    auto service =
+        PlanningServiceImpl::Create(options, *parsed, std::move(source));
     EXPECT_TRUE(service.ok()) << service.status();
     service_ = std::move(*service);
     host_.AddService(service_.get(), v1::PlanningService::service_full_name());
@@ -850,7 +853,9 @@ TEST(PlanningCreateTest, UnreachableCalibrationIsUnavailableNamingTheAddress) {
   PlanningOptions options = TestOptions();
   options.set_calibration_address(refusing.address());
   service_kit::ServiceHost host("planning");
-  auto instance = Create(options, host);
+  absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  auto instance = Create(options, *parsed, host);
   ASSERT_TRUE(instance.ok()) << instance.status();
   ASSERT_TRUE(host.Start("127.0.0.1:0", "127.0.0.1:0").ok());
   auto stub = v1::PlanningService::NewStub(service_kit::CreateClientChannel(
@@ -873,28 +878,37 @@ TEST(PlanningCreateTest, UnreachableCalibrationIsUnavailableNamingTheAddress) {
   host.Shutdown(absl::Seconds(1));
 }
 
+TEST(PlanningOptionsTest, ValidateReturnsTheParsedTool) {
+  absl::StatusOr<ParsedOptions> parsed = ValidateOptions(TestOptions());
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  EXPECT_TRUE(parsed->X_flange_tool.isApprox(GripperTool(), 1e-12));
+  parsed = ValidateOptions(DefaultOptions());  // X_flange_tool unset
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  EXPECT_TRUE(parsed->X_flange_tool.isApprox(Eigen::Isometry3d::Identity()));
+}
+
 TEST(PlanningOptionsTest, ValidateNamesTheField) {
   EXPECT_TRUE(ValidateOptions(DefaultOptions()).ok());
   PlanningOptions o = DefaultOptions();
   o.set_calibration_timeout_s(0);
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("calibration_timeout_s"));
   o = DefaultOptions();
   o.set_trajectory_sample_period_s(1e-5);
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("trajectory_sample_period_s"));
   o = DefaultOptions();
   o.set_joint_acceleration_per_speed(-1);
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("joint_acceleration_per_speed"));
   o = DefaultOptions();
   *o.mutable_x_flange_tool() = geometry::ToProto(GripperTool(), "base", "tool");
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("X_flange_tool.parent_frame is \"base\", expected "
                         "\"flange\""));
   o = DefaultOptions();
   o.set_calibration_address("nowhere");
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("calibration_address"));
 }
 
