@@ -39,10 +39,17 @@ void RdtClient::Stop() {
 absl::Status RdtClient::SendCommand(RdtCommand command) {
   const std::array<uint8_t, kRequestBytes> req =
       EncodeRequest(RdtRequest{command, 0});
+  if (command == RdtCommand::kStartRealtime) {
+    // Counted before it leaves, so the count is never behind what the
+    // sensor has received.
+    absl::MutexLock lock(&mu_);
+    ++counters_.start_requests;
+  }
   absl::Status s = socket_.SendTo(req, options_.sensor);
-  absl::MutexLock lock(&mu_);
-  if (command == RdtCommand::kStartRealtime) ++counters_.start_requests;
-  if (!s.ok()) counters_.last_error = std::string(s.message());
+  if (!s.ok()) {
+    absl::MutexLock lock(&mu_);
+    counters_.last_error = std::string(s.message());
+  }
   return s;
 }
 
