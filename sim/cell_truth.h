@@ -4,18 +4,15 @@
 #ifndef VISFORCE_SIM_CELL_TRUTH_H_
 #define VISFORCE_SIM_CELL_TRUTH_H_
 
-#include <array>
 #include <string>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
 #include "absl/status/statusor.h"
-#include "libs/geometry/proto_conversions.h"
+#include "libs/geometry/spatial.h"
 
 namespace visforce::sim {
-
-using JointArray = std::array<double, 6>;
 
 class CellTruth {
  public:

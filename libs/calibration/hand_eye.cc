@@ -16,11 +16,14 @@
 #include "ceres/rotation.h"
 #include "libs/geometry/average.h"
 #include "libs/geometry/rotation.h"
+#include "libs/geometry/statistics.h"
+#include "libs/geometry/transform.h"
 
 namespace visforce::calibration {
 namespace {
 
 using geometry::LogSO3;
+using geometry::Median;
 using geometry::ProjectToSO3;
 using geometry::Skew;
 
@@ -31,15 +34,12 @@ constexpr double kMaxPairRotationRad = 170.0 / kRadToDeg;
 
 // ---------------------------------------------------------------- checks --
 
+// geometry::CheckTransform, and a translation a cell can span.
 absl::Status CheckTransformInput(const Eigen::Isometry3d& X,
                                  const std::string& what, double tolerance) {
-  if (absl::Status s = geometry::CheckRotation(X.linear(), what, tolerance);
+  if (absl::Status s = geometry::CheckTransform(X, what, tolerance);
       !s.ok()) {
     return s;
-  }
-  if (!X.translation().allFinite()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("%s: translation has non-finite entries", what));
   }
   if (X.translation().norm() > kMaxHandEyeTranslationM) {
     return absl::InvalidArgumentError(absl::StrFormat(
@@ -341,17 +341,6 @@ absl::StatusOr<std::vector<Matrix6d>> SqrtInformation(
     out[i] = llt.matrixL().solve(Matrix6d::Identity());
   }
   return out;
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  double m = v[mid];
-  if (v.size() % 2 == 0) {
-    m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
-  }
-  return m;
 }
 
 // Degrees of freedom of a fit of A and C (12 parameters) to m of n samples:
@@ -889,13 +878,13 @@ absl::StatusOr<HandEyeResult> RefineHandEye(
     const Eigen::Isometry3d& X_tool_eebody_initial,
     const HandEyeOptions& options) {
   if (absl::Status s = ValidateInputs(samples, options); !s.ok()) return s;
-  if (absl::Status s = CheckTransformInput(X_world_base_initial,
-                                           "initial X_world_base", 1e-6);
+  if (absl::Status s = geometry::CheckTransform(X_world_base_initial,
+                                                "initial X_world_base");
       !s.ok()) {
     return s;
   }
-  if (absl::Status s = CheckTransformInput(X_tool_eebody_initial,
-                                           "initial X_tool_eebody", 1e-6);
+  if (absl::Status s = geometry::CheckTransform(X_tool_eebody_initial,
+                                                "initial X_tool_eebody");
       !s.ok()) {
     return s;
   }
@@ -1058,7 +1047,7 @@ absl::StatusOr<HandEyeResult> SolveHandEye(
     }
     std::vector<double> d;
     for (const HandEyeSampleResidual& s : r->samples) d.push_back(s.normalized);
-    const double score = Median(d);
+    const double score = geometry::Median(d);
     if (!best.has_value() || score < best_score) {
       best = *std::move(r);
       best_score = score;

@@ -16,7 +16,9 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
 
 #include <google/protobuf/message.h>
 
@@ -32,6 +34,21 @@ namespace visforce::service_kit {
 class ServiceInstance {
  public:
   virtual ~ServiceInstance() = default;
+};
+
+// The ServiceInstance of a service that is one object (or one owning
+// pointer): `service`, built from the constructor's arguments, lives until
+// the server has stopped. What every service's `create` returns:
+//   auto instance =
+//       std::make_unique<OwningInstance<FooServiceImpl>>(options, metrics);
+//   host.AddService(&instance->service, ...);
+template <typename Service>
+class OwningInstance : public ServiceInstance {
+ public:
+  template <typename... Args>
+  explicit OwningInstance(Args&&... args)
+      : service(std::forward<Args>(args)...) {}
+  Service service;
 };
 
 struct ServiceMainSpec {
@@ -72,6 +89,30 @@ int RunServiceMain(
   spec.validate = [&]() { return validate(options); };
   spec.create = [&](ServiceHost& host) { return create(options, host); };
   return RunServiceMain(argc, argv, spec);
+}
+
+// Typed convenience for a service whose check parses options it keeps (an
+// address, a transform): `validate` returns what it parsed and `create` gets
+// it, so each such option is parsed once, at start-up.
+template <typename Options, typename Parsed>
+int RunServiceMain(
+    int argc, char** argv, const std::string& name, Options defaults,
+    std::function<absl::StatusOr<Parsed>(const Options&)> validate,
+    std::function<absl::StatusOr<std::unique_ptr<ServiceInstance>>(
+        const Options&, const Parsed&, ServiceHost&)>
+        create) {
+  std::optional<Parsed> parsed;
+  return RunServiceMain<Options>(
+      argc, argv, name, std::move(defaults),
+      [&](const Options& options) -> absl::Status {
+        absl::StatusOr<Parsed> p = validate(options);
+        if (!p.ok()) return p.status();
+        parsed = *std::move(p);
+        return absl::OkStatus();
+      },
+      [&](const Options& options, ServiceHost& host) {
+        return create(options, *parsed, host);
+      });
 }
 
 }  // namespace visforce::service_kit

@@ -23,6 +23,7 @@
 #include "libs/geometry/proto_conversions.h"
 #include "libs/kinematics/kr210.h"
 #include "libs/service_kit/client/http_get.h"
+#include "libs/service_kit/grpc_client_env.h"
 
 namespace visforce::calibration {
 namespace {
@@ -188,14 +189,14 @@ class TestServer {
     host_ = std::make_unique<service_kit::ServiceHost>("calibration");
     CalibrationOptions options = DefaultOptions();
     options.set_database_path(db_path_);
-    ASSERT_TRUE(ValidateOptions(options).ok());
-    auto instance = Create(options, *host_);
+    absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+    ASSERT_TRUE(parsed.ok()) << parsed.status();
+    auto instance = Create(options, *parsed, *host_);
     ASSERT_TRUE(instance.ok()) << instance.status();
     instance_ = *std::move(instance);
     ASSERT_TRUE(host_->Start("127.0.0.1:0", "127.0.0.1:0").ok());
-    stub_ = v1::CalibrationService::NewStub(
-        grpc::CreateChannel(absl::StrCat("127.0.0.1:", host_->port()),
-                            grpc::InsecureChannelCredentials()));
+    stub_ = v1::CalibrationService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host_->port())));
   }
   // (ServiceHost's shutdown takes about 2 s: servers are shared where the
   // tests allow it.)
@@ -375,7 +376,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
     EXPECT_LT(TranslationError(first, NominalToolPose()), 1e-12);
     EXPECT_LT(RotationError(first, NominalToolPose()), 1e-9);
 
-    kinematics::Joints previous = kinematics::HomeJoints();
+    geometry::Joints previous = kinematics::HomeJoints();
     double max_tilt = 0, max_shift = 0;
     for (int i = 0; i < response.x_base_tool_size(); ++i) {
       const Eigen::Isometry3d X = FromPose(response.x_base_tool(i));
@@ -384,7 +385,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
       max_tilt = std::max(max_tilt, RotationError(X, NominalToolPose()));
       max_shift = std::max(max_shift, TranslationError(X, NominalToolPose()));
       ASSERT_EQ(response.joints(i).positions_size(), 6);
-      kinematics::Joints q;
+      geometry::Joints q;
       for (int j = 0; j < 6; ++j) q[j] = response.joints(i).positions(j);
       EXPECT_TRUE(kinematics->CheckJointLimits(q).ok()) << "pose " << i;
       // The joints reach the pose ...
@@ -398,7 +399,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
       auto all = kinematics->Inverse(X, ik);
       ASSERT_TRUE(all.ok());
       double best = 1e9;
-      for (const kinematics::Joints& c : all->solutions) {
+      for (const geometry::Joints& c : all->solutions) {
         best = std::min(best, kinematics::WeightedJointDistance(c, previous));
       }
       EXPECT_NEAR(kinematics::WeightedJointDistance(q, previous), best, 1e-9)
@@ -1349,7 +1350,7 @@ TEST(CalibrationStartupTest, UnusableDatabaseFailsCreateNamingThePath) {
   service_kit::ServiceHost host("calibration");
   CalibrationOptions options = DefaultOptions();
   options.set_database_path(garbage);
-  auto instance = Create(options, host);
+  auto instance = Create(options, ParsedOptions{}, host);
   ASSERT_FALSE(instance.ok());
   EXPECT_EQ(instance.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(std::string(instance.status().message()), HasSubstr(garbage));
@@ -1357,19 +1358,28 @@ TEST(CalibrationStartupTest, UnusableDatabaseFailsCreateNamingThePath) {
 
   options.set_database_path(
       absl::StrCat(::testing::TempDir(), "/missing_dir_", getpid(), "/c.db"));
-  instance = Create(options, host);
+  instance = Create(options, ParsedOptions{}, host);
   ASSERT_FALSE(instance.ok());
   EXPECT_EQ(instance.status().code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(std::string(instance.status().message()),
               HasSubstr(options.database_path()));
 
   options.set_database_path("");
-  EXPECT_THAT(std::string(ValidateOptions(options).message()),
+  EXPECT_THAT(std::string(ValidateOptions(options).status().message()),
               HasSubstr("database_path: empty"));
   options.set_database_path("x.db");
   options.mutable_x_flange_tool()->set_parent_frame("base");
-  EXPECT_THAT(std::string(ValidateOptions(options).message()),
+  EXPECT_THAT(std::string(ValidateOptions(options).status().message()),
               HasSubstr("X_flange_tool.parent_frame"));
+
+  // A good tool comes back parsed, for Create.
+  Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();
+  X_flange_tool.translation() = Eigen::Vector3d(0.02, 0, 0.31);
+  *options.mutable_x_flange_tool() =
+      geometry::ToProto(X_flange_tool, "flange", "tool");
+  absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  EXPECT_TRUE(parsed->X_flange_tool.isApprox(X_flange_tool, 1e-12));
 }
 
 }  // namespace

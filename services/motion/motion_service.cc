@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "spdlog/spdlog.h"
+#include "libs/drivers/rsi/kuka_frame.h"
 #include "libs/geometry/kuka.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/geometry/transform.h"
@@ -36,11 +37,13 @@ MotionOptions DefaultOptions() {
   return options;
 }
 
-absl::Status ValidateOptions(const MotionOptions& options) {
+absl::StatusOr<ParsedOptions> ValidateOptions(const MotionOptions& options) {
   const auto& rsi = options.rsi();
-  if (auto s = service_kit::CheckAddress(rsi.listen(), "rsi.listen"); !s.ok()) {
-    return s;
-  }
+  ParsedOptions parsed;
+  absl::StatusOr<service_kit::HostPort> listen =
+      service_kit::ParseHostPort(rsi.listen(), "rsi.listen");
+  if (!listen.ok()) return listen.status();
+  parsed.rsi_listen = *std::move(listen);
   if (rsi.cycle_s() != 0.004 && rsi.cycle_s() != 0.012) {
     return absl::InvalidArgumentError(
         absl::StrCat("rsi.cycle_s: ", rsi.cycle_s(),
@@ -79,14 +82,10 @@ absl::Status ValidateOptions(const MotionOptions& options) {
         std::pair{options.calibration_address(), "calibration_address"}}) {
     if (auto s = service_kit::CheckAddress(value, field); !s.ok()) return s;
   }
-  return absl::OkStatus();
+  return parsed;
 }
 
 namespace {
-
-geometry::KukaFrame ToKukaFrame(const drivers::rsi::CartesianPose& p) {
-  return geometry::KukaFrame{p.x, p.y, p.z, p.a, p.b, p.c};
-}
 
 v1::MotionMode ToProto(ControlMode mode, bool connected) {
   if (!connected) return v1::MOTION_MODE_DISCONNECTED;
@@ -119,7 +118,8 @@ const char* ResultName(MoveResult r) {
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
-    const MotionOptions& options, service_kit::Metrics& metrics) {
+    const MotionOptions& options, const ParsedOptions& parsed,
+    service_kit::Metrics& metrics) {
   RsiJointControlOptions control_options;
   control_options.cycle_s = options.rsi().cycle_s();
   control_options.controller_max_late_packets =
@@ -130,11 +130,10 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   std::unique_ptr<MotionServiceImpl> service(
       new MotionServiceImpl(options, *std::move(control), metrics));
 
-  auto listen = service_kit::ParseHostPort(options.rsi().listen(), "rsi.listen");
-  if (!listen.ok()) return listen.status();
+  const service_kit::HostPort& listen = parsed.rsi_listen;
   drivers::rsi::RsiServerOptions rsi;
-  rsi.bind_host = listen->host;
-  rsi.port = listen->port;
+  rsi.bind_host = listen.host;
+  rsi.port = listen.port;
   rsi.cycle = absl::Seconds(options.rsi().cycle_s());
   rsi.reply_budget = absl::Seconds(options.rsi().reply_budget_s() > 0
                                        ? options.rsi().reply_budget_s()
@@ -155,7 +154,7 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   }
   service->server_ = *std::move(server);
   service->rsi_listen_address_ =
-      absl::StrCat(listen->host, ":", service->server_->port());
+      absl::StrCat(listen.host, ":", service->server_->port());
   if (!service->server_->realtime_error().empty()) {
     spdlog::warn("RSI: {}", service->server_->realtime_error());
   }
@@ -336,15 +335,15 @@ v1::RobotState MotionServiceImpl::StateLocked(
     *out.mutable_time() = service_kit::ToSampleTime(last_receive_s_, t.ipoc);
   }
   if (pose_.has_value()) {
-    const geometry::KukaFrame k = ToKukaFrame(*pose_);
+    const geometry::KukaFrame k = drivers::rsi::ToKukaFrame(*pose_);
     const Eigen::Isometry3d X_base_tool = geometry::TransformFromKuka(k);
     *out.mutable_x_base_tool() = geometry::ToProto(X_base_tool, "base", "tool");
     *out.mutable_kuka() = geometry::ToProto(k);
     if (previous_pose_.has_value() && pose_ipoc_ > previous_pose_ipoc_) {
       // Body twist over the last IPOC step (IPOC counts milliseconds).
       const double dt = static_cast<double>(pose_ipoc_ - previous_pose_ipoc_) * 1e-3;
-      const Eigen::Isometry3d X_prev =
-          geometry::TransformFromKuka(ToKukaFrame(*previous_pose_));
+      const Eigen::Isometry3d X_prev = geometry::TransformFromKuka(
+          drivers::rsi::ToKukaFrame(*previous_pose_));
       const Eigen::Matrix<double, 6, 1> xi =
           geometry::LogSE3(X_prev.inverse() * X_base_tool) / dt;
       geometry::Twist V;
@@ -425,22 +424,26 @@ grpc::Status MotionServiceImpl::StreamState(
 grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
                                            const v1::MoveJointsRequest* request,
                                            v1::MoveResult* response) {
-  absl::StatusOr<geometry::JointArray> target =
-      geometry::FromProto(request->target(), "target");
-  if (!target.ok()) return service_kit::ToGrpcStatus(target.status());
+  return service_kit::ToGrpcStatus(DoMoveJoints(*request, context, response));
+}
+
+absl::Status MotionServiceImpl::DoMoveJoints(
+    const v1::MoveJointsRequest& request, grpc::ServerContext* context,
+    v1::MoveResult* response) {
+  absl::StatusOr<geometry::Joints> target =
+      geometry::FromProto(request.target(), "target");
+  if (!target.ok()) return target.status();
   const double fraction =
-      request->speed_fraction() == 0 ? 0.1 : request->speed_fraction();
+      request.speed_fraction() == 0 ? 0.1 : request.speed_fraction();
   uint64_t id = 0;
   {
     absl::MutexLock lock(&mu_);
     if (stop_) {
-      return grpc::Status(grpc::StatusCode::UNAVAILABLE,
-                          "visforce-motion is shutting down");
+      return absl::UnavailableError("visforce-motion is shutting down");
     }
     const double now = service_kit::MonotonicSeconds();
     if (!ConnectedLocked(now)) {
-      return grpc::Status(
-          grpc::StatusCode::FAILED_PRECONDITION,
+      return absl::FailedPreconditionError(
           control_.status().telegrams == 0
               ? absl::StrCat("RSI is not connected: no telegram from the "
                              "controller yet on rsi.listen ",
@@ -450,11 +453,10 @@ grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
               : absl::StrFormat("RSI is not connected: the last telegram "
                                 "(IPOC %d) came %.1f s ago; restart the RSI "
                                 "program on the controller",
-                                control_.status().ipoc,
-                                now - last_receive_s_));
+                                control_.status().ipoc, now - last_receive_s_));
     }
     absl::StatusOr<uint64_t> started = control_.MoveJoints(*target, fraction);
-    if (!started.ok()) return service_kit::ToGrpcStatus(started.status());
+    if (!started.ok()) return started.status();
     id = *started;
   }
   const double start = service_kit::MonotonicSeconds();
@@ -486,16 +488,12 @@ grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
       .Increment();
   *response->mutable_final_state() = State();
   response->set_duration_s(service_kit::MonotonicSeconds() - start);
-  if (move.result == MoveResult::kDone) {
-    return grpc::Status::OK;
-  }
-  return grpc::Status(
-      grpc::StatusCode::ABORTED,
-      absl::StrFormat("MoveJoints %d to %s did not complete: %s (after %.3f s "
-                      "of %.3f s planned)",
-                      id, JointsToString(move.target), move.message,
-                      static_cast<double>(move.cycles) * cycle_s_,
-                      move.planned_duration_s));
+  if (move.result == MoveResult::kDone) return absl::OkStatus();
+  return absl::AbortedError(absl::StrFormat(
+      "MoveJoints %d to %s did not complete: %s (after %.3f s "
+      "of %.3f s planned)",
+      id, JointsToString(move.target), move.message,
+      static_cast<double>(move.cycles) * cycle_s_, move.planned_duration_s));
 }
 
 grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,
@@ -521,23 +519,15 @@ grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,
   return grpc::Status::OK;
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  explicit Instance(std::unique_ptr<MotionServiceImpl> s)
-      : service(std::move(s)) {}
-  std::unique_ptr<MotionServiceImpl> service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const MotionOptions& options, service_kit::ServiceHost& host) {
+    const MotionOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host) {
   absl::StatusOr<std::unique_ptr<MotionServiceImpl>> service =
-      MotionServiceImpl::Start(options, host.metrics());
+      MotionServiceImpl::Start(options, parsed, host.metrics());
   if (!service.ok()) return service.status();
-  auto instance = std::make_unique<Instance>(*std::move(service));
+  auto instance = std::make_unique<
+      service_kit::OwningInstance<std::unique_ptr<MotionServiceImpl>>>(
+      *std::move(service));
   const std::string name = visforce::v1::MotionService::service_full_name();
   std::map<std::string, std::string> unimplemented;
   for (const auto& [method, why] :
