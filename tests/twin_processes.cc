@@ -1,7 +1,5 @@
 #include "tests/twin_processes.h"
 
-#include <grpcpp/create_channel.h>
-#include <grpcpp/security/credentials.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <signal.h>
@@ -14,6 +12,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "libs/service_kit/client/http_get.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "visforce/v1/tracking.grpc.pb.h"
 
 namespace visforce::testing {
@@ -63,8 +62,7 @@ Running StartService(const std::string& name, const std::string& config) {
                          << r.process->Stderr();
   if (!line.ok()) return r;
   r.endpoints = ParseServingLine(*line);
-  r.channel = grpc::CreateChannel(r.endpoints.grpc,
-                                  grpc::InsecureChannelCredentials());
+  r.channel = service_kit::CreateClientChannel(r.endpoints.grpc);
   return r;
 }
 

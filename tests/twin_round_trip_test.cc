@@ -17,6 +17,7 @@
 #include "absl/strings/str_replace.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/client/http_get.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "tests/subprocess.h"
 #include "tests/twin_processes.h"
 #include "visforce/v1/cellsim.grpc.pb.h"

@@ -1,4 +1,5 @@
-// proto <-> Eigen, in one place for the geometry domain (DESIGN.md §5).
+// proto <-> Eigen, in one place for the geometry domain
+// (docs/ARCHITECTURE.md §4).
 //
 // FromProto functions check what a request can get wrong: non-finite
 // values, a quaternion that is not unit (or unset), frames that are not the
@@ -7,7 +8,6 @@
 #ifndef VISFORCE_LIBS_GEOMETRY_PROTO_CONVERSIONS_H_
 #define VISFORCE_LIBS_GEOMETRY_PROTO_CONVERSIONS_H_
 
-#include <array>
 #include <string>
 
 #include <Eigen/Core>
@@ -16,6 +16,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "libs/geometry/kuka.h"
+#include "libs/geometry/spatial.h"
 #include "visforce/v1/common.pb.h"
 
 namespace visforce::geometry {
@@ -49,18 +50,10 @@ absl::StatusOr<Eigen::Isometry3d> FromProto(
     absl::string_view expected_parent = "",
     absl::string_view expected_child = "");
 
-struct Wrench {
-  Eigen::Vector3d force = Eigen::Vector3d::Zero();   // N
-  Eigen::Vector3d torque = Eigen::Vector3d::Zero();  // N·m
-};
 v1::Wrench ToProto(const Wrench& w, absl::string_view frame);
 absl::StatusOr<Wrench> FromProto(const v1::Wrench& w, absl::string_view field,
                                  absl::string_view expected_frame = "");
 
-struct Twist {
-  Eigen::Vector3d linear = Eigen::Vector3d::Zero();   // m/s
-  Eigen::Vector3d angular = Eigen::Vector3d::Zero();  // rad/s
-};
 v1::Twist ToProto(const Twist& t, absl::string_view frame);
 absl::StatusOr<Twist> FromProto(const v1::Twist& t, absl::string_view field,
                                 absl::string_view expected_frame = "");
@@ -69,11 +62,10 @@ v1::KukaFrame ToProto(const KukaFrame& k);
 absl::StatusOr<KukaFrame> FromProto(const v1::KukaFrame& k,
                                     absl::string_view field);
 
-using JointArray = std::array<double, 6>;
-v1::JointPositions ToProto(const JointArray& q);
+v1::JointPositions ToProto(const Joints& q);
 // Exactly 6 finite values.
-absl::StatusOr<JointArray> FromProto(const v1::JointPositions& q,
-                                     absl::string_view field);
+absl::StatusOr<Joints> FromProto(const v1::JointPositions& q,
+                                 absl::string_view field);
 
 }  // namespace visforce::geometry
 

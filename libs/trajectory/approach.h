@@ -1,7 +1,8 @@
-// The approach to a pin-contact target (DESIGN.md §1 step 5): a stand-off
-// pose on the insertion axis before the target, the joint solutions of the
-// current, stand-off and contact poses, and a joint trajectory from the
-// current joints to the stand-off within the KR210 limits.
+// The approach to a pin-contact target (docs/ARCHITECTURE.md §1 step 5): a
+// stand-off pose on the insertion axis before the target, the joint
+// solutions of the current, stand-off and contact poses, and a joint
+// trajectory from the current joints to the stand-off within the KR210
+// limits.
 //
 // The stand-off is the target moved back along the insertion axis, which is
 // given in the tool frame (so the tool keeps the target orientation):
@@ -55,7 +56,7 @@ struct ApproachWaypoint {
   std::string name;  // "current", "standoff", "contact"
   Eigen::Isometry3d X_base_tool = Eigen::Isometry3d::Identity();
   geometry::KukaFrame kuka;  // X_base_tool as X Y Z (m) A B C (rad)
-  kinematics::Joints joints{};
+  geometry::Joints joints{};
 };
 
 struct ApproachPlan {
@@ -77,7 +78,7 @@ struct ApproachPlan {
 //    out of reach or the stand-off → contact line cannot be followed.
 absl::StatusOr<ApproachPlan> PlanApproach(
     const kinematics::Kr210Kinematics& kinematics,
-    const kinematics::Joints& current_joints,
+    const geometry::Joints& current_joints,
     const std::optional<Eigen::Isometry3d>& X_base_tool_current,
     const Eigen::Isometry3d& X_base_tool_target,
     const ApproachOptions& options = {});

@@ -36,13 +36,6 @@ constexpr double kDefaultMaxRotationErrorRad = 0.2 * kDeg;
 constexpr double kDefaultPoseRotationRad = 20 * kDeg;
 constexpr double kDefaultPoseTranslationM = 0.1;
 
-absl::StatusOr<Eigen::Isometry3d> FlangeToolFromOptions(
-    const CalibrationOptions& options) {
-  if (!options.has_x_flange_tool()) return Eigen::Isometry3d::Identity();
-  return geometry::FromProto(options.x_flange_tool(), "X_flange_tool", "flange",
-                             "tool");
-}
-
 absl::Status WithField(const absl::Status& status, absl::string_view field) {
   return absl::Status(status.code(),
                       absl::StrCat(field, ": ", status.message()));
@@ -197,6 +190,19 @@ void FillHandEyeResponse(const HandEyeResult& r,
     if (!outlier) cost += 0.5 * s.normalized * s.normalized;
   }
   v1::HandEyeDiagnostics& d = *response.mutable_diagnostics();
+  d.set_noise_scale(r.diagnostics.noise_scale);
+  d.set_degrees_of_freedom(r.diagnostics.degrees_of_freedom);
+  switch (r.diagnostics.noise_model_fit) {
+    case HandEyeDiagnostics::NoiseModelFit::kConsistent:
+      d.set_noise_model_fit(v1::NOISE_MODEL_FIT_CONSISTENT);
+      break;
+    case HandEyeDiagnostics::NoiseModelFit::kTooOptimistic:
+      d.set_noise_model_fit(v1::NOISE_MODEL_FIT_TOO_OPTIMISTIC);
+      break;
+    case HandEyeDiagnostics::NoiseModelFit::kTooPessimistic:
+      d.set_noise_model_fit(v1::NOISE_MODEL_FIT_TOO_PESSIMISTIC);
+      break;
+  }
   d.set_usable_pairs(r.diagnostics.num_pairs_used);
   d.set_rotation_axis_spread(r.diagnostics.axis_singular_values(2));
   d.set_smallest_rotation_rad(r.diagnostics.min_pair_rotation_rad);
@@ -257,12 +263,20 @@ absl::StatusOr<PivotOptions> PivotOptionsFromProto(
 
 }  // namespace
 
-absl::Status ValidateOptions(const CalibrationOptions& options) {
+absl::StatusOr<ParsedOptions> ValidateOptions(
+    const CalibrationOptions& options) {
   if (options.database_path().empty()) {
     return absl::InvalidArgumentError(
         "database_path: empty; name the SQLite file of the calibration store");
   }
-  return FlangeToolFromOptions(options).status();
+  ParsedOptions parsed;
+  if (options.has_x_flange_tool()) {
+    absl::StatusOr<Eigen::Isometry3d> X = geometry::FromProto(
+        options.x_flange_tool(), "X_flange_tool", "flange", "tool");
+    if (!X.ok()) return X.status();
+    parsed.X_flange_tool = *X;
+  }
+  return parsed;
 }
 
 CalibrationServiceImpl::CalibrationServiceImpl(
@@ -305,17 +319,20 @@ void CalibrationServiceImpl::UpdateRecordGauges() {
 // ------------------------------------------------------------ handlers --
 
 grpc::Status CalibrationServiceImpl::SolveHandEye(
-    grpc::ServerContext*, const v1::SolveHandEyeRequest* request,
+    grpc::ServerContext* context, const v1::SolveHandEyeRequest* request,
     v1::SolveHandEyeResponse* response) {
-  const absl::Status status = DoSolveHandEye(*request, *response);
+  const absl::Status status = DoSolveHandEye(
+      *request, service_kit::InterruptOf(*context, "SolveHandEye"), *response);
   CountSolve("hand_eye", HandEyeMethodLabel(request->method()), status);
   return service_kit::ToGrpcStatus(status);
 }
 
 absl::Status CalibrationServiceImpl::DoSolveHandEye(
     const v1::SolveHandEyeRequest& request,
+    std::function<absl::Status()> check_interrupt,
     v1::SolveHandEyeResponse& response) {
   HandEyeOptions options;
+  options.check_interrupt = std::move(check_interrupt);
   absl::StatusOr<HandEyeMethod> method =
       HandEyeMethodFromProto(request.method());
   if (!method.ok()) return method.status();
@@ -397,6 +414,13 @@ absl::Status CalibrationServiceImpl::DoSolvePivot(
   result.set_rotation_range_rad(r->rotation_range_rad);
   for (double e : r->sample_error_m) response.add_sample_error_m(e);
   response.set_condition_number(r->condition_number);
+  *response.mutable_residual_covariance() =
+      geometry::ToProto(r->residual_covariance_world);
+  response.set_residual_sigma_m(r->residual_sigma_m);
+  *response.mutable_tip_covariance() =
+      geometry::ToProto(r->tip_covariance_probebody);
+  *response.mutable_pivot_covariance() =
+      geometry::ToProto(r->pivot_covariance_world);
 
   if (request.store()) {
     v1::CalibrationRecord record;
@@ -594,10 +618,10 @@ absl::Status CalibrationServiceImpl::DoGenerateHandEyePoses(
       GenerateCalibrationPoses(*nominal, options, reachable);
   if (!poses.ok()) return poses.status();
 
-  kinematics::Joints previous = kinematics::HomeJoints();
+  geometry::Joints previous = kinematics::HomeJoints();
   for (size_t i = 0; i < poses->X_base_tool.size(); ++i) {
     const Eigen::Isometry3d& X = poses->X_base_tool[i];
-    absl::StatusOr<kinematics::Joints> q =
+    absl::StatusOr<geometry::Joints> q =
         kinematics_.InverseNearest(X, previous, ik);
     if (!q.ok()) {
       return absl::InternalError(absl::StrCat(
@@ -688,26 +712,9 @@ grpc::Status CalibrationServiceImpl::ActivateCalibration(
 
 // ------------------------------------------------------------- Create --
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  Instance(std::unique_ptr<CalibrationStore> store,
-           kinematics::Kr210Kinematics kinematics,
-           const Eigen::Isometry3d& X_flange_tool,
-           service_kit::Metrics& metrics)
-      : service(std::move(store), std::move(kinematics), X_flange_tool,
-                metrics) {}
-  CalibrationServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const CalibrationOptions& options, service_kit::ServiceHost& host) {
-  absl::StatusOr<Eigen::Isometry3d> X_flange_tool =
-      FlangeToolFromOptions(options);
-  if (!X_flange_tool.ok()) return X_flange_tool.status();
+    const CalibrationOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host) {
   absl::StatusOr<kinematics::Kr210Kinematics> kinematics =
       kinematics::Kr210Kinematics::Create();
   if (!kinematics.ok()) return kinematics.status();
@@ -715,8 +722,9 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
       CalibrationStore::Open(options.database_path());
   if (!store.ok()) return store.status();
   auto instance =
-      std::make_unique<Instance>(*std::move(store), *std::move(kinematics),
-                                 *X_flange_tool, host.metrics());
+      std::make_unique<service_kit::OwningInstance<CalibrationServiceImpl>>(
+          *std::move(store), *std::move(kinematics), parsed.X_flange_tool,
+          host.metrics());
   host.AddService(&instance->service,
                   visforce::v1::CalibrationService::service_full_name());
   return instance;

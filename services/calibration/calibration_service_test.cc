@@ -16,15 +16,20 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/kinematics/kr210.h"
 #include "libs/service_kit/client/http_get.h"
+#include "libs/service_kit/grpc_client_env.h"
 
 namespace visforce::calibration {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 using ::testing::UnorderedElementsAre;
 
 constexpr double kPi = 3.14159265358979323846;
@@ -184,14 +189,14 @@ class TestServer {
     host_ = std::make_unique<service_kit::ServiceHost>("calibration");
     CalibrationOptions options = DefaultOptions();
     options.set_database_path(db_path_);
-    ASSERT_TRUE(ValidateOptions(options).ok());
-    auto instance = Create(options, *host_);
+    absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+    ASSERT_TRUE(parsed.ok()) << parsed.status();
+    auto instance = Create(options, *parsed, *host_);
     ASSERT_TRUE(instance.ok()) << instance.status();
     instance_ = *std::move(instance);
     ASSERT_TRUE(host_->Start("127.0.0.1:0", "127.0.0.1:0").ok());
-    stub_ = v1::CalibrationService::NewStub(
-        grpc::CreateChannel(absl::StrCat("127.0.0.1:", host_->port()),
-                            grpc::InsecureChannelCredentials()));
+    stub_ = v1::CalibrationService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host_->port())));
   }
   // (ServiceHost's shutdown takes about 2 s: servers are shared where the
   // tests allow it.)
@@ -232,8 +237,12 @@ class TestServer {
   }
 
   grpc::Status Solve(const v1::SolveHandEyeRequest& request,
-                     v1::SolveHandEyeResponse* response) {
+                     v1::SolveHandEyeResponse* response,
+                     absl::Duration deadline = absl::InfiniteDuration()) {
     grpc::ClientContext context;
+    if (deadline != absl::InfiniteDuration()) {
+      context.set_deadline(absl::ToChronoTime(absl::Now() + deadline));
+    }
     return stub_->SolveHandEye(&context, request, response);
   }
   grpc::Status SolvePivot(const v1::SolvePivotRequest& request,
@@ -367,7 +376,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
     EXPECT_LT(TranslationError(first, NominalToolPose()), 1e-12);
     EXPECT_LT(RotationError(first, NominalToolPose()), 1e-9);
 
-    kinematics::Joints previous = kinematics::HomeJoints();
+    geometry::Joints previous = kinematics::HomeJoints();
     double max_tilt = 0, max_shift = 0;
     for (int i = 0; i < response.x_base_tool_size(); ++i) {
       const Eigen::Isometry3d X = FromPose(response.x_base_tool(i));
@@ -376,7 +385,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
       max_tilt = std::max(max_tilt, RotationError(X, NominalToolPose()));
       max_shift = std::max(max_shift, TranslationError(X, NominalToolPose()));
       ASSERT_EQ(response.joints(i).positions_size(), 6);
-      kinematics::Joints q;
+      geometry::Joints q;
       for (int j = 0; j < 6; ++j) q[j] = response.joints(i).positions(j);
       EXPECT_TRUE(kinematics->CheckJointLimits(q).ok()) << "pose " << i;
       // The joints reach the pose ...
@@ -390,7 +399,7 @@ TEST_F(StatelessTest, GeneratedPosesAreReachableWithNearestJoints) {
       auto all = kinematics->Inverse(X, ik);
       ASSERT_TRUE(all.ok());
       double best = 1e9;
-      for (const kinematics::Joints& c : all->solutions) {
+      for (const geometry::Joints& c : all->solutions) {
         best = std::min(best, kinematics::WeightedJointDistance(c, previous));
       }
       EXPECT_NEAR(kinematics::WeightedJointDistance(q, previous), best, 1e-9)
@@ -1200,6 +1209,135 @@ TEST_F(CalibrationServiceTest, BadRequestsNameTheFieldAndLoseNothing) {
                         "ARGUMENT\",kind=\"hand_eye\",method=\"invalid\"} 1"));
 }
 
+// ---- Bounded work, nothing meaningless stored (issue 13) ----
+
+// `n` samples of random tilts (+-20 deg) and shifts (+-0.1 m) of the nominal
+// tool pose.
+v1::SolveHandEyeRequest ManySamples(const Cell& cell, int n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Eigen::Isometry3d> poses;
+  for (int i = 0; i < n; ++i) {
+    poses.push_back(
+        NominalToolPose() *
+        MakePose(Rot(20 * kDeg * Eigen::Vector3d(u(rng), u(rng), u(rng))),
+                 0.1 * Eigen::Vector3d(u(rng), u(rng), u(rng))));
+  }
+  v1::SolveHandEyeRequest request;
+  for (const v1::HandEyeSample& s : MakeSamples(cell, poses, seed + 1)) {
+    *request.add_samples() = s;
+  }
+  *request.mutable_noise() = CellNoise(cell);
+  return request;
+}
+
+TEST_F(CalibrationServiceTest, BigHandEyeRequestsAreBoundedAndHonourDeadlines) {
+  const Cell cell = MakeCell(21);
+  v1::SolveHandEyeResponse r;
+  v1::SolveHandEyeRequest too_many = ManySamples(cell, 10001, 5);
+  too_many.set_store(true);
+  ExpectError(server().Solve(too_many, &r), grpc::StatusCode::INVALID_ARGUMENT,
+              "samples: 10001 given, at most 10000");
+
+  // The largest accepted request with a deadline it cannot meet: the
+  // server stops on its own (its solve is counted DEADLINE_EXCEEDED, not OK)
+  // and stores nothing.
+  v1::SolveHandEyeRequest big = ManySamples(cell, 10000, 6);
+  big.set_store(true);
+  big.set_activate(true);
+  EXPECT_EQ(server().Solve(big, &r, absl::Milliseconds(300)).error_code(),
+            grpc::StatusCode::DEADLINE_EXCEEDED);
+  const std::string counted =
+      "visforce_calibration_solves_total{code=\"DEADLINE_EXCEEDED\","
+      "kind=\"hand_eye\",method=\"refined\"} 1";
+  std::string metrics;
+  for (int i = 0; i < 600; ++i) {  // the condition, within 60 s
+    metrics = server().Metrics();
+    if (absl::StrContains(metrics, counted)) break;
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+  EXPECT_THAT(metrics, HasSubstr(counted));
+  EXPECT_THAT(metrics, Not(HasSubstr("code=\"OK\",kind=\"hand_eye\"")));
+  EXPECT_TRUE(server().AllRecords().empty());
+
+  // Positions beyond a cell name the sample.
+  v1::SolveHandEyeRequest far = ManySamples(cell, 20, 7);
+  far.mutable_samples(13)->mutable_x_world_eebody()->mutable_position()->set_z(
+      1e308);
+  ExpectError(server().Solve(far, &r), grpc::StatusCode::INVALID_ARGUMENT,
+              "samples[13].X_world_eebody: translation");
+}
+
+TEST_F(CalibrationServiceTest, FarPivotSampleIsRefusedAndNothingStored) {
+  // Issue 13: one sample at z = 1e308 with store + activate answered OK with
+  // rms_3d_m Infinity and became the active probe record.
+  v1::SolvePivotRequest request;
+  request.set_probe_body("probe");
+  for (const v1::Pose& p : MakePivotSamples(Pivot(), 20, 30 * kDeg, 0, 2)) {
+    *request.add_samples() = p;
+  }
+  request.set_store(true);
+  request.set_activate(true);
+  v1::SolvePivotResponse ok;
+  ASSERT_TRUE(server().SolvePivot(request, &ok).ok());
+  EXPECT_GT(ok.residual_sigma_m(), 0);
+  EXPECT_EQ(ok.tip_covariance().row_major_size(), 9);
+  const std::vector<v1::CalibrationRecord> before = server().AllRecords();
+  ASSERT_EQ(before.size(), 1u);
+
+  request.mutable_samples(11)->mutable_position()->set_z(1e308);
+  v1::SolvePivotResponse r;
+  ExpectError(server().SolvePivot(request, &r),
+              grpc::StatusCode::INVALID_ARGUMENT, "samples[11]");
+  EXPECT_EQ(server().AllRecords().size(), 1u);
+  v1::GetCalibrationRequest active;
+  active.set_kind(v1::CALIBRATION_KIND_PROBE_TIP);
+  v1::GetCalibrationResponse got;
+  ASSERT_TRUE(server().Get(active, &got).ok());
+  EXPECT_EQ(got.record().id(), before[0].id());
+}
+
+TEST_F(CalibrationServiceTest, DefaultNoiseModelIsRescaledAndReported) {
+  // The cell's tracker given 10x too small: solved, the scale reported.
+  const Cell cell = MakeCell(22);
+  v1::SolveHandEyeRequest request = ManySamples(cell, 30, 8);
+  v1::HandEyeNoise& noise = *request.mutable_noise();
+  const v1::HandEyeNoise truth = noise;
+  noise.mutable_tracker_position_stddev_m()->set_x(
+      truth.tracker_position_stddev_m().x() / 10);
+  noise.mutable_tracker_position_stddev_m()->set_y(
+      truth.tracker_position_stddev_m().y() / 10);
+  noise.mutable_tracker_position_stddev_m()->set_z(
+      truth.tracker_position_stddev_m().z() / 10);
+  noise.set_tracker_rotation_stddev_rad(truth.tracker_rotation_stddev_rad() /
+                                        10);
+  noise.set_robot_position_stddev_m(truth.robot_position_stddev_m() / 10);
+  noise.set_robot_rotation_stddev_rad(truth.robot_rotation_stddev_rad() / 10);
+  v1::SolveHandEyeResponse small;
+  const grpc::Status s = server().Solve(request, &small);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_NEAR(small.diagnostics().noise_scale(), 10, 2.5);
+  EXPECT_EQ(small.diagnostics().noise_model_fit(),
+            v1::NOISE_MODEL_FIT_TOO_OPTIMISTIC);
+  EXPECT_EQ(small.diagnostics().degrees_of_freedom(), 6u * 30 - 12);
+  EXPECT_EQ(small.result().samples_used(), 30u);
+  // The same estimate and covariance as with the true model (the scale is
+  // the only difference).
+  *request.mutable_noise() = truth;
+  v1::SolveHandEyeResponse right;
+  ASSERT_TRUE(server().Solve(request, &right).ok());
+  EXPECT_NEAR(right.diagnostics().noise_scale(), 1, 0.25);
+  EXPECT_EQ(right.diagnostics().noise_model_fit(),
+            v1::NOISE_MODEL_FIT_CONSISTENT);
+  ASSERT_EQ(small.result().x_tool_eebody_covariance_size(), 36);
+  ASSERT_EQ(right.result().x_tool_eebody_covariance_size(), 36);
+  for (int k : {0, 7, 14, 21, 28, 35}) {
+    EXPECT_NEAR(small.result().x_tool_eebody_covariance(k),
+                right.result().x_tool_eebody_covariance(k),
+                0.05 * right.result().x_tool_eebody_covariance(k));
+  }
+}
+
 // ---- Start-up ----
 
 TEST(CalibrationStartupTest, UnusableDatabaseFailsCreateNamingThePath) {
@@ -1212,7 +1350,7 @@ TEST(CalibrationStartupTest, UnusableDatabaseFailsCreateNamingThePath) {
   service_kit::ServiceHost host("calibration");
   CalibrationOptions options = DefaultOptions();
   options.set_database_path(garbage);
-  auto instance = Create(options, host);
+  auto instance = Create(options, ParsedOptions{}, host);
   ASSERT_FALSE(instance.ok());
   EXPECT_EQ(instance.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(std::string(instance.status().message()), HasSubstr(garbage));
@@ -1220,19 +1358,28 @@ TEST(CalibrationStartupTest, UnusableDatabaseFailsCreateNamingThePath) {
 
   options.set_database_path(
       absl::StrCat(::testing::TempDir(), "/missing_dir_", getpid(), "/c.db"));
-  instance = Create(options, host);
+  instance = Create(options, ParsedOptions{}, host);
   ASSERT_FALSE(instance.ok());
   EXPECT_EQ(instance.status().code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(std::string(instance.status().message()),
               HasSubstr(options.database_path()));
 
   options.set_database_path("");
-  EXPECT_THAT(std::string(ValidateOptions(options).message()),
+  EXPECT_THAT(std::string(ValidateOptions(options).status().message()),
               HasSubstr("database_path: empty"));
   options.set_database_path("x.db");
   options.mutable_x_flange_tool()->set_parent_frame("base");
-  EXPECT_THAT(std::string(ValidateOptions(options).message()),
+  EXPECT_THAT(std::string(ValidateOptions(options).status().message()),
               HasSubstr("X_flange_tool.parent_frame"));
+
+  // A good tool comes back parsed, for Create.
+  Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();
+  X_flange_tool.translation() = Eigen::Vector3d(0.02, 0, 0.31);
+  *options.mutable_x_flange_tool() =
+      geometry::ToProto(X_flange_tool, "flange", "tool");
+  absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  EXPECT_TRUE(parsed->X_flange_tool.isApprox(X_flange_tool, 1e-12));
 }
 
 }  // namespace

@@ -1,8 +1,5 @@
 #include "services/metrology/metrology_service.h"
 
-#include <grpcpp/create_channel.h>
-#include <grpcpp/security/credentials.h>
-
 #include <cmath>
 #include <map>
 #include <string>
@@ -15,6 +12,7 @@
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/clock.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/status.h"
 
 namespace visforce::metrology {
@@ -609,38 +607,22 @@ grpc::Status MetrologyServiceImpl::DeletePointSet(
 
 // ------------------------------------------------------------- Create --
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  Instance(const MetrologyOptions& options, std::unique_ptr<PointSetStore> store,
-           std::unique_ptr<TrackingClient> tracking,
-           std::unique_ptr<CalibrationClient> calibration,
-           service_kit::Metrics& metrics)
-      : service(options, std::move(store), std::move(tracking),
-                std::move(calibration), metrics) {}
-  MetrologyServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const MetrologyOptions& options, service_kit::ServiceHost& host) {
   absl::StatusOr<std::unique_ptr<PointSetStore>> store =
       PointSetStore::Open(options.database_path());
   if (!store.ok()) return store.status();
   const absl::Duration timeout = absl::Seconds(options.call_timeout_s());
-  auto tracking = std::make_unique<TrackingClient>(
-      grpc::CreateChannel(options.tracking_address(),
-                          grpc::InsecureChannelCredentials()),
-      options.tracking_address(), timeout);
-  auto calibration = std::make_unique<CalibrationClient>(
-      grpc::CreateChannel(options.calibration_address(),
-                          grpc::InsecureChannelCredentials()),
-      options.calibration_address(), timeout);
-  auto instance = std::make_unique<Instance>(
-      options, *std::move(store), std::move(tracking), std::move(calibration),
-      host.metrics());
+  auto instance =
+      std::make_unique<service_kit::OwningInstance<MetrologyServiceImpl>>(
+          options, *std::move(store),
+          std::make_unique<TrackingClient>(
+              service_kit::CreateClientChannel(options.tracking_address()),
+              options.tracking_address(), timeout),
+          std::make_unique<CalibrationClient>(
+              service_kit::CreateClientChannel(options.calibration_address()),
+              options.calibration_address(), timeout),
+          host.metrics());
   host.AddService(&instance->service,
                   visforce::v1::MetrologyService::service_full_name());
   host.OnShutdown([service = &instance->service] { service->Shutdown(); });

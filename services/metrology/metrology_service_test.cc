@@ -24,6 +24,7 @@
 #include "absl/time/clock.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/client/http_get.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "services/calibration/calibration_service.h"
 
 namespace visforce::metrology {
@@ -186,9 +187,8 @@ class MetrologyServiceTest : public ::testing::Test {
     ASSERT_TRUE(m.ok()) << m.status();
     metrology_ = *std::move(m);
     ASSERT_TRUE(host_->Start("127.0.0.1:0", "127.0.0.1:0").ok());
-    stub_ = v1::MetrologyService::NewStub(grpc::CreateChannel(
-        absl::StrCat("127.0.0.1:", host_->port()),
-        grpc::InsecureChannelCredentials()));
+    stub_ = v1::MetrologyService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host_->port())));
   }
   void StopMetrology() {
     host_->Shutdown(absl::ZeroDuration());

@@ -144,7 +144,7 @@ PlanningOptions DefaultOptions() {
   return options;
 }
 
-absl::Status ValidateOptions(const PlanningOptions& options) {
+absl::StatusOr<ParsedOptions> ValidateOptions(const PlanningOptions& options) {
   if (absl::Status s = service_kit::CheckAddress(options.calibration_address(),
                                                  "calibration_address");
       !s.ok()) {
@@ -165,32 +165,27 @@ absl::Status ValidateOptions(const PlanningOptions& options) {
     return absl::InvalidArgumentError(absl::StrCat(
         "joint_acceleration_per_speed: ", accel, " is outside (0, 100] 1/s"));
   }
+  ParsedOptions parsed;
   if (options.has_x_flange_tool()) {
     auto X = geometry::FromProto(options.x_flange_tool(), "X_flange_tool",
                                  "flange", "tool");
     if (!X.ok()) return X.status();
+    parsed.X_flange_tool = *X;
   }
-  return absl::OkStatus();
+  return parsed;
 }
 
 absl::StatusOr<std::unique_ptr<PlanningServiceImpl>>
 PlanningServiceImpl::Create(const PlanningOptions& options,
+                            const ParsedOptions& parsed,
                             std::shared_ptr<HandEyeSource> hand_eye) {
-  if (absl::Status s = ValidateOptions(options); !s.ok()) return s;
   if (hand_eye == nullptr) {
     return absl::InvalidArgumentError("PlanningServiceImpl: no HandEyeSource");
-  }
-  Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();
-  if (options.has_x_flange_tool()) {
-    auto X = geometry::FromProto(options.x_flange_tool(), "X_flange_tool",
-                                 "flange", "tool");
-    if (!X.ok()) return X.status();
-    X_flange_tool = *X;
   }
   auto kinematics = kinematics::Kr210Kinematics::Create();
   if (!kinematics.ok()) return kinematics.status();
   return std::unique_ptr<PlanningServiceImpl>(new PlanningServiceImpl(
-      options, std::move(hand_eye), *kinematics, X_flange_tool));
+      options, std::move(hand_eye), *kinematics, parsed.X_flange_tool));
 }
 
 PlanningServiceImpl::PlanningServiceImpl(
@@ -203,9 +198,11 @@ PlanningServiceImpl::PlanningServiceImpl(
       X_flange_tool_(X_flange_tool) {}
 
 grpc::Status PlanningServiceImpl::RegisterPointSets(
-    grpc::ServerContext*, const v1::RegisterPointSetsRequest* request,
+    grpc::ServerContext* context, const v1::RegisterPointSetsRequest* request,
     v1::RegisterPointSetsResponse* response) {
-  return Reply(DoRegister(*request), response);
+  return Reply(DoRegister(*request, service_kit::InterruptOf(
+                                        *context, "RegisterPointSets")),
+               response);
 }
 
 grpc::Status PlanningServiceImpl::ComputeTargetPose(
@@ -221,7 +218,8 @@ grpc::Status PlanningServiceImpl::PlanApproach(
 }
 
 absl::StatusOr<v1::RegisterPointSetsResponse> PlanningServiceImpl::DoRegister(
-    const v1::RegisterPointSetsRequest& request) const {
+    const v1::RegisterPointSetsRequest& request,
+    std::function<absl::Status()> check_interrupt) const {
   auto method = MethodFromProto(request.method());
   if (!method.ok()) return method.status();
   const int n = request.workpiece_points_size();
@@ -255,6 +253,7 @@ absl::StatusOr<v1::RegisterPointSetsResponse> PlanningServiceImpl::DoRegister(
 
   registration::RegistrationOptions options;
   options.method = *method;
+  options.check_interrupt = std::move(check_interrupt);
   if (weighted) {
     if (wp->covariances.empty() && mount->covariances.empty()) {
       return absl::InvalidArgumentError(
@@ -331,7 +330,7 @@ absl::StatusOr<v1::TargetPose> PlanningServiceImpl::DoComputeTargetPose(
   if (!X_world_eebody.ok()) return X_world_eebody.status();
 
   // IK reference: the current joints, else HOME.
-  kinematics::Joints reference = kinematics::HomeJoints();
+  geometry::Joints reference = kinematics::HomeJoints();
   if (request.current_joints().positions_size() > 0) {
     auto q = geometry::FromProto(request.current_joints(), "current_joints");
     if (!q.ok()) return q.status();
@@ -463,25 +462,18 @@ absl::StatusOr<v1::ApproachPlan> PlanningServiceImpl::DoPlanApproach(
   return response;
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  explicit Instance(std::unique_ptr<PlanningServiceImpl> s)
-      : service(std::move(s)) {}
-  std::unique_ptr<PlanningServiceImpl> service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
-    const PlanningOptions& options, service_kit::ServiceHost& host) {
+    const PlanningOptions& options, const ParsedOptions& parsed,
+    service_kit::ServiceHost& host) {
   auto source = std::make_shared<CalibrationServiceHandEyeSource>(
       options.calibration_address(),
       absl::Seconds(options.calibration_timeout_s()));
-  auto service = PlanningServiceImpl::Create(options, std::move(source));
+  auto service =
+      PlanningServiceImpl::Create(options, parsed, std::move(source));
   if (!service.ok()) return service.status();
-  auto instance = std::make_unique<Instance>(std::move(*service));
+  auto instance = std::make_unique<
+      service_kit::OwningInstance<std::unique_ptr<PlanningServiceImpl>>>(
+      std::move(*service));
   host.AddService(instance->service.get(),
                   visforce::v1::PlanningService::service_full_name());
   return instance;

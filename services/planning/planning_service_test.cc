@@ -25,6 +25,7 @@
 #include "libs/geometry/rotation.h"
 #include "libs/geometry/transform.h"
 #include "libs/kinematics/kr210.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/service_host.h"
 #include "visforce/v1/calibration.grpc.pb.h"
 #include "visforce/v1/planning.grpc.pb.h"
@@ -36,7 +37,7 @@ namespace v1 = ::visforce::v1;
 using Eigen::Isometry3d;
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
-using kinematics::Joints;
+using geometry::Joints;
 using ::testing::_;
 using ::testing::DoAll;
 using ::testing::HasSubstr;
@@ -200,15 +201,17 @@ class PlanningServer {
  public:
   PlanningServer(const PlanningOptions& options,
                  std::shared_ptr<HandEyeSource> source) {
-    auto service = PlanningServiceImpl::Create(options, std::move(source));
+    absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+    EXPECT_TRUE(parsed.ok()) << parsed.status();
+    auto service =
+        PlanningServiceImpl::Create(options, *parsed, std::move(source));
     EXPECT_TRUE(service.ok()) << service.status();
     service_ = std::move(*service);
     host_.AddService(service_.get(), v1::PlanningService::service_full_name());
     const absl::Status s = host_.Start("127.0.0.1:0", "127.0.0.1:0");
     EXPECT_TRUE(s.ok()) << s;
-    stub_ = v1::PlanningService::NewStub(
-        grpc::CreateChannel(absl::StrCat("127.0.0.1:", host_.port()),
-                            grpc::InsecureChannelCredentials()));
+    stub_ = v1::PlanningService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host_.port())));
   }
   ~PlanningServer() { host_.Shutdown(absl::ZeroDuration()); }
   v1::PlanningService::Stub& stub() { return *stub_; }
@@ -550,6 +553,19 @@ TEST_F(PlanningServiceTest, RegisterBadRequestsNameTheField) {
               grpc::StatusCode::INVALID_ARGUMENT,
               "outlier_threshold_m: -0.001 m must be positive");
 
+  // Issue 13: a 0.1 mm threshold under 0.1 mm table rounding left every
+  // hole an outlier and answered OK with rms 0.
+  v1::RegisterPointSetsRequest tight =
+      Table1Request(v1::REGISTRATION_METHOD_ROBUST);
+  tight.set_outlier_threshold_m(0.1 * kMm);
+  ExpectError(Register(stub(), tight, &r),
+              grpc::StatusCode::FAILED_PRECONDITION, "a fit needs at least 3");
+
+  v1::RegisterPointSetsRequest far = Table1Request(v1::REGISTRATION_METHOD_SVD);
+  far.mutable_mount_points(6)->mutable_position()->set_x(1e308);
+  ExpectError(Register(stub(), far, &r), grpc::StatusCode::INVALID_ARGUMENT,
+              "mount hole 6");
+
   // Collinear holes: the library's reason comes through.
   v1::RegisterPointSetsRequest line;
   for (int i = 0; i < 4; ++i) {
@@ -850,12 +866,13 @@ TEST(PlanningCreateTest, UnreachableCalibrationIsUnavailableNamingTheAddress) {
   PlanningOptions options = TestOptions();
   options.set_calibration_address(refusing.address());
   service_kit::ServiceHost host("planning");
-  auto instance = Create(options, host);
+  absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  auto instance = Create(options, *parsed, host);
   ASSERT_TRUE(instance.ok()) << instance.status();
   ASSERT_TRUE(host.Start("127.0.0.1:0", "127.0.0.1:0").ok());
-  auto stub = v1::PlanningService::NewStub(
-      grpc::CreateChannel(absl::StrCat("127.0.0.1:", host.port()),
-                          grpc::InsecureChannelCredentials()));
+  auto stub = v1::PlanningService::NewStub(service_kit::CreateClientChannel(
+      absl::StrCat("127.0.0.1:", host.port())));
   const Scene scene = MakeScene();
   v1::ComputeTargetPoseRequest request;
   request.mutable_workpiece_to_mount()->mutable_rotation()->set_w(1);
@@ -874,28 +891,37 @@ TEST(PlanningCreateTest, UnreachableCalibrationIsUnavailableNamingTheAddress) {
   host.Shutdown(absl::Seconds(1));
 }
 
+TEST(PlanningOptionsTest, ValidateReturnsTheParsedTool) {
+  absl::StatusOr<ParsedOptions> parsed = ValidateOptions(TestOptions());
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  EXPECT_TRUE(parsed->X_flange_tool.isApprox(GripperTool(), 1e-12));
+  parsed = ValidateOptions(DefaultOptions());  // X_flange_tool unset
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  EXPECT_TRUE(parsed->X_flange_tool.isApprox(Eigen::Isometry3d::Identity()));
+}
+
 TEST(PlanningOptionsTest, ValidateNamesTheField) {
   EXPECT_TRUE(ValidateOptions(DefaultOptions()).ok());
   PlanningOptions o = DefaultOptions();
   o.set_calibration_timeout_s(0);
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("calibration_timeout_s"));
   o = DefaultOptions();
   o.set_trajectory_sample_period_s(1e-5);
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("trajectory_sample_period_s"));
   o = DefaultOptions();
   o.set_joint_acceleration_per_speed(-1);
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("joint_acceleration_per_speed"));
   o = DefaultOptions();
   *o.mutable_x_flange_tool() = geometry::ToProto(GripperTool(), "base", "tool");
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("X_flange_tool.parent_frame is \"base\", expected "
                         "\"flange\""));
   o = DefaultOptions();
   o.set_calibration_address("nowhere");
-  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+  EXPECT_THAT(std::string(ValidateOptions(o).status().message()),
               HasSubstr("calibration_address"));
 }
 

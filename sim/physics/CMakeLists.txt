@@ -18,8 +18,8 @@ visforce_library(visforce_sim_scenario
   SOURCES ../scenario_loader.cc
   HEADERS ../scenario_loader.h
   DEPS visforce_scenario_proto visforce_geometry_proto visforce_kinematics
-       Eigen3::Eigen absl::status absl::statusor absl::strings
-       absl::str_format)
+       visforce_service_kit_core Eigen3::Eigen absl::status absl::statusor
+       absl::strings absl::str_format)
 
 visforce_test(scenario_test
   SOURCES ../scenario_loader_test.cc
@@ -30,20 +30,12 @@ target_compile_definitions(scenario_test PRIVATE
 visforce_library(visforce_sim_physics
   SOURCES model_xml.cc cell_physics.cc
   HEADERS model_xml.h cell_physics.h
-  DEPS visforce_sim_scenario visforce_cell_truth visforce_kinematics
-       mujoco::mujoco Eigen3::Eigen absl::status absl::statusor
-       absl::strings absl::str_format)
+  DEPS visforce_sim_scenario visforce_cell_truth visforce_geometry_proto
+       visforce_kinematics mujoco::mujoco Eigen3::Eigen absl::status
+       absl::statusor absl::strings absl::str_format)
 
 visforce_test(physics_test
   SOURCES physics_test.cc
   DEPS visforce_sim_physics)
 target_compile_definitions(physics_test PRIVATE
-  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-
-# Lockstep speed with contact: simulated seconds per wall second.
-add_executable(physics_bench physics_bench.cc)
-target_include_directories(physics_bench PRIVATE ${PROJECT_SOURCE_DIR})
-target_compile_options(physics_bench PRIVATE ${VISFORCE_WARNINGS})
-target_link_libraries(physics_bench PRIVATE visforce_sim_physics)
-target_compile_definitions(physics_bench PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
