@@ -162,7 +162,9 @@ class MetrologyServiceTest : public ::testing::Test {
     calibration::CalibrationOptions copt = calibration::DefaultOptions();
     unlink(TempPath("calibration").c_str());
     copt.set_database_path(TempPath("calibration"));
-    auto cal = calibration::Create(copt, calibration_host_);
+    auto parsed = calibration::ValidateOptions(copt);
+    ASSERT_TRUE(parsed.ok()) << parsed.status();
+    auto cal = calibration::Create(copt, *parsed, calibration_host_);
     ASSERT_TRUE(cal.ok()) << cal.status();
     calibration_ = *std::move(cal);
     ASSERT_TRUE(calibration_host_.Start("127.0.0.1:0", "127.0.0.1:0").ok());
