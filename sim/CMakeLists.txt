@@ -37,6 +37,12 @@ target_compile_definitions(lockstep_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Options of the cellsim binary (--config=FILE).
+visforce_test(twin_errors_test
+  SOURCES twin_errors_test.cc
+  DEPS visforce_sim_lockstep visforce_sim_scenario)
+target_compile_definitions(twin_errors_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 visforce_proto_library(visforce_cellsim_options_proto
   PROTOS sim/cellsim_options.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR}

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/kinematics/kr210.h"
 #include "libs/service_kit/config.h"
 #include "libs/service_kit/status.h"
 #include "sim/scenario_loader.h"
@@ -235,6 +236,36 @@ grpc::Status CellSimServiceImpl::RestartRsi(grpc::ServerContext* context,
   return GetSimStatus(context, nullptr, response);
 }
 
+namespace {
+
+// The truth of the twin's errors (sim/twin_errors.h) and the true tool pose.
+void FillErrorTruth(const sim::CellPhysics& p, v1::GroundTruth* response) {
+  const sim::TwinErrors& e = p.errors();
+  auto X_world_base = p.X_world("base");
+  auto X_world_tool = p.X_world("tool");
+  if (X_world_base.ok() && X_world_tool.ok()) {
+    *response->mutable_x_base_tool() = geometry::ToProto(
+        X_world_base->inverse() * *X_world_tool, "base", "tool");
+  }
+  *response->mutable_x_tool_workpiece() =
+      geometry::ToProto(e.X_tool_workpiece, "tool", "workpiece");
+  *response->mutable_grasp_offset() =
+      geometry::ToProto(e.grasp_offset, "workpiece_nominal", "workpiece");
+  const sim::MarkerLayout& layout = p.scenario().ee_body_markers();
+  auto X_world_eebody = p.X_world("ee_body");
+  if (X_world_eebody.ok() && layout.markers_size() > 0) {
+    Eigen::Vector3d bias = Eigen::Vector3d::Zero();
+    for (const v1::Vector3& m : layout.markers()) {
+      bias += e.tracker_bias.At(*X_world_eebody *
+                                Eigen::Vector3d(m.x(), m.y(), m.z()));
+    }
+    *response->mutable_tracker_bias_eebody() =
+        geometry::ToProto(Eigen::Vector3d(bias / layout.markers_size()));
+  }
+}
+
+}  // namespace
+
 grpc::Status CellSimServiceImpl::GetGroundTruth(
     grpc::ServerContext*, const v1::GetGroundTruthRequest*,
     v1::GroundTruth* response) {
@@ -276,8 +307,26 @@ grpc::Status CellSimServiceImpl::GetGroundTruth(
       out->set_frame("world");
       *out->mutable_position() = geometry::ToProto(h.p_world);
     }
+    FillErrorTruth(p, response);
   });
-  *response->mutable_joints() = geometry::ToProto(cell_->rsi()->robot().actual);
+  const sim::JointArray q = cell_->rsi()->robot().actual;
+  *response->mutable_joints() = geometry::ToProto(q);
+  // What the KR C4 reports for these axes: its nominal model.
+  const absl::StatusOr<sim::ScenarioFrames> frames = sim::GetFrames(s);
+  const absl::StatusOr<Eigen::Isometry3d> X_reported =
+      frames.ok() ? kinematics::Kr210Kinematics::Create()->Forward(
+                        q, frames->X_flange_tool)
+                  : absl::StatusOr<Eigen::Isometry3d>(frames.status());
+  auto X_true = geometry::FromProto(response->x_base_tool(), "X_base_tool");
+  if (X_reported.ok() && X_true.ok()) {
+    *response->mutable_x_base_tool_reported() =
+        geometry::ToProto(*X_reported, "base", "tool");
+    response->set_robot_position_error_m(
+        (X_true->translation() - X_reported->translation()).norm());
+    response->set_robot_rotation_error_rad(
+        Eigen::AngleAxisd(X_reported->linear().transpose() * X_true->linear())
+            .angle());
+  }
   return grpc::Status::OK;
 }
 

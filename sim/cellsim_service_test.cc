@@ -120,14 +120,34 @@ TEST_F(CellSimServiceTest, GroundTruthIsTheScenarioAndFkOfTheInitialJoints) {
   ASSERT_TRUE(q0.ok());
   auto frames = sim::GetFrames(scenario_);
   ASSERT_TRUE(frames.ok());
-  const Eigen::Isometry3d expected =
-      X_world_base * robot->X_base_tool(*q0) * frames->X_tool_workpiece;
+  // The KR C4 reports its nominal FK of the axes; the tool is really
+  // elsewhere by the robot's absolute error (~1 mm), the workpiece in it
+  // at the drawn grasp.
+  const Eigen::Isometry3d X_reported = Pose(truth.x_base_tool_reported());
+  EXPECT_TRUE(X_reported.isApprox(robot->X_base_tool(*q0), 1e-9));
+  const Eigen::Isometry3d X_base_tool = Pose(truth.x_base_tool());
+  const double miss =
+      (X_base_tool.translation() - X_reported.translation()).norm();
+  EXPECT_NEAR(truth.robot_position_error_m(), miss, 1e-9);
+  EXPECT_GT(miss, 0.2e-3);
+  EXPECT_LT(miss, 3e-3);
+  EXPECT_GT(truth.robot_rotation_error_rad(), 0);
+  const Eigen::Isometry3d X_tool_wp = Pose(truth.x_tool_workpiece());
+  EXPECT_TRUE(X_tool_wp.isApprox(
+      frames->X_tool_workpiece * Pose(truth.grasp_offset()), 1e-9));
+  EXPECT_GT(Pose(truth.grasp_offset()).translation().norm(), 1e-4);
+  const Eigen::Isometry3d expected = X_world_base * X_base_tool * X_tool_wp;
   const Eigen::Isometry3d got = Pose(truth.x_world_workpiece());
-  // The servo weld sags ~40 um under the payload.
-  EXPECT_LT((got.translation() - expected.translation()).norm(), 5e-4);
+  EXPECT_LT((got.translation() - expected.translation()).norm(), 1e-6);
   EXPECT_LT(Eigen::AngleAxisd(got.linear() * expected.linear().transpose())
                 .angle(),
-            1e-3);
+            1e-6);
+  // The tracker's bias at ee_body: tenths of a millimetre.
+  const Eigen::Vector3d bias(truth.tracker_bias_eebody().x(),
+                             truth.tracker_bias_eebody().y(),
+                             truth.tracker_bias_eebody().z());
+  EXPECT_GT(bias.norm(), 1e-5);
+  EXPECT_LT(bias.norm(), 2e-3);
   EXPECT_EQ(truth.mount_holes_size(), scenario_.mount().holes_size());
   EXPECT_EQ(truth.workpiece_holes_size(), scenario_.workpiece().holes_size());
   EXPECT_EQ(truth.pins_size(), scenario_.mount().pins_size());

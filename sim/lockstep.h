@@ -56,6 +56,11 @@ class LockstepCell {
   const devices::RobotController& robot() const { return robot_; }
   devices::Tracker& tracker() { return tracker_; }
   devices::FtSensor& ft_sensor() { return ft_; }
+  // The twin's errors (sim/twin_errors.h: the true robot, the true grasp,
+  // the tracker's bias field), for tests that judge an estimate against
+  // them or must start from a known true pose. A controller under test
+  // must not read them.
+  const TwinErrors& errors() const { return physics_->errors(); }
 
   std::vector<drivers::rsi::RobotState> TakeTelegrams() {
     return std::exchange(telegrams_, {});

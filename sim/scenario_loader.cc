@@ -208,9 +208,12 @@ absl::Status ValidateWorkpiece(const Workpiece& w) {
       !s.ok()) {
     return s;
   }
-  return OptionalPose(w.x_tool_workpiece(), w.has_x_tool_workpiece(),
-                      "workpiece.X_tool_workpiece", "tool", "workpiece")
-      .status();
+  if (auto s = OptionalPose(w.x_tool_workpiece(), w.has_x_tool_workpiece(),
+                            "workpiece.X_tool_workpiece", "tool", "workpiece");
+      !s.ok()) {
+    return s.status();
+  }
+  return ValidateGraspError(w.grasp());
 }
 
 absl::Status ValidateMount(const Mount& m, const Workpiece& w) {
@@ -308,7 +311,10 @@ absl::Status ValidateTracker(const TrackerModel& t) {
       !s.ok()) {
     return s;
   }
-  return NonNegative(t.latency_s(), "tracker.latency_s");
+  if (auto s = NonNegative(t.latency_s(), "tracker.latency_s"); !s.ok()) {
+    return s;
+  }
+  return ValidateTrackerErrors(t);
 }
 
 absl::Status ValidateSensor(const SensorModel& s) {
@@ -364,9 +370,12 @@ absl::Status ValidateRobot(const RobotModel& r) {
   if (r.max_late_replies() < 1) {
     return Bad("robot.max_late_replies", "must be >= 1");
   }
-  return OptionalPose(r.x_flange_tool(), r.has_x_flange_tool(),
-                      "robot.X_flange_tool", "flange", "tool")
-      .status();
+  if (auto s = OptionalPose(r.x_flange_tool(), r.has_x_flange_tool(),
+                            "robot.X_flange_tool", "flange", "tool");
+      !s.ok()) {
+    return s.status();
+  }
+  return ValidateRobotAccuracy(r.accuracy());
 }
 
 absl::Status PrefixError(const absl::Status& s, absl::string_view name) {
@@ -375,6 +384,119 @@ absl::Status PrefixError(const absl::Status& s, absl::string_view name) {
 }
 
 }  // namespace
+
+absl::Status ValidateRobotAccuracy(const RobotAccuracy& a) {
+  for (const auto& [v, field] :
+       {std::pair{a.link_length_stddev_m(), "link_length_stddev_m"},
+        std::pair{a.joint_zero_stddev_rad(), "joint_zero_stddev_rad"},
+        std::pair{a.repeatability_stddev_rad(), "repeatability_stddev_rad"},
+        std::pair{a.repeatability_min_travel_rad(),
+                  "repeatability_min_travel_rad"},
+        std::pair{a.repeatability_max_travel_rad(),
+                  "repeatability_max_travel_rad"}}) {
+    if (auto s = NonNegative(v, StrCat("robot.accuracy.", field)); !s.ok()) {
+      return s;
+    }
+  }
+  // A millimetre-class robot: larger offsets are a typo (e.g. degrees
+  // given as radians), and would also move the robot off its joint limits.
+  if (a.link_length_stddev_m() > 0.01) {
+    return Bad("robot.accuracy.link_length_stddev_m",
+               StrFormat("must be <= 0.01 m (got %g; a KR210's are "
+                         "tenths of a millimetre)",
+                         a.link_length_stddev_m()));
+  }
+  for (const auto& [v, field] :
+       {std::pair{a.joint_zero_stddev_rad(), "joint_zero_stddev_rad"},
+        std::pair{a.repeatability_stddev_rad(), "repeatability_stddev_rad"}}) {
+    if (v > 0.01) {
+      return Bad(StrCat("robot.accuracy.", field),
+                 StrFormat("must be <= 0.01 rad (got %g; a KR210's are "
+                           "hundredths of a degree)",
+                           v));
+    }
+  }
+  if (a.repeatability_stddev_rad() > 0 &&
+      !(a.repeatability_min_travel_rad() > 0 &&
+        a.repeatability_max_travel_rad() >= a.repeatability_min_travel_rad())) {
+    return Bad("robot.accuracy.repeatability_min_travel_rad",
+               StrFormat("with a repeatability, need 0 < min travel <= max "
+                         "travel (got %g, %g rad)",
+                         a.repeatability_min_travel_rad(),
+                         a.repeatability_max_travel_rad()));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateGraspError(const GraspError& g) {
+  for (const auto& [v, field] :
+       {std::pair{g.lateral_stddev_m(), "lateral_stddev_m"},
+        std::pair{g.axial_stddev_m(), "axial_stddev_m"},
+        std::pair{g.angle_stddev_rad(), "angle_stddev_rad"},
+        std::pair{g.max_angle_rad(), "max_angle_rad"}}) {
+    if (auto s = NonNegative(v, StrCat("workpiece.grasp.", field)); !s.ok()) {
+      return s;
+    }
+  }
+  if (g.lateral_stddev_m() > 0.02 || g.axial_stddev_m() > 0.02) {
+    return Bad("workpiece.grasp",
+               StrFormat("translation stddevs must be <= 0.02 m (got %g, "
+                         "%g; a grasp is off by millimetres)",
+                         g.lateral_stddev_m(), g.axial_stddev_m()));
+  }
+  if (g.angle_stddev_rad() > 0.1 || g.max_angle_rad() > 0.1) {
+    return Bad("workpiece.grasp",
+               StrFormat("angles must be <= 0.1 rad (got %g, %g; a grasp "
+                         "is off by about a degree)",
+                         g.angle_stddev_rad(), g.max_angle_rad()));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateTrackerErrors(const TrackerModel& t) {
+  const TrackerBiasField& b = t.bias();
+  for (const auto& [v, field] :
+       {std::pair{b.depth_rms_m(), "depth_rms_m"},
+        std::pair{b.lateral_rms_m(), "lateral_rms_m"},
+        std::pair{b.min_wavelength_m(), "min_wavelength_m"},
+        std::pair{b.max_wavelength_m(), "max_wavelength_m"}}) {
+    if (auto s = NonNegative(v, StrCat("tracker.bias.", field)); !s.ok()) {
+      return s;
+    }
+  }
+  if (b.depth_rms_m() > 0.01 || b.lateral_rms_m() > 0.01) {
+    return Bad("tracker.bias",
+               StrFormat("rms must be <= 0.01 m (got %g, %g; a calibrated "
+                         "tracker is off by tenths of a millimetre)",
+                         b.depth_rms_m(), b.lateral_rms_m()));
+  }
+  if (b.components() > kMaxTrackerBiasComponents) {
+    return Bad("tracker.bias.components",
+               StrFormat("must be in [0, %d] (got %d)", kMaxTrackerBiasComponents,
+                         b.components()));
+  }
+  if ((b.depth_rms_m() > 0 || b.lateral_rms_m() > 0) &&
+      !(b.min_wavelength_m() > 0 &&
+        b.max_wavelength_m() >= b.min_wavelength_m())) {
+    return Bad("tracker.bias.min_wavelength_m",
+               StrFormat("with a bias, need 0 < min wavelength <= max "
+                         "wavelength (got %g, %g m)",
+                         b.min_wavelength_m(), b.max_wavelength_m()));
+  }
+  if (!(t.correlated_fraction() >= 0 && t.correlated_fraction() < 1)) {
+    return Bad("tracker.correlated_fraction",
+               StrFormat("must be in [0, 1) (got %g)", t.correlated_fraction()));
+  }
+  if (auto s = NonNegative(t.correlation_time_s(), "tracker.correlation_time_s");
+      !s.ok()) {
+    return s;
+  }
+  if (t.correlated_fraction() > 0 && !(t.correlation_time_s() > 0)) {
+    return Bad("tracker.correlation_time_s",
+               "must be > 0 when correlated_fraction is (e.g. 0.2 s)");
+  }
+  return absl::OkStatus();
+}
 
 absl::Status ValidateScenario(const Scenario& sc) {
   if (auto s = RequiredPose(sc.x_world_base(), sc.has_x_world_base(),

@@ -17,7 +17,8 @@
 //    at least kMinMarkerDistanceDifferenceM (the tracker labels markers by
 //    their distances; the error names both marker pairs);
 //  - workpiece: mass > 0, size > 0, holes named, unique, diameter > 0, on the
-//    face (z = 0) and inside it;
+//    face (z = 0) and inside it; grasp error sizes >= 0 and millimetre /
+//    degree class (sim/twin_errors.h);
 //  - mount: size > 0, holes as for the workpiece; workpiece and mount holes
 //    pair up by name (each name on both sides) and geometrically (the best
 //    face-to-face fit leaves every pair within kHolePairingToleranceM);
@@ -25,10 +26,14 @@
 //    and not larger than the paired workpiece hole, shank > 0, lead-in >= 0,
 //    tip diameter in [0, diameter);
 //  - tracker: depth axis a unit vector, noise >= 0, frame rate 120-360 Hz,
-//    latency >= 0;
+//    latency >= 0; bias rms >= 0 (<= 1 cm) with 0 < min <= max wavelength
+//    and <= 16 components, correlated_fraction in [0, 1) with a correlation
+//    time > 0 when it is set;
 //  - sensor: bias finite, noise >= 0, rate >= 1000 Hz, counts > 0;
 //  - robot: 6 finite initial joints within the KR210 limits, noise >= 0,
 //    servo time constant >= 0, RSI cycle in (0, 0.1] s, max_late_replies >= 1;
+//    accuracy sizes >= 0 (lengths <= 1 cm, angles <= 0.01 rad), repeatability
+//    periods 0 < min <= max when it is set;
 //  - physics_step_s in (0, 0.001]; gravity finite (unset: 0, 0, -9.80665).
 // Every number must be finite (a NaN fails its check and is named).
 #ifndef VISFORCE_SIM_SCENARIO_LOADER_H_
@@ -72,6 +77,15 @@ absl::StatusOr<Scenario> ParseScenarioText(absl::string_view text,
 
 // The checks listed at the top of this file.
 absl::Status ValidateScenario(const Scenario& scenario);
+
+// The checks of the twin's error sizes (part of ValidateScenario; the
+// error draws in sim/twin_errors.h and the tracker run them too).
+// Sinusoids per axis of a tracker bias field, at most.
+inline constexpr uint32_t kMaxTrackerBiasComponents = 16;
+absl::Status ValidateRobotAccuracy(const RobotAccuracy& accuracy);
+absl::Status ValidateGraspError(const GraspError& grasp);
+// tracker.bias, tracker.correlated_fraction and tracker.correlation_time_s.
+absl::Status ValidateTrackerErrors(const TrackerModel& tracker);
 
 // gravity_world, or (0, 0, -kStandardGravity) when unset. m/s^2, world.
 Eigen::Vector3d GravityWorld(const Scenario& scenario);

@@ -175,8 +175,17 @@ TEST(TwinRoundTrip, TrackingAndSensorMatchTheTwinsTruth) {
   auto X_measured =
       geometry::FromProto(pose.x_world_body(), "measured", "world", "ee_body");
   ASSERT_TRUE(X_measured.ok()) << X_measured.status();
-  // Averaged over >= 40 frames: well within 0.5 mm and 0.2 deg.
-  EXPECT_LT((X_measured->translation() - X_truth->translation()).norm(), 0.5e-3);
+  // Averaged over >= 40 frames the white noise is gone, the tracker's bias
+  // (the twin's truth, a few tenths of a mm) is not, and the correlated
+  // noise leaves ~0.13 mm (1 sd, along depth): on truth + bias within
+  // 0.4 mm, and within 0.2 deg.
+  const Eigen::Vector3d tracker_bias(truth.tracker_bias_eebody().x(),
+                                     truth.tracker_bias_eebody().y(),
+                                     truth.tracker_bias_eebody().z());
+  EXPECT_LT(
+      (X_measured->translation() - X_truth->translation() - tracker_bias)
+          .norm(),
+      0.4e-3);
   EXPECT_LT(Eigen::AngleAxisd(X_measured->linear().transpose() *
                               X_truth->linear())
                 .angle(),

@@ -3,8 +3,8 @@
 visforce_library(visforce_sim_devices
   SOURCES robot_controller.cc ft_sensor.cc tracker.cc
   HEADERS robot_controller.h ft_sensor.h tracker.h seeding.h
-  DEPS visforce_scenario_proto visforce_cell_truth visforce_geometry_proto
-       visforce_kinematics visforce_registration visforce_drivers_rsi
+  DEPS visforce_scenario_proto visforce_sim_scenario visforce_cell_truth
+       visforce_geometry_proto visforce_kinematics visforce_registration visforce_drivers_rsi
        visforce_drivers_netft Eigen3::Eigen absl::status absl::statusor
        absl::strings absl::str_format)
 

@@ -7,6 +7,7 @@
 #include "libs/geometry/proto_conversions.h"
 #include "libs/registration/registration.h"
 #include "sim/devices/seeding.h"
+#include "sim/scenario_loader.h"
 
 namespace visforce::sim::devices {
 namespace {
@@ -73,6 +74,10 @@ absl::StatusOr<Tracker> Tracker::Create(const TrackerModel& model,
                      "streams 120-360 Hz), got ",
                      model.frame_rate_hz()));
   }
+  if (absl::Status s = ValidateTrackerErrors(model); !s.ok()) return s;
+  absl::StatusOr<TrackerBias> bias =
+      TrackerBias::Draw(model.bias(), *depth, seed);
+  if (!bias.ok()) return bias.status();
   std::vector<BodyModel> bodies;
   absl::StatusOr<BodyModel> ee =
       MakeBody(ee_body_markers, "ee_body", kEeBodyId);
@@ -82,7 +87,8 @@ absl::StatusOr<Tracker> Tracker::Create(const TrackerModel& model,
       MakeBody(probe_body_markers, "probe_body", kProbeBodyId);
   if (!probe.ok()) return probe.status();
   bodies.push_back(*std::move(probe));
-  return Tracker(model, depth->normalized(), std::move(bodies), seed);
+  return Tracker(model, depth->normalized(), std::move(bodies),
+                 *std::move(bias), seed);
 }
 
 absl::StatusOr<Tracker> Tracker::FromScenario(const Scenario& scenario) {
@@ -91,7 +97,8 @@ absl::StatusOr<Tracker> Tracker::FromScenario(const Scenario& scenario) {
 }
 
 Tracker::Tracker(const TrackerModel& model, const Eigen::Vector3d& depth,
-                 std::vector<BodyModel> bodies, uint64_t seed)
+                 std::vector<BodyModel> bodies, TrackerBias bias,
+                 uint64_t seed)
     : depth_(depth),
       depth_stddev_m_(model.depth_stddev_m()),
       lateral_stddev_m_(model.lateral_stddev_m()),
@@ -100,7 +107,9 @@ Tracker::Tracker(const TrackerModel& model, const Eigen::Vector3d& depth,
       z_up_(model.z_up()),
       bodies_(std::move(bodies)),
       hidden_(bodies_.size(), false),
-      rng_(MakeDeviceRng(seed, kTrackerStream)) {
+      rng_(MakeDeviceRng(seed, kTrackerStream)),
+      bias_(std::move(bias)),
+      correlated_fraction_(model.correlated_fraction()) {
   // Any orthonormal pair across the depth axis: the lateral noise is
   // isotropic in that plane.
   const Eigen::Vector3d seed_axis = std::abs(depth_.x()) < 0.9
@@ -108,6 +117,18 @@ Tracker::Tracker(const TrackerModel& model, const Eigen::Vector3d& depth,
                                         : Eigen::Vector3d::UnitY();
   lateral1_ = depth_.cross(seed_axis).normalized();
   lateral2_ = depth_.cross(lateral1_);
+  if (correlated_fraction_ > 0) {
+    rho_ = std::exp(-1.0 / (frame_rate_hz_ * model.correlation_time_s()));
+    // Start stationary: each c_i already has its variance f Σ.
+    const double scale = std::sqrt(correlated_fraction_);
+    for (const BodyModel& b : bodies_) {
+      std::vector<Eigen::Vector3d> c;
+      for (size_t i = 0; i < b.p_body_markers.size(); ++i) {
+        c.push_back(scale * MarkerNoise());
+      }
+      correlated_.push_back(std::move(c));
+    }
+  }
 }
 
 Eigen::Matrix3d Tracker::MarkerCovariance() const {
@@ -187,12 +208,23 @@ TrackedBody Tracker::MeasureBody(int index, double t_s,
 
   registration::PointList p_body, p_measured;
   std::vector<size_t> visible;
+  const double white_scale = std::sqrt(1 - correlated_fraction_);
+  const double innovation_scale =
+      std::sqrt((1 - rho_ * rho_) * correlated_fraction_);
   for (size_t i = 0; i < n; ++i) {
     // Draw the noise of every marker, seen or not, so an occlusion does not
     // shift the noise of later frames.
-    const Eigen::Vector3d noise = MarkerNoise();
+    Eigen::Vector3d noise = MarkerNoise();
+    if (correlated_fraction_ > 0) {
+      Eigen::Vector3d& c = correlated_[index][i];
+      c = rho_ * c + innovation_scale * MarkerNoise();
+      noise = white_scale * noise + c;
+    }
     if (!out.marker_visible[i]) continue;
-    out.p_world_markers[i] = *X_world_body * model.p_body_markers[i] + noise;
+    const Eigen::Vector3d p_true = *X_world_body * model.p_body_markers[i];
+    out.p_world_markers[i] =
+        p_true + (bias_.empty() ? Eigen::Vector3d::Zero() : bias_.At(p_true)) +
+        noise;
     p_body.push_back(model.p_body_markers[i]);
     p_measured.push_back(out.p_world_markers[i]);
     visible.push_back(i);

@@ -4,9 +4,16 @@
 //
 // Per body ("ee_body", NatNet id 1, and "probe_body", id 2):
 //   true markers   p_world_i = X_world(body) * p_body_i  (CellTruth)
-//   measured       p_world_i + n_i,  n_i ~ N(0, Σ) per marker, seeded, with
+//   measured       p_world_i + b(p_world_i) + n_i, per marker, seeded:
+//                  b the calibration's bias field (tracker.bias,
+//                  sim/twin_errors.h TrackerBias: smooth in space, constant
+//                  in time), n_i ~ N(0, Σ) each frame with
 //                  Σ = σ_d² d dᵀ + σ_l² (I − d dᵀ), d the camera depth axis
-//                  (the paper's cameras stand on one side: depth is worst)
+//                  (the paper's cameras stand on one side: depth is worst);
+//                  n_i = w_i + c_i, w_i white with (1 − f) Σ and c_i an AR(1)
+//                  per marker with f Σ, c ← ρ c + √(1 − ρ²) N(0, f Σ),
+//                  ρ = exp(−1 / (frame_rate_hz · correlation_time_s)),
+//                  f = tracker.correlated_fraction (0: all white)
 //   hidden         markers listed in an active occlusion interval, or the
 //                  whole body while SetBodyHidden(body, true); a body whose
 //                  truth is NotFound is hidden too
@@ -38,6 +45,7 @@
 #include "absl/status/statusor.h"
 #include "sim/cell_truth.h"
 #include "sim/scenario.pb.h"
+#include "sim/twin_errors.h"
 
 namespace visforce::sim::devices {
 
@@ -109,12 +117,19 @@ class Tracker {
   double frame_rate_hz() const { return frame_rate_hz_; }
   double latency_s() const { return latency_s_; }
   bool z_up() const { return z_up_; }
-  // Σ of one marker's noise, world, m².
+  // Σ of one marker's noise in one frame (white + correlated, without the
+  // bias), world, m².
   Eigen::Matrix3d MarkerCovariance() const;
+  // The bias field (empty without tracker.bias): what a marker measured at
+  // p_world is off by, on top of the noise. The twin's truth.
+  const TrackerBias& bias() const { return bias_; }
+  double correlated_fraction() const { return correlated_fraction_; }
+  // Frame-to-frame correlation coefficient of the correlated part.
+  double correlation_rho() const { return rho_; }
 
  private:
   Tracker(const TrackerModel& model, const Eigen::Vector3d& depth,
-          std::vector<BodyModel> bodies, uint64_t seed);
+          std::vector<BodyModel> bodies, TrackerBias bias, uint64_t seed);
   int BodyIndex(const std::string& name) const;
   TrackedBody MeasureBody(int index, double t_s, const CellTruth& truth);
 
@@ -130,6 +145,11 @@ class Tracker {
   std::vector<Occlusion> occlusions_;
   int32_t frame_number_ = 0;
   std::mt19937 rng_;
+  TrackerBias bias_;
+  double correlated_fraction_ = 0;
+  double rho_ = 0;
+  // The correlated part c_i of every marker, per body, world, m.
+  std::vector<std::vector<Eigen::Vector3d>> correlated_;
 };
 
 }  // namespace visforce::sim::devices

@@ -15,9 +15,10 @@ set_target_properties(mujoco::mujoco PROPERTIES
   INTERFACE_INCLUDE_DIRECTORIES "${_mujoco_existing_includes}")
 
 visforce_library(visforce_sim_scenario
-  SOURCES ../scenario_loader.cc
-  HEADERS ../scenario_loader.h
-  DEPS visforce_scenario_proto visforce_geometry_proto visforce_kinematics
+  SOURCES ../scenario_loader.cc ../twin_errors.cc
+  HEADERS ../scenario_loader.h ../twin_errors.h
+  DEPS visforce_scenario_proto visforce_cell_truth visforce_geometry_proto
+       visforce_kinematics
        Eigen3::Eigen absl::status absl::statusor absl::strings
        absl::str_format)
 

@@ -93,14 +93,17 @@ absl::StatusOr<std::unique_ptr<CellPhysics>> CellPhysics::Create(
                                 "robot.initial_joints");
   if (!q0.ok()) return q0.status();
 
+  auto errors = DrawTwinErrors(scenario);
+  if (!errors.ok()) return errors.status();
+
   std::unique_ptr<CellPhysics> p(new CellPhysics());
   p->scenario_ = scenario;
+  p->errors_ = *std::move(errors);
   p->frames_ = *frames;
-  auto flange0 = p->kin_.Forward(*q0);
-  if (!flange0.ok()) return flange0.status();
+  p->frames_.X_tool_workpiece = p->errors_.X_tool_workpiece;
   const Eigen::Isometry3d X_world_sensor0 =
-      frames->X_world_base * *flange0 * frames->X_flange_sensor;
-  auto model = BuildModelXml(scenario, *frames, X_world_sensor0,
+      p->ServoTargetPose(*q0, p->travel_);
+  auto model = BuildModelXml(scenario, p->frames_, X_world_sensor0,
                              scenario.physics_step_s(), options);
   if (!model.ok()) return model.status();
   p->xml_ = std::move(model->xml);
@@ -166,23 +169,25 @@ absl::Status CellPhysics::SetJoints(const JointArray& q, double ramp_s) {
   return absl::OkStatus();
 }
 
+Eigen::Isometry3d CellPhysics::ServoTargetPose(
+    const JointArray& q, const JointArray& travel) const {
+  return frames_.X_world_base * errors_.robot.X_base_flange(q, travel) *
+         frames_.X_flange_sensor;
+}
+
 void CellPhysics::ApplyServoTarget(const JointArray& q_at,
                                    const JointArray& q_next) {
   MjState& mj = *mj_;
-  const Eigen::Isometry3d X_at =
-      frames_.X_world_base * *kin_.Forward(q_at) * frames_.X_flange_sensor;
-  Eigen::Vector3d v = Eigen::Vector3d::Zero();
-  Eigen::Vector3d w_local = Eigen::Vector3d::Zero();
-  if (q_at != q_next) {
-    // The commanded twist over this step (finite difference of the FK).
-    const Eigen::Isometry3d X_next =
-        frames_.X_world_base * *kin_.Forward(q_next) * frames_.X_flange_sensor;
-    const double dt = step_s();
-    v = (X_next.translation() - X_at.translation()) / dt;
-    // A free joint's angular velocity is in the body frame.
-    const Eigen::AngleAxisd dR(X_at.linear().transpose() * X_next.linear());
-    w_local = dR.axis() * dR.angle() / dt;
-  }
+  const double dt = step_s();
+  JointArray travel_next = travel_;
+  for (int i = 0; i < 6; ++i) travel_next[i] += std::abs(q_next[i] - q_at[i]);
+  const Eigen::Isometry3d X_at = ServoTargetPose(q_at, travel_);
+  // The commanded twist over this step (finite difference of the FK).
+  const Eigen::Isometry3d X_next = ServoTargetPose(q_next, travel_next);
+  const Eigen::Vector3d v = (X_next.translation() - X_at.translation()) / dt;
+  // A free joint's angular velocity is in the body frame.
+  const Eigen::AngleAxisd dR(X_at.linear().transpose() * X_next.linear());
+  const Eigen::Vector3d w_local = dR.axis() * dR.angle() / dt;
   const Eigen::Quaterniond q(X_at.linear());
   mjtNum* qpos = mj.d->qpos + mj.target_qpos_adr;
   mjtNum* qvel = mj.d->qvel + mj.target_qvel_adr;
@@ -218,6 +223,7 @@ void CellPhysics::Step() {
   } else {
     ApplyServoTarget(q_now_, q_now_);
   }
+  for (int i = 0; i < 6; ++i) travel_[i] += std::abs(q_now_[i] - q_prev[i]);
   mj_step(mj_->m, mj_->d);
 }
 
@@ -250,7 +256,7 @@ absl::StatusOr<Eigen::Isometry3d> CellPhysics::X_world(
   if (body == "mount") return frames_.X_world_mount;
   if (body == "base") return frames_.X_world_base;
   if (body == "flange_command") {
-    return frames_.X_world_base * *kin_.Forward(q_now_);
+    return frames_.X_world_base * errors_.robot.X_base_flange(q_now_, travel_);
   }
   return absl::NotFoundError(absl::StrCat(
       "no body \"", body,

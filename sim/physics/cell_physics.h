@@ -2,10 +2,14 @@
 // wire").
 //
 // Model (built as MJCF text from the scenario, see model_xml.h):
-//  - The robot is not simulated link by link. Its joint state (SetJoints)
-//    goes through the KR210 forward kinematics to a kinematic "servo target"
-//    body at the sensor frame, X_world_base * FK(q) * X_flange_sensor, whose
-//    pose and velocity are set before every step. A free body "sensor_body"
+//  - The robot is not simulated link by link. Its joint state (SetJoints,
+//    the encoder angles the KR C4 reports) goes through the forward
+//    kinematics of the true robot (sim/twin_errors.h RobotTruth: its link
+//    lengths, axis zeros and repeatability term, not the nominal KR210's)
+//    to a kinematic "servo target" body at the sensor frame,
+//    X_world_base * FK_true(q, travel) * X_flange_sensor, whose pose and
+//    velocity are set before every step (travel: how far each axis has
+//    moved since Create, which the repeatability term follows). A free body "sensor_body"
 //    (0.5 kg: the robot side of the F/T sensor, not measured) is welded to
 //    it by a soft-constraint weld: the weld is the robot's structural
 //    compliance (spring and damper between the commanded motion and the
@@ -13,7 +17,9 @@
 //    and a steady motion is followed without lag (the damper acts on the
 //    velocity relative to the command; a MuJoCo mocap body has no velocity
 //    and would make the payload trail by 2 timeconst * speed).
-//  - The workpiece is a child body of sensor_body without a joint (rigid).
+//  - The workpiece is a child body of sensor_body without a joint (rigid),
+//    at the true grasp (the scenario's X_tool_workpiece times the drawn
+//    grasp offset, TwinErrors::X_tool_workpiece).
 //    Its F/T site sits at the sensor frame, so MuJoCo's force/torque sensors
 //    there measure the whole interaction between the workpiece and the robot:
 //    payload gravity, inertia and contact.
@@ -61,6 +67,7 @@
 #include "sim/cell_truth.h"
 #include "sim/physics/model_xml.h"
 #include "sim/scenario.pb.h"
+#include "sim/twin_errors.h"
 
 namespace visforce::sim {
 
@@ -126,6 +133,13 @@ class CellPhysics : public CellTruth {
   const JointArray& joints() const { return q_now_; }
   const JointArray& target_joints() const { return q_to_; }
 
+  // The twin's errors drawn from the scenario: the true robot, the true
+  // grasp, the tracker bias (the tracker device draws the same).
+  const TwinErrors& errors() const { return errors_; }
+  // Accumulated |dq| of each axis of the servo target since Create, rad
+  // (RobotTruth's repeatability term follows it).
+  const JointArray& travel() const { return travel_; }
+
   // One physics step of physics_step_s.
   void Step();
   // Steps until time_s() reaches the time of the previous StepFor target
@@ -136,11 +150,12 @@ class CellPhysics : public CellTruth {
   double time_s() const override;
   double step_s() const;
 
-  // "ee_body", "probe_body", "tool", "sensor", "workpiece", "mount",
-  // "flange" (the simulated flange, rigid with the sensor body: it differs
-  // from the commanded one by the servo's sag), "flange_command"
-  // (X_world_base * FK(q), the servo's target) and "base". NotFound for
-  // any other name.
+  // "ee_body", "probe_body", "tool", "sensor", "workpiece" (at the true
+  // grasp), "mount", "flange" (the simulated flange, rigid with the sensor
+  // body: it differs from the commanded one by the servo's sag),
+  // "flange_command" (X_world_base * FK_true(q, travel), the servo's
+  // target) and
+  // "base". NotFound for any other name.
   absl::StatusOr<Eigen::Isometry3d> X_world(
       const std::string& body) const override;
 
@@ -191,15 +206,18 @@ class CellPhysics : public CellTruth {
   CellPhysics() = default;
 
   // Servo target at the pose of joints q_at, moving towards q_next (one step
-  // later).
+  // later); the axes travel from travel_ by |q_next - q_at|.
   void ApplyServoTarget(const JointArray& q_at, const JointArray& q_next);
+  Eigen::Isometry3d ServoTargetPose(const JointArray& q,
+                                    const JointArray& travel) const;
   Eigen::Isometry3d SensorPoseWorld() const;
   void ComputeContactWrenchWorld(Eigen::Vector3d* f_world,
                                  Eigen::Vector3d* t_world_at_wp) const;
 
   Scenario scenario_;
+  // The scenario's frames but X_tool_workpiece, which is the true grasp.
   ScenarioFrames frames_;
-  kinematics::Kr210Kinematics kin_ = *kinematics::Kr210Kinematics::Create();
+  TwinErrors errors_;
   ModelInfo info_;
   std::string xml_;
   std::unique_ptr<MjState> mj_;
@@ -207,6 +225,7 @@ class CellPhysics : public CellTruth {
   JointArray q_now_{};
   JointArray q_from_{};
   JointArray q_to_{};
+  JointArray travel_{};
   long ramp_steps_ = 0;
   long ramp_done_ = 0;
   double step_target_s_ = 0;

@@ -35,13 +35,16 @@ Eigen::Isometry3d Translation(const Eigen::Vector3d& t) {
 }
 
 // Drives the twin like the robot controller would: joint targets every RSI
-// cycle, computed by IK from a workpiece pose in the mount frame.
+// cycle, computed by IK from a workpiece pose in the mount frame. The
+// physics is judged here, not the errors the product corrects, so the
+// driver knows them: it commands the true robot (its link lengths and axis
+// zeros) with the true grasp.
 class Driver {
  public:
   explicit Driver(CellPhysics* p) : p_(p) {
     frames_ = *GetFrames(p->scenario());
+    frames_.X_tool_workpiece = p->errors().X_tool_workpiece;
     seated_ = ComputeSeatedPose(p->scenario())->X_mount_workpiece;
-    options_.X_flange_tool = frames_.X_flange_tool;
   }
 
   // Joints placing the workpiece at X_mount_wp (nearest the current joints),
@@ -50,7 +53,9 @@ class Driver {
     const Eigen::Isometry3d X_base_tool =
         frames_.X_world_base.inverse() * frames_.X_world_mount * correction_ *
         X_mount_wp * frames_.X_tool_workpiece.inverse();
-    auto q = kin_.InverseNearest(X_base_tool, p_->target_joints(), options_);
+    auto q = p_->errors().robot.EncoderJointsFor(
+        X_base_tool, frames_.X_flange_tool, p_->target_joints(),
+        p_->travel());
     EXPECT_TRUE(q.ok()) << q.status();
     return q.ok() ? *q : p_->target_joints();
   }
@@ -100,11 +105,13 @@ class Driver {
   Eigen::Isometry3d WorkpieceInMount() const {
     return frames_.X_world_mount.inverse() * *p_->X_world("workpiece");
   }
-  // The commanded workpiece pose (from the joints, no servo deflection).
+  // The commanded workpiece pose (from the joints through the true robot,
+  // no servo deflection).
   Eigen::Isometry3d CommandedWorkpieceInMount() const {
     return frames_.X_world_mount.inverse() * frames_.X_world_base *
-           *kin_.Forward(p_->target_joints()) * frames_.X_flange_tool *
-           frames_.X_tool_workpiece;
+           p_->errors().robot.X_base_flange(p_->target_joints(),
+                                            p_->travel()) *
+           frames_.X_flange_tool * frames_.X_tool_workpiece;
   }
 
   const ScenarioFrames& frames() const { return frames_; }
@@ -115,7 +122,6 @@ class Driver {
   ScenarioFrames frames_;
   Eigen::Isometry3d seated_;
   Eigen::Isometry3d correction_ = Eigen::Isometry3d::Identity();
-  kinematics::IkOptions options_;
   kinematics::Kr210Kinematics kin_ = *kinematics::Kr210Kinematics::Create();
 };
 
