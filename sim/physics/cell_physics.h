@@ -27,8 +27,9 @@
 //    the pin-hole regions left open, each pin hole bored by a ring of
 //    PhysicsOptions::hole_ring_boxes (12) wall boxes forming a polygon whose
 //    inscribed circle is the physics bore: the scenario diameter, widened to
-//    pin diameter + min_pin_clearance_m (0.05 mm) if the scenario gives less
-//    (a Ø7 pin in a Ø7 hole becomes Ø7.05). The other holes have no
+//    pin diameter + min_pin_clearance_m (0.1 mm) if the scenario gives less
+//    (a Ø7 pin in a Ø7 hole becomes Ø7.1: 50 um radial clearance, more than
+//    the payload's 38-45 um sag on the servo). The other holes have no
 //    geometry. The mount is a box; each pin one convex mesh generated in code
 //    (a 32-gon prism for the shank and a frustum for the conical lead-in up
 //    to the tip diameter), so there is no seam where the cone meets the

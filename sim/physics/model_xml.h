@@ -41,8 +41,12 @@ struct PhysicsOptions {
   // Contact dimensionality: 3 = normal + sliding friction.
   int condim = 3;
   // A pin hole narrower than pin + this is widened to it in the physics
-  // (a Ø7 pin in a Ø7 hole would be an interference fit).
-  double min_pin_clearance_m = 5e-5;
+  // (a Ø7 pin in a Ø7 hole would be an interference fit): Ø7.1 for the
+  // paper's Ø7 pins, 50 um radial clearance, as a drilled Ø7 clearance
+  // hole leaves around a ground Ø7 guide pin. It must exceed the payload's
+  // sag on the servo (38-45 um for 30 kg on the ~7.7e6 N/m weld), or a
+  // correctly aligned insertion jams on the shank (it did with 0.05 mm).
+  double min_pin_clearance_m = 1e-4;
   // Polygonal bore of a pin hole: number of wall boxes and wall thickness.
   int hole_ring_boxes = 12;
   double hole_ring_wall_m = 0.004;

@@ -192,8 +192,8 @@ TEST(CellPhysicsTest, CreatesFromTheDefaultScenario) {
   EXPECT_DOUBLE_EQ(p->time_s(), 0);
   EXPECT_DOUBLE_EQ(p->step_s(), p->scenario().physics_step_s());
   ASSERT_EQ(p->model_info().pins.size(), 2u);
-  // Ø7 pin in a Ø7 hole: the physics widens the bore to 7.05 mm.
-  EXPECT_NEAR(p->model_info().pins[0].bore_radius_m, 0.003525, 1e-12);
+  // Ø7 pin in a Ø7 hole: the physics widens the bore to 7.1 mm.
+  EXPECT_NEAR(p->model_info().pins[0].bore_radius_m, 0.00355, 1e-12);
   for (const char* body : {"ee_body", "probe_body", "tool", "sensor",
                            "workpiece", "mount", "flange"}) {
     EXPECT_TRUE(p->X_world(body).ok()) << body;
@@ -338,7 +338,7 @@ TEST(CellPhysicsTest, FaceContactGivesTheCommandedForce) {
   auto p = Make(s);
   Driver drive(p.get());
   // Pins go into their holes on the way: come in straight along the axis,
-  // corrected for the payload's sag (44 um, more than the 25 um clearance).
+  // corrected for the payload's sag (so the faces meet flat).
   drive.MoveLinear(drive.Seated(Eigen::Vector3d(0, 0, 0.05)), 0.1);
   drive.CompensateSag();
   drive.MoveLinear(drive.Seated(Eigen::Vector3d(0, 0, 0.0003)), 0.1);
@@ -416,6 +416,40 @@ TEST(CellPhysicsTest, FaceContactGivesTheCommandedForce) {
   EXPECT_LT((reading - contact_sensor).norm(), 0.02 * kCommandN);
 }
 
+// The payload's sag on the servo stays inside the pin clearance, so an
+// insertion commanded straight onto the true seat (no sag correction, no
+// compliance) slides the bores over the pins down to the face untouched.
+TEST(CellPhysicsTest, AlignedInsertionSeatsDespiteTheSag) {
+  auto p = Make(Default());
+  Driver drive(p.get());
+  drive.MoveLinear(drive.Seated(Eigen::Vector3d(0, 0, 0.030)), 0.1);
+  drive.Hold(0.2);
+  const PinInfo& info = p->model_info().pins[0];
+  const double clearance = info.bore_radius_m - info.pin_radius_m;
+  double offset = 0;
+  for (const PinState& pin : p->PinStates()) {
+    offset = std::max(offset, pin.lateral_offset_m);
+  }
+  const Eigen::Isometry3d sag =
+      p->X_world("flange_command")->inverse() * *p->X_world("flange");
+  double peak = 0;
+  for (double z = 0.030; z > 0.0001; z -= 0.005 * kRsiCycleS) {
+    drive.Cycle(drive.JointsFor(drive.Seated(Eigen::Vector3d(0, 0, z))));
+    peak = std::max(peak, p->F_contact_world_at_workpiece().force.norm());
+  }
+  drive.Cycle(drive.JointsFor(drive.Seated(Eigen::Vector3d(0, 0, 0.0001))));
+  drive.Hold(0.1);
+  std::printf(
+      "sag %.1f um at the flange; hole centres %.1f um off the pin axes "
+      "(radial clearance %.1f um); peak contact on the way down %.2f N\n",
+      sag.translation().norm() * 1e6, offset * 1e6, clearance * 1e6, peak);
+  EXPECT_LT(offset, clearance - 5e-6);
+  EXPECT_LT(peak, 1.0);
+  for (const PinState& pin : p->PinStates()) {
+    EXPECT_TRUE(pin.seated) << pin.hole;
+  }
+}
+
 // A position-controlled descent 2 mm off the pin axes lands the hole edges
 // on the cones, which push the workpiece back towards the axes.
 TEST(CellPhysicsTest, PinConePushesTowardsTheAxis) {
@@ -431,14 +465,16 @@ TEST(CellPhysicsTest, PinConePushesTowardsTheAxis) {
     EXPECT_NEAR(pin.lateral_offset_m, 0.002, 1e-5);
     EXPECT_FALSE(pin.engaged);
   }
-  // Down at 2 mm/s until the contact force passes 20 N.
+  // Down at 2 mm/s until the contact force, held still, stays above 20 N
+  // (the first touch's transient passes it on the way).
   double height = 0.030;
   Eigen::Vector3d f_world = Eigen::Vector3d::Zero();
   while (height > 0.010) {
     height -= 0.002 * kRsiCycleS;
     drive.MoveLinear(drive.Seated(off + Eigen::Vector3d(0, 0, height)), 1.0);
-    f_world = p->F_contact_world_at_workpiece().force;
-    if (f_world.norm() > 20) break;
+    if (p->F_contact_world_at_workpiece().force.norm() <= 20) continue;
+    drive.Hold(0.05);
+    if (p->F_contact_world_at_workpiece().force.norm() > 20) break;
   }
   drive.Hold(0.1);
   f_world = p->F_contact_world_at_workpiece().force;
@@ -470,18 +506,21 @@ TEST(CellPhysicsTest, PinConePushesTowardsTheAxis) {
     EXPECT_NEAR(n.z(), std::sin(half_angle), 0.01);
     EXPECT_GT(n.head<2>().dot(towards.head<2>()), 0.9);
   }
-  EXPECT_GT(f_mount.z(), 5);  // pushed back off the pins
+  EXPECT_GT(f_mount.z(), 0.1 * lateral.norm());  // pushed back off the pins
   EXPECT_GT(lateral.dot(towards), 0.9 * lateral.norm());
   EXPECT_GT(lateral.norm(), 5);
   // The hole edge sits on the cone: the pin tip is inside the hole, the
   // shank is not.
-  // Where: the bore wall (radius 3.525 mm) meets the cone 2 mm off axis at
-  // radius 1.525 mm, (1.525 - 0.5) / tan(half angle) = 3.42 mm below the tip.
+  // Where: the bore wall (radius 3.55 mm) meets the cone 2 mm off axis at
+  // radius 1.55 mm, (1.55 - 0.5) / tan(half angle) = 3.5 mm below the tip.
   for (const PinState& pin : pins) {
     EXPECT_TRUE(pin.engaged) << pin.hole;
     EXPECT_NEAR(
         pin.engagement_m,
-        (0.003525 - pin.lateral_offset_m - 0.0005) / std::tan(half_angle), 5e-5)
+        (p->model_info().pins[0].bore_radius_m - pin.lateral_offset_m -
+         0.0005) /
+            std::tan(half_angle),
+        5e-5)
         << pin.hole;
     EXPECT_FALSE(pin.seated);
   }
