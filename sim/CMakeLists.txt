@@ -43,6 +43,12 @@ visforce_test(twin_errors_test
 target_compile_definitions(twin_errors_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
+visforce_test(hand_eye_twin_test
+  SOURCES hand_eye_twin_test.cc
+  DEPS visforce_sim_lockstep visforce_sim_scenario visforce_calibration)
+target_compile_definitions(hand_eye_twin_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 visforce_proto_library(visforce_cellsim_options_proto
   PROTOS sim/cellsim_options.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR}
