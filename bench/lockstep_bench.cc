@@ -2,8 +2,9 @@
 // KR C4 model answering RSI every 4 ms, the F/T sensor sampled at its rate,
 // the tracker solving its frames) with visforce-motion's RsiJointControl as
 // the caller's RSI controller: simulated seconds per wall second with the
-// workpiece moved onto the pins and 10 um into the mount face by MoveJoints
-// (contact), and standing free for comparison. Median of 3 runs.
+// workpiece moved onto the pins and 40 um into the mount face by MoveJoints
+// (contact: the whole face bears, ~25 contacts; 10 um left the sag's tilt
+// on one edge), and standing free for comparison. Median of 3 runs.
 //
 //   lockstep_bench [scenario.textproto] [simulated seconds per run]
 #include <algorithm>
@@ -73,25 +74,30 @@ int main(int argc, char** argv) {
   const auto frames = *visforce::sim::GetFrames(*scenario);
   const Eigen::Isometry3d X_mount_seated =
       visforce::sim::ComputeSeatedPose(*scenario)->X_mount_workpiece;
-  const auto kin = *visforce::kinematics::Kr210Kinematics::Create();
   // Joints that put the workpiece `height` above its seat along the mount
-  // normal, nearest to `near`.
-  const auto joints_at = [&](double height, const Joints& near) {
+  // normal, nearest to `near`, through the twin's true robot and grasp (its
+  // errors are not what this bench measures).
+  const auto joints_at = [&](const visforce::sim::LockstepCell& cell,
+                             double height, const Joints& near) {
     Eigen::Isometry3d X_mount_wp = X_mount_seated;
     X_mount_wp.translation().z() += height;
-    const Eigen::Isometry3d X_base_tool = frames.X_world_base.inverse() *
-                                          frames.X_world_mount * X_mount_wp *
-                                          frames.X_tool_workpiece.inverse();
-    visforce::kinematics::IkOptions options;
-    options.X_flange_tool = frames.X_flange_tool;
-    return kin.InverseNearest(X_base_tool, near, options);
+    const Eigen::Isometry3d X_base_tool =
+        frames.X_world_base.inverse() * frames.X_world_mount * X_mount_wp *
+        cell.errors().X_tool_workpiece.inverse();
+    return cell.errors().robot.EncoderJointsFor(
+        X_base_tool, frames.X_flange_tool, near, cell.physics().travel());
   };
 
+  std::vector<double> create_s;
   for (const bool contact : {true, false}) {
     std::vector<double> rates;
     Result last;
     for (int run = 0; run < 3; ++run) {
+      const auto created = std::chrono::steady_clock::now();
       auto cell = visforce::sim::LockstepCell::Create(*scenario);
+      create_s.push_back(std::chrono::duration<double>(
+                             std::chrono::steady_clock::now() - created)
+                             .count());
       auto control = visforce::motion::RsiJointControl::Create({});
       if (!cell.ok() || !control.ok()) {
         std::fprintf(stderr, "cannot create the cell\n");
@@ -108,8 +114,8 @@ int main(int argc, char** argv) {
       (*cell)->StepFor(0.02);  // the first telegrams start the session
       if (contact) {
         const Joints now = control->status().commanded;
-        auto above = joints_at(0.002, now);
-        auto pressed = above.ok() ? joints_at(-10e-6, *above) : above;
+        auto above = joints_at(**cell, 0.002, now);
+        auto pressed = above.ok() ? joints_at(**cell, -40e-6, *above) : above;
         if (!pressed.ok() || !MoveAndWait(**cell, *control, *above, 0.1) ||
             !MoveAndWait(**cell, *control, *pressed, 0.01)) {
           std::fprintf(stderr, "could not reach the seat\n");
@@ -137,11 +143,15 @@ int main(int argc, char** argv) {
         "s over 3 runs of %.1f s (min %.2f, max %.2f); per run %zu RSI "
         "telegrams, %zu F/T records, %zu tracker frames; physics step %.4f "
         "s\n",
-        contact ? "seated by MoveJoints, pressed 10 um" : "free, at rest",
+        contact ? "seated by MoveJoints, pressed 40 um" : "free, at rest",
         last.contacts, last.force_z, Median(rates), seconds,
         *std::min_element(rates.begin(), rates.end()),
         *std::max_element(rates.begin(), rates.end()), last.telegrams,
         last.records, last.frames, scenario->physics_step_s());
   }
+  std::printf(
+      "LockstepCell::Create (MuJoCo model and data, 50 ms settle): median "
+      "%.1f ms over %zu\n",
+      Median(create_s) * 1e3, create_s.size());
   return 0;
 }

@@ -53,6 +53,7 @@ class LockstepCell {
 
   double time_s() const { return physics_->time_s(); }
   CellPhysics& physics() { return *physics_; }
+  const CellPhysics& physics() const { return *physics_; }
   const devices::RobotController& robot() const { return robot_; }
   devices::Tracker& tracker() { return tracker_; }
   devices::FtSensor& ft_sensor() { return ft_; }

@@ -338,6 +338,11 @@ int CellPhysics::contact_count() const {
   return n;
 }
 
+bool CellPhysics::BuffersOverflowed() const {
+  return mj_->d->warning[mjWARN_CONTACTFULL].number > 0 ||
+         mj_->d->warning[mjWARN_CNSTRFULL].number > 0;
+}
+
 std::vector<CellPhysics::ContactInfo> CellPhysics::Contacts() const {
   const mjModel* m = mj_->m;
   mjData* d = mj_->d;

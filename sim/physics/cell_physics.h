@@ -172,6 +172,10 @@ class CellPhysics : public CellTruth {
   geometry::Wrench F_contact_world_at_workpiece() const;
   // Number of active contacts touching the workpiece.
   int contact_count() const;
+  // True if MuJoCo ran out of contact or constraint rows in any step since
+  // Create (PhysicsOptions::max_contacts / max_constraint_rows; contacts
+  // beyond them are dropped), for tests.
+  bool BuffersOverflowed() const;
 
   // One contact on the workpiece, for tests and reports.
   struct ContactInfo {

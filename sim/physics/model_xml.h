@@ -59,8 +59,13 @@ struct PhysicsOptions {
   // Solver.
   int solver_iterations = 50;
   double solver_tolerance = 1e-10;
-  int max_contacts = 400;
-  int max_constraint_rows = 2400;
+  // MuJoCo's buffers, allocated (and zeroed) at Create: the contact list
+  // and the constraint rows (4 per pyramidal condim-3 contact, 6 for the
+  // weld). The face pressed flat has ~30 contacts; a MuJoCo data of 400 /
+  // 2400 took 1.2 s to create (a 46 MB njmax^2 block), 150 / 700 13 ms.
+  // CellPhysics::BuffersOverflowed() tells if a step ran out.
+  int max_contacts = 150;
+  int max_constraint_rows = 700;
 };
 
 // A pin as modelled.

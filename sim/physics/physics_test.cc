@@ -374,6 +374,7 @@ TEST(CellPhysicsTest, FaceContactGivesTheCommandedForce) {
       p->PinStates()[0].gap_m * 1e6);
   EXPECT_NEAR(normal, kCommandN, 0.05 * kCommandN);
   EXPECT_LT(f0.force.head<2>().norm(), 0.05 * kCommandN);
+  EXPECT_FALSE(p->BuffersOverflowed());
   for (const PinState& pin : p->PinStates()) {
     EXPECT_TRUE(pin.seated) << pin.hole;
     EXPECT_LT(pin.lateral_offset_m, 1e-4) << pin.hole;
@@ -583,6 +584,23 @@ TEST(CellPhysicsTest, CompliantDescentSeatsOnThePins) {
     EXPECT_LT((wp[i].p_world - mt[i].p_world).norm(), 2e-4) << wp[i].name;
     EXPECT_LT(wp[i].axis_world.dot(mt[i].axis_world), -0.9999);
   }
+}
+
+// With room for 2 contacts, a face pressed flat (~30 contacts) overflows
+// MuJoCo's contact list, and the physics says so.
+TEST(CellPhysicsTest, BuffersOverflowedTellsOfDroppedContacts) {
+  PhysicsOptions options;
+  options.max_contacts = 2;
+  auto p = CellPhysics::Create(Default(), options);
+  ASSERT_TRUE(p.ok()) << p.status();
+  Driver drive(p->get());
+  drive.Hold(0.05);
+  EXPECT_FALSE((*p)->BuffersOverflowed());  // free
+  drive.MoveLinear(drive.Seated(Eigen::Vector3d(0, 0, 0.002)), 0.1);
+  drive.MoveLinear(drive.Seated(Eigen::Vector3d(0, 0, -40e-6)), 0.01);
+  drive.Hold(0.05);
+  EXPECT_TRUE((*p)->BuffersOverflowed());
+  EXPECT_LE((*p)->contact_count(), 2);
 }
 
 TEST(CellPhysicsTest, IsDeterministic) {
