@@ -109,7 +109,7 @@ absl::StatusOr<geometry::Joints> RobotTruth::EncoderJointsFor(
     const geometry::Joints& travel_rad) const {
   kinematics::IkOptions options;
   options.X_flange_tool = X_flange_tool;
-  absl::StatusOr<kinematics::Joints> g = kin_.InverseNearest(
+  absl::StatusOr<geometry::Joints> g = kin_.InverseNearest(
       X_base_tool, GeometricJoints(near, travel_rad), options);
   if (!g.ok()) return g.status();
   const geometry::Joints d = RepeatabilityAt(travel_rad);
