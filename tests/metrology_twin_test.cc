@@ -189,10 +189,12 @@ TEST(MetrologyTwin, ProbeCalibrationHolesAndRegistrationAgainstTheTruth) {
   ASSERT_NE(planning.channel, nullptr);
   Running metrology = StartService(
       "metrology",
-      absl::StrFormat("tracking_address: \"%s\"\ncalibration_address: \"%s\"\n"
-                      "database_path: \"%s\"\n",
-                      tracking.endpoints.grpc, calibration.endpoints.grpc,
-                      TempDb("metrology")));
+      absl::StrReplaceAll(
+          LocalConfig("metrology"),
+          {{"127.0.0.1:50051", tracking.endpoints.grpc},
+           {"127.0.0.1:50053", calibration.endpoints.grpc},
+           {"\"visforce-metrology.db\"",
+            absl::StrCat("\"", TempDb("metrology"), "\"")}}));
   ASSERT_NE(metrology.channel, nullptr);
   Twin twin(cellsim.channel);
   auto meter = v1::MetrologyService::NewStub(metrology.channel);
@@ -229,7 +231,10 @@ TEST(MetrologyTwin, ProbeCalibrationHolesAndRegistrationAgainstTheTruth) {
   {
     grpc::ClientContext c;
     v1::CalibrateProbeRequest request;
-    request.mutable_duration()->set_seconds(10);
+    // The twin's tracker noise is correlated over 0.2 s: the tip takes
+    // tens of seconds of pivoting (probe_accuracy_test: 0.08 mm median
+    // after 90 s); 40 s here.
+    request.mutable_duration()->set_seconds(40);
     request.mutable_solver()->set_trim_factor(5);
     request.mutable_solver()->set_store(true);
     request.mutable_solver()->set_activate(true);
@@ -250,7 +255,7 @@ TEST(MetrologyTwin, ProbeCalibrationHolesAndRegistrationAgainstTheTruth) {
       tip_error / kMm, tip.rms_3d_m() / kMm, tip.mean_distance_m() / kMm,
       tip.rms_per_axis_m().x() / kMm, tip.rms_per_axis_m().y() / kMm,
       tip.rms_per_axis_m().z() / kMm);
-  EXPECT_LT(tip_error, 0.15 * kMm);
+  EXPECT_LT(tip_error, 0.3 * kMm);
   EXPECT_TRUE(pivot.record().active());
 
   // 2. The holes: the workpiece's, held by the robot, relative to ee_body;
@@ -331,7 +336,10 @@ TEST(MetrologyTwin, ProbeCalibrationHolesAndRegistrationAgainstTheTruth) {
       measured.max_distance_m() / kMm, measured.rms_3d_m() / kMm,
       exact.rms_3d_m() / kMm, rotation_error / kDeg, worst / kMm);
   EXPECT_LT(exact.rms_3d_m(), 0.01 * kMm);  // the twin's sets are congruent
-  EXPECT_LT(measured.max_distance_m(), 1 * kMm);
+  // Each couple's matching error holds both points' errors (~0.5 mm rms
+  // per axis each on the twin's tracker): a max of 8 couples stays under
+  // 2 mm (the paper's Table 3: up to 2.9 mm along Z, 0.8 mm in X/Y).
+  EXPECT_LT(measured.max_distance_m(), 2 * kMm);
   EXPECT_LT(worst, 1 * kMm);
 
   // 4. Refused without storing anything half.

@@ -8,6 +8,43 @@
 
 namespace visforce::metrology {
 
+absl::Status CheckNoiseCorrelation(const NoiseCorrelation& c) {
+  if (!(c.fraction >= 0 && c.fraction < 1)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "fraction = %g: must be in [0, 1)", c.fraction));
+  }
+  if (!(c.time_s >= 0 && c.time_s <= 10)) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("time_s = %g: must be in [0, 10] s", c.time_s));
+  }
+  return absl::OkStatus();
+}
+
+namespace {
+
+// e^(-dt/tau), or 0 when there is no correlation to speak of.
+double Phi(const NoiseCorrelation& c, double dt_s) {
+  if (c.fraction <= 0 || c.time_s <= 0 || !(dt_s > 0)) return 0;
+  return std::exp(-dt_s / c.time_s);
+}
+
+}  // namespace
+
+double MeanVarianceFactor(const NoiseCorrelation& c, double dt_s, int n) {
+  const double phi = Phi(c, dt_s);
+  if (phi <= 0 || n < 2) return 1;
+  // sum_{k=1}^{n-1} (1 - k/n) phi^k in closed form.
+  const double sum = phi / (1 - phi) -
+                     phi * (1 - std::pow(phi, n)) / (n * (1 - phi) * (1 - phi));
+  return (1 - c.fraction) + c.fraction * (1 + 2 * sum);
+}
+
+double LongRunVarianceFactor(const NoiseCorrelation& c, double dt_s) {
+  const double phi = Phi(c, dt_s);
+  if (phi <= 0) return 1;
+  return (1 - c.fraction) + c.fraction * (1 + phi) / (1 - phi);
+}
+
 absl::Status CheckDwellOptions(const DwellOptions& o) {
   const auto bad = [](absl::string_view field, double value,
                       absl::string_view need) {
@@ -118,7 +155,8 @@ Stillness DwellDetector::Judge() const {
 }
 
 PointEstimate EstimatePoint(const std::vector<Eigen::Vector3d>& points,
-                            int blocks) {
+                            int blocks, const NoiseCorrelation& correlation,
+                            double dt_s) {
   PointEstimate e;
   const int n = static_cast<int>(points.size());
   e.samples = n;
@@ -136,7 +174,21 @@ PointEstimate EstimatePoint(const std::vector<Eigen::Vector3d>& points,
   e.sample_covariance /= n - 1;
   const Eigen::Matrix3d white = e.sample_covariance / n;
   e.covariance = white;
-  if (blocks < 2 || n < 2 * blocks || white.trace() <= 0) return e;
+  if (white.trace() <= 0) return e;
+  // The correlation model (when there is one); n - F stays at least 1 (a
+  // window far shorter than the correlation time says little about its
+  // own variance). The window's own scatter estimates the noise with about
+  // (n - 1) / F degrees of freedom; nu / (nu - 2) turns the estimated
+  // variance into the predictive one (a Student-t's), so a window that
+  // happened to look quiet does not claim a tight point.
+  const double F = MeanVarianceFactor(correlation, dt_s, n);
+  if (F > 1) {
+    const double nu = (n - 1) / F;
+    e.correlation_factor = std::max(
+        1.0, F * (n - 1) / std::max(1.0, n - F) * (nu > 4 ? nu / (nu - 2) : 2.0));
+  }
+  e.covariance = e.correlation_factor * white;
+  if (blocks < 2 || n < 2 * blocks) return e;
   Eigen::Matrix3d batch = Eigen::Matrix3d::Zero();
   for (int b = 0; b < blocks; ++b) {
     const int begin = b * n / blocks;
@@ -147,7 +199,8 @@ PointEstimate EstimatePoint(const std::vector<Eigen::Vector3d>& points,
     batch += d * d.transpose();
   }
   batch /= blocks * (blocks - 1.0);
-  e.correlation_factor = std::max(1.0, batch.trace() / white.trace());
+  e.correlation_factor =
+      std::max(e.correlation_factor, batch.trace() / white.trace());
   e.covariance = e.correlation_factor * white;
   return e;
 }

@@ -27,7 +27,17 @@
 // estimate S / n is inflated by the batch-means ratio
 //     f = max(1, trace(C_bm) / trace(S / n)),
 //     C_bm = sum_b (m_b - m)(m_b - m)^T / (K (K - 1)),
-// the variance of the mean that the block means show.
+// the variance of the mean that the block means show. Block means cannot
+// see a correlation longer than a block, and a second holds only a few
+// correlation times of a tracker whose errors persist for a fifth of a
+// second; when the tracker's correlation is known (NoiseCorrelation, from
+// characterising it), the model's variance of the mean is used where it is
+// the larger:
+//     C_model = S (n - 1) / (n - F) * F / n,
+// F = MeanVarianceFactor (the variance of the mean of n frames over that of
+// n independent ones; (n - 1) / (n - F) undoes how much of the correlated
+// variance the window's own mean hides from S), times nu / (nu - 2) for the
+// nu = (n - 1) / F degrees of freedom S has (the predictive variance).
 #ifndef VISFORCE_LIBS_METROLOGY_DWELL_H_
 #define VISFORCE_LIBS_METROLOGY_DWELL_H_
 
@@ -40,6 +50,26 @@
 #include "libs/metrology/probe_samples.h"
 
 namespace visforce::metrology {
+
+// The tracker's noise on a body's position, frame to frame: white plus a
+// `fraction` of its variance correlated over time as AR(1) with
+// `time_s` (a frame dt later it keeps e^(-dt/time_s) of itself). Zero =
+// white. The noise of a point computed from the body (the probe tip) has
+// the same structure.
+struct NoiseCorrelation {
+  double fraction = 0;
+  double time_s = 0;
+};
+
+// InvalidArgument naming the field: fraction in [0, 1), time_s in [0, 10].
+absl::Status CheckNoiseCorrelation(const NoiseCorrelation& c);
+
+// Var(mean of n consecutive frames dt_s apart) / (sigma^2 / n): 1 for white
+// noise, (1 - f) + f (1 + 2 sum_k (1 - k/n) phi^k) with phi = e^(-dt/tau).
+double MeanVarianceFactor(const NoiseCorrelation& c, double dt_s, int n);
+// Its limit for n -> infinity, (1 - f) + f (1 + phi) / (1 - phi): what a
+// long recording (a pivot session) loses to the correlation.
+double LongRunVarianceFactor(const NoiseCorrelation& c, double dt_s);
 
 struct DwellOptions {
   double dwell_s = 1.0;
@@ -115,15 +145,18 @@ struct PointEstimate {
   // sqrt(mean |p_i - mean|^2), m.
   double spread_rms_m = 0;
   int samples = 0;
-  // The batch-means inflation f >= 1 applied to S / n.
+  // Covariance / (S / n) >= 1: the batch-means inflation or, when larger,
+  // the correlation model's.
   double correlation_factor = 1;
 };
 
 // The mean of `points` (time-ordered, cut into `blocks` equal runs of
-// samples for the batch means). At least 2 points per block; fewer give
-// the white estimate alone (f = 1).
+// samples for the batch means; `dt_s` apart for the correlation model). At
+// least 2 points per block; fewer give the white estimate alone (f = 1).
 PointEstimate EstimatePoint(const std::vector<Eigen::Vector3d>& points,
-                            int blocks);
+                            int blocks,
+                            const NoiseCorrelation& correlation = {},
+                            double dt_s = 0);
 
 }  // namespace visforce::metrology
 

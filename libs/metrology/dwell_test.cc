@@ -205,5 +205,73 @@ TEST(EstimatePointTest, MeanSpreadAndCount) {
   EXPECT_EQ(p.correlation_factor, 1);
 }
 
+// The closed form against the sum it stands for, and against a simulated
+// tracker: white noise plus 30% of its variance AR(1) over 0.2 s at 240 Hz.
+TEST(NoiseCorrelationTest, MeanVarianceFactorIsTheVarianceOfTheMean) {
+  const NoiseCorrelation c{0.3, 0.2};
+  const double dt = 1 / 240.0;
+  const int n = 240;
+  const double phi = std::exp(-dt / c.time_s);
+  double sum = 0;
+  for (int k = 1; k < n; ++k) sum += (1 - static_cast<double>(k) / n) * std::pow(phi, k);
+  const double F = MeanVarianceFactor(c, dt, n);
+  EXPECT_NEAR(F, 0.7 + 0.3 * (1 + 2 * sum), 1e-9);
+  EXPECT_NEAR(F, 23.8, 0.1);
+  EXPECT_EQ(MeanVarianceFactor({}, dt, n), 1);
+  EXPECT_NEAR(LongRunVarianceFactor(c, dt), 0.7 + 0.3 * (1 + phi) / (1 - phi),
+              1e-9);
+  EXPECT_LT(F, LongRunVarianceFactor(c, dt));
+
+  std::mt19937 rng(7);
+  std::normal_distribution<double> g(0, 1);
+  const int trials = 4000;
+  double var_mean = 0;
+  for (int t = 0; t < trials; ++t) {
+    double ar = g(rng), mean = 0;  // stationary start
+    for (int i = 0; i < n; ++i) {
+      if (i > 0) ar = phi * ar + std::sqrt(1 - phi * phi) * g(rng);
+      mean += (std::sqrt(0.7) * g(rng) + std::sqrt(0.3) * ar) / n;
+    }
+    var_mean += mean * mean / trials;
+  }
+  EXPECT_NEAR(var_mean / (1.0 / n), F, 0.08 * F);
+  EXPECT_FALSE(CheckNoiseCorrelation({1.0, 0.2}).ok());
+  EXPECT_FALSE(CheckNoiseCorrelation({0.3, -1}).ok());
+  EXPECT_TRUE(CheckNoiseCorrelation(c).ok());
+}
+
+// One-second windows of that tracker: the batch means (blocks of 0.1 s)
+// see little of a 0.2 s correlation and claim means 3x too tight; with the
+// correlation model 99% of the means lie within 3 sigma per axis.
+TEST(NoiseCorrelationTest, EstimatePointCoversTheTruthWithTheModel) {
+  const NoiseCorrelation c{0.3, 0.2};
+  const double dt = 1 / 240.0, phi = std::exp(-dt / c.time_s);
+  const int n = 240, trials = 1000;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g(0, 1);
+  int covered_model = 0, covered_batch = 0;
+  for (int t = 0; t < trials; ++t) {
+    std::vector<Eigen::Vector3d> points(n);
+    Eigen::Vector3d ar(g(rng), g(rng), g(rng));
+    for (int i = 0; i < n; ++i) {
+      for (int a = 0; a < 3; ++a) {
+        if (i > 0) ar[a] = phi * ar[a] + std::sqrt(1 - phi * phi) * g(rng);
+        points[i][a] = 1e-3 * (std::sqrt(0.7) * g(rng) + std::sqrt(0.3) * ar[a]);
+      }
+    }
+    const PointEstimate model = EstimatePoint(points, 10, c, dt);
+    const PointEstimate batch = EstimatePoint(points, 10);
+    bool in_model = true, in_batch = true;
+    for (int a = 0; a < 3; ++a) {
+      in_model &= std::abs(model.mean[a]) <= 3 * std::sqrt(model.covariance(a, a));
+      in_batch &= std::abs(batch.mean[a]) <= 3 * std::sqrt(batch.covariance(a, a));
+    }
+    covered_model += in_model;
+    covered_batch += in_batch;
+  }
+  EXPECT_GE(covered_model, 0.99 * trials);
+  EXPECT_LT(covered_batch, 0.95 * trials);
+}
+
 }  // namespace
 }  // namespace visforce::metrology

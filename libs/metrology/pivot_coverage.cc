@@ -112,7 +112,8 @@ PivotCoverageReport PivotCoverage::Evaluate() const {
   if (samples_ > 2 && lu.isInvertible()) {
     const Eigen::Matrix<double, 6, 1> x = lu.solve(rhs_);
     const double sse = std::max(0.0, bb_ - x.dot(rhs_));
-    const double variance = sse / (3.0 * samples_ - 6);
+    const double variance = std::max(1.0, options_.variance_factor) * sse /
+                            (3.0 * samples_ - 6);
     const Eigen::Matrix3d tip_block = lu.inverse().topLeftCorner<3, 3>();
     const double l_max =
         Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(tip_block)
@@ -186,9 +187,18 @@ bool PivotRecorder::Add(const BodyPose& pose) {
     ++invalid_frames_;
     return enough_;
   }
-  poses_.push_back(pose.X_world_body);
   coverage_.Add(pose.X_world_body);
-  if (!enough_ && poses_.size() % 12 == 0) enough_ = coverage_.Evaluate().enough;
+  if (valid_frames_++ % stride_ == 0) {
+    poses_.push_back(pose.X_world_body);
+    if (poses_.size() >= max_poses_) {
+      for (size_t i = 1; 2 * i < poses_.size(); ++i) poses_[i] = poses_[2 * i];
+      poses_.resize(poses_.size() / 2);
+      stride_ *= 2;
+    }
+  }
+  if (!enough_ && valid_frames_ % 12 == 0) {
+    enough_ = coverage_.Evaluate().enough;
+  }
   return enough_;
 }
 
@@ -202,7 +212,7 @@ absl::Status PivotRecorder::Check() const {
   absl::Status s = coverage_.Check();
   if (s.ok()) return s;
   return absl::FailedPreconditionError(
-      absl::StrCat(s.message(), " (", poses_.size(), " valid and ",
+      absl::StrCat(s.message(), " (", valid_frames_, " valid and ",
                    invalid_frames_, " untracked frames recorded)"));
 }
 

@@ -38,6 +38,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <map>
@@ -62,6 +63,10 @@ struct PivotCoverageOptions {
   // Predicted tip standard deviation (largest axis) to stop at, m; 0 = stop
   // as soon as the geometry is right.
   double max_tip_stddev_m = 0.03e-3;
+  // The residual variance is multiplied by this for a tracker whose noise
+  // is correlated from frame to frame (LongRunVarianceFactor; 1 = white):
+  // neighbouring frames then carry less than a frame's information each.
+  double variance_factor = 1;
 };
 
 // InvalidArgument naming the field: ranges in (0, pi], spread in [0, 1],
@@ -136,8 +141,19 @@ std::vector<Eigen::Isometry3d> ThinForDifferences(
 // with their coverage.
 class PivotRecorder {
  public:
-  PivotRecorder(std::string probe_body, const PivotCoverageOptions& options)
-      : probe_body_(std::move(probe_body)), coverage_(options) {}
+  // The solver's limit (libs/calibration kMaxPivotSamples).
+  static constexpr size_t kDefaultMaxPoses = 10000;
+
+  // At most `max_poses` (even, >= 2) are kept: when they are reached, every
+  // other one is dropped and from then on only every other valid frame is
+  // kept (the stride doubles), so a long session keeps its whole time span
+  // at a lower rate. The coverage and the predicted precision still see
+  // every valid frame.
+  PivotRecorder(std::string probe_body, const PivotCoverageOptions& options,
+                size_t max_poses = kDefaultMaxPoses)
+      : probe_body_(std::move(probe_body)),
+        coverage_(options),
+        max_poses_(std::max<size_t>(2, max_poses & ~size_t{1})) {}
 
   // Samples of other bodies are ignored; a sample with the body not
   // tracked is counted. True once the coverage is enough (judged every
@@ -146,6 +162,9 @@ class PivotRecorder {
   bool enough() const { return enough_; }
 
   const std::vector<Eigen::Isometry3d>& poses() const { return poses_; }
+  // Valid frames seen, and 1 in how many of them is kept in poses().
+  int64_t valid_frames() const { return valid_frames_; }
+  int64_t stride() const { return stride_; }
   int64_t invalid_frames() const { return invalid_frames_; }
   PivotCoverageReport Evaluate() const { return coverage_.Evaluate(); }
   // OK when usable (the tip's precision may fall short of the target; the
@@ -157,7 +176,10 @@ class PivotRecorder {
  private:
   const std::string probe_body_;
   PivotCoverage coverage_;
+  const size_t max_poses_;
   std::vector<Eigen::Isometry3d> poses_;
+  int64_t valid_frames_ = 0;
+  int64_t stride_ = 1;
   int64_t invalid_frames_ = 0;
   bool enough_ = false;
 };

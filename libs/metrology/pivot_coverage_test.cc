@@ -227,5 +227,44 @@ TEST(PivotRecorderTest, AProbeNeverSeenIsSaidSo) {
                     HasSubstr("(300 valid and 0 untracked frames recorded)")));
 }
 
+// A session longer than the solver takes keeps its whole span at a lower
+// rate: every other pose dropped each time the limit is reached.
+TEST(PivotRecorderTest, ALongSessionIsThinnedNotCut) {
+  PivotCoverageOptions never;
+  never.max_tip_stddev_m = 1e-12;  // never enough: record all 1000
+  PivotRecorder all("probe_body", never, 100);
+  for (int frame = 0; frame < 1000; ++frame) {
+    all.Add(Pose("probe_body", frame, true,
+                 Tilted(kR0, 25 * kDeg, 2 * M_PI * frame / 480)));
+  }
+  EXPECT_EQ(all.valid_frames(), 1000);
+  EXPECT_EQ(all.stride(), 16);  // thinned 4 times: 50 + 13 kept
+  ASSERT_EQ(all.poses().size(), 63u);
+  for (int i = 0; i < 63; ++i) {
+    EXPECT_TRUE(all.poses()[i].isApprox(
+        At(Tilted(kR0, 25 * kDeg, 2 * M_PI * (16 * i) / 480)), 1e-12))
+        << i;
+  }
+}
+
+// Frame-to-frame correlated noise: the predicted tip deviation grows with
+// the square root of the variance factor, so the session runs longer.
+TEST(PivotCoverageTest, CorrelatedNoiseWidensThePredictedTip) {
+  PivotCoverageOptions white, correlated;
+  correlated.variance_factor = 25;
+  PivotCoverage a(white), b(correlated);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0, 0.3e-3);
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Isometry3d X =
+        At(Tilted(kR0, 25 * kDeg, 2 * M_PI * i / 480),
+           Eigen::Vector3d(g(rng), g(rng), g(rng)));
+    a.Add(X);
+    b.Add(X);
+  }
+  EXPECT_NEAR(b.Evaluate().tip_stddev_m, 5 * a.Evaluate().tip_stddev_m,
+              1e-9 * a.Evaluate().tip_stddev_m + 1e-15);
+}
+
 }  // namespace
 }  // namespace visforce::metrology

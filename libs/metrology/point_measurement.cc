@@ -1,5 +1,7 @@
 #include "libs/metrology/point_measurement.h"
 
+#include <algorithm>
+
 #include <Eigen/LU>
 #include <cmath>
 #include <utility>
@@ -24,7 +26,7 @@ PointMeasurementOptions WithFrame(PointMeasurementOptions options,
 Eigen::Matrix3d PivotTipCovariance(
     const std::vector<Eigen::Isometry3d>& X_world_probebody,
     const Eigen::Vector3d& p_probebody_tip,
-    const Eigen::Vector3d& p_world_pivot) {
+    const Eigen::Vector3d& p_world_pivot, double variance_factor) {
   const int n = static_cast<int>(X_world_probebody.size());
   if (n < 3) return Eigen::Matrix3d::Zero();
   Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
@@ -36,7 +38,7 @@ Eigen::Matrix3d PivotTipCovariance(
     A << X.linear(), -Eigen::Matrix3d::Identity();
     N += A.transpose() * A;
   }
-  S /= n - 2;
+  S *= std::max(1.0, variance_factor) / (n - 2);
   Eigen::Matrix<double, 6, 6> B = Eigen::Matrix<double, 6, 6>::Zero();
   for (const Eigen::Isometry3d& X : X_world_probebody) {
     Eigen::Matrix<double, 3, 6> A;
@@ -121,7 +123,13 @@ EstimatedPoint PointMeasurement::Estimate(bool in_body) const {
     R_body_sum += tip.X_world_body.linear();
   }
   EstimatedPoint out;
-  out.noise = EstimatePoint(points, options_.dwell.blocks);
+  const auto& window = dwell_.window();
+  const double dt_s =
+      window.size() < 2 ? 0
+                        : (window.back().time_s - window.front().time_s) /
+                              (window.size() - 1);
+  out.noise = EstimatePoint(points, options_.dwell.blocks,
+                            options_.noise_correlation, dt_s);
   out.position = out.noise.mean;
   const Eigen::Matrix3d R = geometry::ProjectToSO3(R_sum);
   out.covariance = out.noise.covariance +

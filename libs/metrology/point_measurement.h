@@ -40,12 +40,14 @@ struct ProbeTipModel {
 // Covariance (m^2, probe_body) of a least-squares pivot tip from the poses
 // it was solved from: the sandwich N^-1 (sum A_i^T S A_i) N^-1 with
 // A_i = [R_i  -I] and S the covariance of the residuals
-// e_i = R_i p_tip + t_i - p_pivot (n - 2 degrees of freedom per axis).
+// e_i = R_i p_tip + t_i - p_pivot (n - 2 degrees of freedom per axis),
+// times `variance_factor` for residuals correlated from frame to frame
+// (LongRunVarianceFactor of the tracker's NoiseCorrelation; 1 = white).
 // Zero for fewer than 3 poses or a singular system.
 Eigen::Matrix3d PivotTipCovariance(
     const std::vector<Eigen::Isometry3d>& X_world_probebody,
     const Eigen::Vector3d& p_probebody_tip,
-    const Eigen::Vector3d& p_world_pivot);
+    const Eigen::Vector3d& p_world_pivot, double variance_factor = 1);
 
 struct PointMeasurementOptions {
   DwellOptions dwell;  // dwell.in_body is set from the reference body
@@ -56,6 +58,9 @@ struct PointMeasurementOptions {
   // frame); 0 or no previous = no travel needed.
   double min_travel_m = 0;
   Eigen::Matrix3d systematic_covariance_world = Eigen::Matrix3d::Zero();
+  // The tracker's frame-to-frame correlation, for the window mean's
+  // variance (EstimatePoint).
+  NoiseCorrelation noise_correlation;
 };
 
 struct EstimatedPoint {

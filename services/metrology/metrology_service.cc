@@ -192,8 +192,34 @@ absl::Status ValidateOptions(const MetrologyOptions& options) {
     return absl::InvalidArgumentError(
         "tracker_systematic_stddev_m: every component must be >= 0");
   }
+  const TrackerNoiseCorrelation& c = options.tracker_noise_correlation();
+  if (absl::Status s = CheckNoiseCorrelation({c.fraction(), c.time_s()});
+      !s.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("tracker_noise_correlation.", s.message()));
+  }
+  if (!(c.frame_rate_hz() >= 0 && c.frame_rate_hz() <= 10000)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "tracker_noise_correlation.frame_rate_hz = ", c.frame_rate_hz(),
+        ": must be in (0, 10000] Hz (0 = 240)"));
+  }
   return absl::OkStatus();
 }
+
+namespace {
+
+NoiseCorrelation TrackerCorrelation(const MetrologyOptions& options) {
+  return {options.tracker_noise_correlation().fraction(),
+          options.tracker_noise_correlation().time_s()};
+}
+
+double PivotVarianceFactor(const MetrologyOptions& options) {
+  const double rate = options.tracker_noise_correlation().frame_rate_hz();
+  return LongRunVarianceFactor(TrackerCorrelation(options),
+                               1.0 / (rate > 0 ? rate : 240.0));
+}
+
+}  // namespace
 
 MetrologyServiceImpl::MetrologyServiceImpl(
     const MetrologyOptions& options, std::unique_ptr<PointSetStore> store,
@@ -271,6 +297,7 @@ absl::Status MetrologyServiceImpl::DoCalibrateProbe(
   }
 
   PivotCoverageOptions coverage;
+  coverage.variance_factor = PivotVarianceFactor(options_);
   if (request.solver().min_rotation_range_rad() > 0) {
     coverage.min_rotation_range_rad = request.solver().min_rotation_range_rad();
   }
@@ -379,6 +406,7 @@ absl::StatusOr<MetrologyServiceImpl::PointSetup> MetrologyServiceImpl::Setup(
   const Eigen::Vector3d systematic =
       *geometry::FromProto(options_.tracker_systematic_stddev_m(), "");
   o.systematic_covariance_world = systematic.cwiseAbs2().asDiagonal();
+  o.noise_correlation = TrackerCorrelation(options_);
 
   std::map<std::string, std::string> bodies = {{"probe_body", probe_body}};
   if (!relative_to_body.empty()) bodies["relative_to_body"] = relative_to_body;
@@ -621,7 +649,8 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
               options.tracking_address(), timeout),
           std::make_unique<CalibrationClient>(
               service_kit::CreateClientChannel(options.calibration_address()),
-              options.calibration_address(), timeout),
+              options.calibration_address(), timeout,
+              PivotVarianceFactor(options)),
           host.metrics());
   host.AddService(&instance->service,
                   visforce::v1::MetrologyService::service_full_name());

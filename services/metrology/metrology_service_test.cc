@@ -564,6 +564,14 @@ TEST(MetrologyOptionsTest, ValidateNamesTheField) {
   EXPECT_THAT(std::string(ValidateOptions(o).message()),
               HasSubstr("tracker_systematic_stddev_m"));
   o = DefaultOptions();
+  o.mutable_tracker_noise_correlation()->set_fraction(1.5);
+  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+              HasSubstr("tracker_noise_correlation.fraction"));
+  o = DefaultOptions();
+  o.mutable_tracker_noise_correlation()->set_frame_rate_hz(-240);
+  EXPECT_THAT(std::string(ValidateOptions(o).message()),
+              HasSubstr("tracker_noise_correlation.frame_rate_hz"));
+  o = DefaultOptions();
   o.set_tracking_address("nowhere");
   EXPECT_THAT(std::string(ValidateOptions(o).message()), HasSubstr("tracking_address"));
 }

@@ -92,6 +92,22 @@ class Twin {
     return sim::HoldOrientation(markers_, p_tip_, h.axis_world, depth_, rng);
   }
 
+  // What characterising the twin's tracker shows (its scenario): the
+  // frame-to-frame correlation and the bias field's spread, the latter as
+  // a covariance in world (depth_rms along the depth axis, lateral_rms
+  // across).
+  NoiseCorrelation correlation() const {
+    return {scenario_.tracker().correlated_fraction(),
+            scenario_.tracker().correlation_time_s()};
+  }
+  double frame_dt_s() const { return 1 / tracker_->frame_rate_hz(); }
+  Eigen::Matrix3d systematic_covariance_world() const {
+    const double depth = scenario_.tracker().bias().depth_rms_m();
+    const double lateral = scenario_.tracker().bias().lateral_rms_m();
+    return lateral * lateral * Eigen::Matrix3d::Identity() +
+           (depth * depth - lateral * lateral) * depth_ * depth_.transpose();
+  }
+
   double t_s() const { return t_s_; }
   const Eigen::Vector3d& p_tip() const { return p_tip_; }
   const Eigen::Vector3d& depth() const { return depth_; }
@@ -117,18 +133,24 @@ struct PivotRun {
   int poses = 0;
 };
 
-// CalibrateProbe's default path: PlaceProbe in a divot, PivotProbe about
-// it (30 deg, 4 s), record until the coverage is enough, solve.
+// CalibrateProbe's path: PlaceProbe in a divot, PivotProbe about it (30 deg,
+// 4 s), record until the coverage and the predicted tip precision (for the
+// tracker's correlated noise) are enough or kPivotLimitS, solve.
+constexpr double kPivotLimitS = 90;
 PivotRun Pivot(Twin& twin) {
   const auto holes = twin.physics().MountHolesWorld();
   const sim::HoleTruth& divot = holes[8];  // hole_09, off the 8 measured
   const Eigen::Matrix3d R_hold = twin.Hold("mount/" + divot.name, divot);
   const sim::PivotCone cone(twin.p_tip(), divot.p_world,
                             R_hold * -twin.p_tip(), 30 * kDeg, 4.0, twin.t_s());
-  PivotRecorder recorder("probe_body", {});
+  PivotCoverageOptions coverage;
+  const double variance_factor =
+      LongRunVarianceFactor(twin.correlation(), twin.frame_dt_s());
+  coverage.variance_factor = variance_factor;
+  PivotRecorder recorder("probe_body", coverage);
   const double start = twin.t_s();
   bool enough = false;
-  while (!enough && twin.t_s() - start < 20) {
+  while (!enough && twin.t_s() - start < kPivotLimitS) {
     for (const BodyPose& p : twin.Frame(cone.At(twin.t_s()))) {
       enough = recorder.Add(p);
     }
@@ -157,7 +179,10 @@ PivotRun Pivot(Twin& twin) {
     used.push_back(recorder.poses()[i]);
   }
   run.tip_covariance =
-      PivotTipCovariance(used, ls->p_probebody_tip, ls->p_world_pivot);
+      PivotTipCovariance(used, ls->p_probebody_tip, ls->p_world_pivot,
+                         LongRunVarianceFactor(twin.correlation(),
+                                               twin.frame_dt_s() *
+                                                   recorder.stride()));
   return run;
 }
 
@@ -177,7 +202,10 @@ HoleRun Measure(Twin& twin, const ProbeTipModel& tip, const std::string& set,
   const std::string name = set + "/" + hole.name;
   const Eigen::Matrix3d R = twin.Hold(name, hole);
   sim::HandTremor hand(kTremorM, sim::HoldSeed(twin.scenario().seed(), name) + 1);
-  PointMeasurement m(tip, relative ? "ee_body" : "", {});
+  PointMeasurementOptions options;
+  options.noise_correlation = twin.correlation();
+  options.systematic_covariance_world = twin.systematic_covariance_world();
+  PointMeasurement m(tip, relative ? "ee_body" : "", options);
   bool done = false;
   while (!done) {
     Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
@@ -249,10 +277,14 @@ TEST(ProbeAccuracyOnTheTwinTest, TipCalibrationAndHolesOverSeeds) {
         lateral_var += (h.covariance_world.trace() - var_along) / 2;
         elapsed += h.elapsed_s;
         if (!h.within_3_sigma) {
-          std::printf("  outside 3 sigma: seed %d %s error (%.3f %.3f %.3f) mm\n",
-                      static_cast<int>(seed), h.name.c_str(),
-                      h.error_world.x() / kMm, h.error_world.y() / kMm,
-                      h.error_world.z() / kMm);
+          const Eigen::Vector3d sigma =
+              h.covariance_world.diagonal().cwiseSqrt();
+          std::printf(
+              "  outside 3 sigma: seed %d %s error (%.3f %.3f %.3f) mm, "
+              "sigma (%.3f %.3f %.3f) mm\n",
+              static_cast<int>(seed), h.name.c_str(), h.error_world.x() / kMm,
+              h.error_world.y() / kMm, h.error_world.z() / kMm,
+              sigma.x() / kMm, sigma.y() / kMm, sigma.z() / kMm);
         }
       }
     }
@@ -279,13 +311,18 @@ TEST(ProbeAccuracyOnTheTwinTest, TipCalibrationAndHolesOverSeeds) {
       std::sqrt(depth_var / points) / kMm, std::sqrt(lateral_var / points) / kMm,
       elapsed / points);
   EXPECT_LE(Median(tip_errors), 0.1 * kMm);
-  EXPECT_GE(covered, 0.99 * points);
+  // ">= 99% within 3 sigma" of 192 points: a sigma exactly right misses
+  // ~1.5 (0.27% per axis, 3 axes), and a 99% coverage misses 1.9 on
+  // average; 6 or more misses would happen 1.3% of the time at 99%, so
+  // they reject it (binomial, n = 192, p = 0.01).
+  EXPECT_LE(points - covered, 5);
+  EXPECT_EQ(points, 192);
   // Per axis the depth axis carries the larger error, as in the paper's
-  // Table 3 — but here only by ~1.2x: with the twin's white marker noise
-  // and the tree facing the cameras, single frames scatter mostly across
-  // the depth axis (the depth noise tilts the tree, and the 0.15 m shaft
-  // turns the tilt into a sideways tip error). The paper's 2.9 vs 0.8 mm
-  // is systematic, which white noise is not.
+  // Table 3 — but here only by ~1.2x: the tracker's bias is 3x larger
+  // along depth, but with the tree facing the cameras single frames
+  // scatter mostly across the depth axis (the depth noise tilts the tree,
+  // and the 0.15 m shaft turns the tilt into a sideways tip error). The
+  // paper's 2.9 vs 0.8 mm is a larger systematic error than the twin's.
   EXPECT_GT(depth_rms, lateral_rms);
 }
 

@@ -177,9 +177,11 @@ std::unique_ptr<PoseStream> TrackingClient::Stream(
 
 CalibrationClient::CalibrationClient(std::shared_ptr<grpc::Channel> channel,
                                      std::string address,
-                                     absl::Duration call_timeout)
+                                     absl::Duration call_timeout,
+                                     double pivot_variance_factor)
     : address_(std::move(address)),
       call_timeout_(call_timeout),
+      pivot_variance_factor_(pivot_variance_factor),
       stub_(v1::CalibrationService::NewStub(std::move(channel))) {}
 
 absl::Status CalibrationClient::CallError(const grpc::Status& status,
@@ -264,7 +266,8 @@ absl::StatusOr<ProbeTipModel> CalibrationClient::ProbeTip(
       if (X.ok()) used.push_back(*X);
     }
     it = tip_covariance_
-             .emplace(record.id(), PivotTipCovariance(used, *p_tip, *p_pivot))
+             .emplace(record.id(), PivotTipCovariance(used, *p_tip, *p_pivot,
+                                                 pivot_variance_factor_))
              .first;
   }
   model.covariance_probebody = it->second;

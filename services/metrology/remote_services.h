@@ -93,8 +93,11 @@ class TrackingClient {
 
 class CalibrationClient {
  public:
+  // `pivot_variance_factor` widens the tip covariance of records for a
+  // tracker with correlated noise (PivotTipCovariance).
   CalibrationClient(std::shared_ptr<grpc::Channel> channel, std::string address,
-                    absl::Duration call_timeout);
+                    absl::Duration call_timeout,
+                    double pivot_variance_factor = 1);
 
   // The probe tip record `id`, or the active one when `id` is empty, with
   // the tip's covariance (PivotTipCovariance over the poses it was solved
@@ -116,6 +119,7 @@ class CalibrationClient {
 
   const std::string address_;
   const absl::Duration call_timeout_;
+  const double pivot_variance_factor_;
   std::unique_ptr<v1::CalibrationService::Stub> stub_;
   absl::Mutex mu_;
   std::map<std::string, Eigen::Matrix3d> tip_covariance_ ABSL_GUARDED_BY(mu_);
