@@ -53,3 +53,28 @@ visforce_test(readme_examples_test
   DEPS visforce_api_proto visforce_health_proto absl::strings)
 target_compile_definitions(readme_examples_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# A real Prometheus (Debian's) scraping the suite on the twin with the
+# shipped scrape config, alerts and Grafana dashboard (deploy/).
+visforce_test(prometheus_e2e_test
+  SOURCES prometheus_e2e_test.cc
+  DEPS visforce_tests_twin_processes visforce_service_kit_client
+       protobuf::libprotobuf gRPC::grpc++ absl::strings absl::str_format
+  LABELS e2e)
+target_compile_definitions(prometheus_e2e_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(prometheus_e2e_test
+  visforce-cellsim visforce-tracking visforce-sensor visforce-motion
+  visforce-calibration visforce-metrology visforce-planning
+  visforce-coordinator)
+
+# The deployment without a Docker engine: promtool, docker-compose config,
+# the compose file against the tree, every cell/twin config starting its
+# binary, and the Dockerfile's runtime packages (deploy/). Debian's python3
+# (python3-yaml comes with docker-compose).
+find_program(VISFORCE_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+add_test(NAME deploy_test
+  COMMAND ${VISFORCE_DEBIAN_PYTHON3} -W ignore
+          ${CMAKE_CURRENT_SOURCE_DIR}/deploy_test.py ${PROJECT_SOURCE_DIR}
+          ${CMAKE_BINARY_DIR}/bin)
+set_tests_properties(deploy_test PROPERTIES LABELS e2e TIMEOUT 300)
