@@ -59,7 +59,7 @@ target_compile_definitions(readme_examples_test PRIVATE
 visforce_test(prometheus_e2e_test
   SOURCES prometheus_e2e_test.cc
   DEPS visforce_tests_twin_processes visforce_service_kit_client
-       protobuf::libprotobuf gRPC::grpc++ absl::strings absl::str_format
+       visforce_health_proto protobuf::libprotobuf gRPC::grpc++ absl::strings absl::str_format
   LABELS e2e)
 target_compile_definitions(prometheus_e2e_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

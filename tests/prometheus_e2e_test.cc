@@ -21,6 +21,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_replace.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/http_get.h"
 #include "tests/twin_processes.h"
 
@@ -142,6 +143,17 @@ TEST(PrometheusE2E, ScrapesTheSuiteOnTheTwinAndAnswersTheDashboard) {
     ASSERT_NE(r->channel, nullptr);
   }
 
+  // An RPC on every server (health), so each has its RPC series.
+  for (const auto* r : {&motion, &cellsim, &tracking, &sensor, &calibration,
+                        &metrology, &planning, &coordinator}) {
+    auto stub = grpc::health::v1::Health::NewStub(r->channel);
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() +
+                         std::chrono::seconds(10));
+    grpc::health::v1::HealthCheckResponse response;
+    ASSERT_TRUE(stub->Check(&context, {}, &response).ok());
+  }
+
   // The shipped config, every target where this test's process serves it,
   // scraped every second instead of 5 s.
   const std::string source = VISFORCE_SOURCE_DIR "/deploy/prometheus/";
@@ -207,7 +219,9 @@ TEST(PrometheusE2E, ScrapesTheSuiteOnTheTwinAndAnswersTheDashboard) {
         std::string("rate(visforce_motion_rsi_telegrams_total[10s]) > 150"),
         std::string("visforce_motion_rsi_connected == 1"),
         std::string("rate(visforce_tracking_frames_total[10s]) > 100"),
-        std::string("rate(visforce_sensor_samples_total[10s]) > 100")}) {
+        std::string("rate(visforce_sensor_samples_total[10s]) > 100"),
+        // RPC series: every server counted its health check.
+        std::string("count(count by (job) ({__name__=~\"visforce_.*_grpc_requests_total\", service=\"grpc.health.v1.Health\", method=\"Check\"})) == 8")}) {
     EXPECT_TRUE(WaitFor([&] { return !prometheus.Query(expr).empty(); }, 30))
         << expr;
   }
