@@ -11,6 +11,14 @@
 //                                           SQLite store, safe while the
 //                                           service runs
 //   visforce store check DB_FILE            integrity check; exit 0 if ok
+//   visforce grpcurl [-plaintext] [-d '{json}' | -d @] [-max-time S]
+//                    ADDRESS (list [SERVICE] | describe SYMBOL | METHOD)
+//                                           the subset of grpcurl's command
+//                                           line the procedures use (server
+//                                           streaming included, one JSON
+//                                           object per message), so scripts
+//                                           written for grpcurl run with
+//                                           GRPCURL="visforce grpcurl"
 //
 // Talks gRPC health and server reflection only, so it works with any
 // visforce service (and with any gRPC server that serves reflection).
@@ -20,7 +28,9 @@
 #include <string>
 #include <thread>
 
+#include <cctype>
 #include <fstream>
+#include <iostream>
 #include <future>
 #include <sstream>
 
@@ -47,7 +57,9 @@ int Usage() {
                "       visforce services HOST:PORT\n"
                "       visforce call HOST:PORT pkg.Service/Method ['{json}' | @FILE]\n"
                "       visforce store backup DB_FILE DEST_FILE\n"
-               "       visforce store check DB_FILE\n");
+               "       visforce store check DB_FILE\n"
+               "       visforce grpcurl [-plaintext] [-d DATA|@] [-max-time S] "
+               "ADDRESS (list [SERVICE] | describe SYMBOL | METHOD)\n");
   return 2;
 }
 
@@ -121,8 +133,89 @@ int Services(const std::string& address) {
   return 0;
 }
 
+// grpcurl's name of a status code: INVALID_ARGUMENT -> InvalidArgument.
+std::string CamelCode(grpc::StatusCode code) {
+  std::string out;
+  bool upper = true;
+  for (const char c : std::string(visforce::service_kit::StatusCodeName(code))) {
+    if (c == '_') {
+      upper = true;
+      continue;
+    }
+    out += upper ? c : static_cast<char>(std::tolower(c));
+    upper = false;
+  }
+  return out == "Ok" ? "OK" : out;
+}
+
+std::string ToJson(const google::protobuf::Message& message) {
+  google::protobuf::util::JsonPrintOptions print;
+  print.add_whitespace = true;
+  print.preserve_proto_field_names = true;
+  std::string out;
+  (void)google::protobuf::util::MessageToJsonString(message, &out, print);
+  return out;
+}
+
+std::string SliceBytes(grpc::ByteBuffer& buffer) {
+  std::vector<grpc::Slice> slices;
+  std::string bytes;
+  if (buffer.Dump(&slices).ok()) {
+    for (const auto& s : slices) {
+      bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+    }
+  }
+  return bytes;
+}
+
+// A server-streaming call: every reply printed as it comes.
+grpc::Status StreamCall(const std::shared_ptr<grpc::Channel>& channel,
+                        grpc::ClientContext& context, const std::string& path,
+                        const std::string& request_bytes,
+                        google::protobuf::Message& reply) {
+  grpc::GenericStub stub(channel);
+  grpc::CompletionQueue cq;
+  void* tag;
+  bool ok;
+  auto call = stub.PrepareCall(&context, path, &cq);
+  call->StartCall(reinterpret_cast<void*>(1));
+  if (!cq.Next(&tag, &ok) || !ok) {
+    grpc::Status status;
+    call->Finish(&status, reinterpret_cast<void*>(9));
+    cq.Next(&tag, &ok);
+    return status;
+  }
+  grpc::Slice slice(request_bytes);
+  grpc::ByteBuffer request(&slice, 1);
+  call->Write(request, reinterpret_cast<void*>(2));
+  cq.Next(&tag, &ok);
+  call->WritesDone(reinterpret_cast<void*>(3));
+  cq.Next(&tag, &ok);
+  for (;;) {
+    grpc::ByteBuffer buffer;
+    call->Read(&buffer, reinterpret_cast<void*>(4));
+    if (!cq.Next(&tag, &ok) || !ok) break;
+    reply.Clear();
+    if (!reply.ParseFromString(SliceBytes(buffer))) {
+      return grpc::Status(grpc::StatusCode::INTERNAL, "unparsable reply");
+    }
+    std::printf("%s\n", ToJson(reply).c_str());
+    std::fflush(stdout);
+  }
+  grpc::Status status;
+  call->Finish(&status, reinterpret_cast<void*>(5));
+  cq.Next(&tag, &ok);
+  cq.Shutdown();
+  while (cq.Next(&tag, &ok)) {
+  }
+  return status;
+}
+
+// `grpcurl_errors`: a failed RPC is reported as grpcurl does
+// (`Code: InvalidArgument`); else with the code's proto name.
 int Call(const std::string& address, const std::string& full_method,
-         const std::string& json) {
+         const std::string& json, bool grpcurl_errors = false,
+         double max_time_s = 60) {
   const size_t slash = full_method.rfind('/');
   if (slash == std::string::npos || slash == 0) {
     std::fprintf(stderr, "method must be pkg.Service/Method, got %s\n",
@@ -148,9 +241,9 @@ int Call(const std::string& address, const std::string& full_method,
                  full_method.c_str());
     return 1;
   }
-  if (method->client_streaming() || method->server_streaming()) {
-    std::fprintf(stderr, "%s is a streaming RPC; call only does unary ones\n",
-                 full_method.c_str());
+  if (method->client_streaming()) {
+    std::fprintf(stderr, "%s is a client-streaming RPC; only unary and "
+                 "server-streaming ones are supported\n", full_method.c_str());
     return 2;
   }
   google::protobuf::DynamicMessageFactory factory(pool->get());
@@ -166,42 +259,141 @@ int Call(const std::string& address, const std::string& full_method,
     return 2;
   }
   const std::string bytes = request->SerializeAsString();
-  grpc::Slice slice(bytes);
-  grpc::ByteBuffer request_buffer(&slice, 1), reply_buffer;
-  grpc::GenericStub stub(channel);
+  const std::string path = "/" + full_method;
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::seconds(60));
-  std::promise<grpc::Status> done;
-  stub.UnaryCall(&context, "/" + full_method, grpc::StubOptions(),
-                 &request_buffer, &reply_buffer,
-                 [&](grpc::Status s) { done.set_value(std::move(s)); });
-  const grpc::Status status = done.get_future().get();
+  context.set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::milliseconds(static_cast<int64_t>(max_time_s * 1e3)));
+  grpc::Status status;
+  if (method->server_streaming()) {
+    status = StreamCall(channel, context, path, bytes, *reply);
+  } else {
+    grpc::Slice slice(bytes);
+    grpc::ByteBuffer request_buffer(&slice, 1), reply_buffer;
+    grpc::GenericStub stub(channel);
+    std::promise<grpc::Status> done;
+    stub.UnaryCall(&context, path, grpc::StubOptions(), &request_buffer,
+                   &reply_buffer,
+                   [&](grpc::Status s) { done.set_value(std::move(s)); });
+    status = done.get_future().get();
+    if (status.ok()) {
+      if (!reply->ParseFromString(SliceBytes(reply_buffer))) {
+        std::fprintf(stderr, "unparsable %s reply\n",
+                     method->output_type()->full_name().c_str());
+        return 1;
+      }
+      std::printf("%s\n", ToJson(*reply).c_str());
+    }
+  }
   if (!status.ok()) {
     std::fprintf(stderr, "ERROR:\n  Code: %s\n  Message: %s\n",
-                 visforce::service_kit::StatusCodeName(status.error_code()),
+                 grpcurl_errors
+                     ? CamelCode(status.error_code()).c_str()
+                     : visforce::service_kit::StatusCodeName(status.error_code()),
                  status.error_message().c_str());
     return 1;
   }
-  std::vector<grpc::Slice> slices;
-  std::string reply_bytes;
-  if (reply_buffer.Dump(&slices).ok()) {
-    for (const auto& s : slices) {
-      reply_bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  return 0;
+}
+
+std::string ReadAll(std::istream& in) {
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+// grpcurl's `list [SERVICE]` and `describe SYMBOL`, by reflection.
+int GrpcurlList(const std::string& address, const std::string& service) {
+  visforce::service_kit::client::ReflectionClient reflection(
+      visforce::service_kit::CreateClientChannel(address));
+  if (service.empty()) {
+    auto services = reflection.ListServices();
+    if (!services.ok()) {
+      std::fprintf(stderr, "Failed to list services: %s\n",
+                   std::string(services.status().message()).c_str());
+      return 1;
     }
+    for (const std::string& s : *services) std::printf("%s\n", s.c_str());
+    return 0;
   }
-  if (!reply->ParseFromString(reply_bytes)) {
-    std::fprintf(stderr, "unparsable %s reply\n",
-                 method->output_type()->full_name().c_str());
+  auto pool = reflection.FetchPool(service);
+  const auto* descriptor =
+      pool.ok() ? (*pool)->FindServiceByName(service) : nullptr;
+  if (descriptor == nullptr) {
+    std::fprintf(stderr, "Failed to list methods for service \"%s\": %s\n",
+                 service.c_str(),
+                 pool.ok() ? "not found"
+                           : std::string(pool.status().message()).c_str());
     return 1;
   }
-  google::protobuf::util::JsonPrintOptions print;
-  print.add_whitespace = true;
-  print.preserve_proto_field_names = true;
-  std::string out;
-  (void)google::protobuf::util::MessageToJsonString(*reply, &out, print);
-  std::printf("%s\n", out.c_str());
+  for (int i = 0; i < descriptor->method_count(); ++i) {
+    std::printf("%s\n", descriptor->method(i)->full_name().c_str());
+  }
   return 0;
+}
+
+int GrpcurlDescribe(const std::string& address, const std::string& symbol) {
+  visforce::service_kit::client::ReflectionClient reflection(
+      visforce::service_kit::CreateClientChannel(address));
+  auto pool = reflection.FetchPool(symbol);
+  if (!pool.ok()) {
+    std::fprintf(stderr, "Failed to resolve symbol \"%s\": %s\n",
+                 symbol.c_str(), std::string(pool.status().message()).c_str());
+    return 1;
+  }
+  if (const auto* s = (*pool)->FindServiceByName(symbol)) {
+    std::printf("%s is a service:\n%s", symbol.c_str(), s->DebugString().c_str());
+    return 0;
+  }
+  if (const auto* m = (*pool)->FindMessageTypeByName(symbol)) {
+    std::printf("%s is a message:\n%s", symbol.c_str(), m->DebugString().c_str());
+    return 0;
+  }
+  std::fprintf(stderr, "Symbol not found: %s\n", symbol.c_str());
+  return 1;
+}
+
+// visforce grpcurl ARGS...: grpcurl's flags -plaintext, -d, -max-time (and
+// -format json, the only format) then ADDRESS and list/describe/METHOD.
+// METHOD may be pkg.Service/Method or pkg.Service.Method.
+int Grpcurl(int argc, char** argv) {
+  std::string data = "{}";
+  double max_time_s = 60;
+  int i = 2;
+  for (; i < argc && argv[i][0] == '-'; ++i) {
+    const std::string flag = argv[i];
+    if (flag == "-plaintext") continue;
+    if ((flag == "-d" || flag == "-max-time" || flag == "-format") &&
+        i + 1 < argc) {
+      const std::string value = argv[++i];
+      if (flag == "-d") {
+        data = value == "@" ? ReadAll(std::cin) : value;
+      } else if (flag == "-max-time") {
+        max_time_s = std::atof(value.c_str());
+      } else if (value != "json") {
+        std::fprintf(stderr, "-format %s: only json is supported\n",
+                     value.c_str());
+        return 2;
+      }
+      continue;
+    }
+    std::fprintf(stderr, "grpcurl flag %s is not supported here (-plaintext, "
+                 "-d, -max-time, -format json are)\n", flag.c_str());
+    return 2;
+  }
+  if (i >= argc) return Usage();
+  const std::string address = argv[i++];
+  if (i >= argc) return Usage();
+  const std::string verb = argv[i++];
+  if (verb == "list") return GrpcurlList(address, i < argc ? argv[i] : "");
+  if (verb == "describe" && i < argc) return GrpcurlDescribe(address, argv[i]);
+  if (i != argc) return Usage();
+  std::string method = verb;
+  if (method.find('/') == std::string::npos) {
+    const size_t dot = method.rfind('.');
+    if (dot != std::string::npos) method[dot] = '/';
+  }
+  return Call(address, method, data, /*grpcurl_errors=*/true, max_time_s);
 }
 
 // The operator's backup and check of a store (calibration, metrology,
@@ -231,6 +423,7 @@ int Store(const std::string& verb, int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc >= 2 && std::string(argv[1]) == "grpcurl") return Grpcurl(argc, argv);
   if (argc < 3) return Usage();
   const std::string command = argv[1];
   const std::string address = argv[2];

@@ -78,3 +78,16 @@ add_test(NAME deploy_test
           ${CMAKE_CURRENT_SOURCE_DIR}/deploy_test.py ${PROJECT_SOURCE_DIR}
           ${CMAKE_BINARY_DIR}/bin)
 set_tests_properties(deploy_test PROPERTIES LABELS e2e TIMEOUT 300)
+
+# The grpcurl procedure scripts (clients/procedures/) against the twin, with
+# GRPCURL = the CLI's grpcurl-compatible mode.
+visforce_test(procedures_e2e_test
+  SOURCES procedures_e2e_test.cc
+  DEPS visforce_tests_twin_processes absl::strings
+  LABELS e2e)
+target_compile_definitions(procedures_e2e_test PRIVATE
+  VISFORCE_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(procedures_e2e_test
+  visforce-cellsim visforce-tracking visforce-calibration visforce-metrology
+  visforce-planning visforce)

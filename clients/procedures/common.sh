@@ -1,0 +1,29 @@
+# Shared by the procedure scripts: the grpcurl to use and the cell's
+# addresses (the services' default ports on this host unless set).
+#   GRPCURL="grpcurl"                 real grpcurl (its release page), or
+#   GRPCURL="build/bin/visforce grpcurl"   the CLI's grpcurl-compatible mode
+# Every call uses server reflection only: no .proto files are needed.
+GRPCURL="${GRPCURL:-grpcurl}"
+HOST="${HOST:-127.0.0.1}"
+TRACKING="${TRACKING:-$HOST:50051}"
+SENSOR="${SENSOR:-$HOST:50052}"
+CALIBRATION="${CALIBRATION:-$HOST:50053}"
+METROLOGY="${METROLOGY:-$HOST:50054}"
+PLANNING="${PLANNING:-$HOST:50055}"
+MOTION="${MOTION:-$HOST:50056}"
+COORDINATOR="${COORDINATOR:-$HOST:50050}"
+# The cell twin; empty on a real cell (the operator does what it does).
+CELLSIM="${CELLSIM-$HOST:50059}"
+PROCEDURES="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+
+# rpc ADDRESS pkg.Service/Method [JSON]
+rpc() {
+  local address="$1" method="$2" data="${3:-}"
+  if [ -n "$data" ]; then
+    $GRPCURL -plaintext -d "$data" "$address" "$method"
+  else
+    $GRPCURL -plaintext "$address" "$method"
+  fi
+}
+
+step() { printf '== %s\n' "$*" >&2; }
