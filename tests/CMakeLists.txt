@@ -53,3 +53,14 @@ visforce_test(readme_examples_test
   DEPS visforce_api_proto visforce_health_proto absl::strings)
 target_compile_definitions(readme_examples_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The calibration store across process deaths (damaged file, kill -9 and a
+# lost -wal).
+visforce_test(store_e2e_test
+  SOURCES store_e2e_test.cc
+  DEPS visforce_tests_twin_processes visforce_geometry_proto
+       visforce_api_proto gRPC::grpc++ absl::strings
+  LABELS e2e)
+target_compile_definitions(store_e2e_test PRIVATE
+  VISFORCE_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+add_dependencies(store_e2e_test visforce-calibration)

@@ -52,6 +52,20 @@ void LogGrpcThroughSpdlog(gpr_log_func_args* args) {
   spdlog::log(level, "grpc {}:{}: {}", args->file, args->line, args->message);
 }
 
+// A refusal the operator fixes in the config or in the files it names (a
+// value only checked when building, a damaged or foreign store) is a
+// configuration error, exit 2; a busy or absent resource (a port) exits 1.
+int StartFailureCode(const absl::Status& status) {
+  switch (status.code()) {
+    case absl::StatusCode::kInvalidArgument:
+    case absl::StatusCode::kFailedPrecondition:
+    case absl::StatusCode::kDataLoss:
+      return 2;
+    default:
+      return 1;
+  }
+}
+
 }  // namespace
 
 absl::Status ValidateServerOptions(const ServerOptions& server) {
@@ -134,10 +148,12 @@ int RunServiceMain(int argc, char** argv, const ServiceMainSpec& spec) {
   auto host = std::make_unique<ServiceHost>(spec.name);
   absl::StatusOr<std::unique_ptr<ServiceInstance>> instance =
       spec.create(*host);
-  if (!instance.ok()) return Fail(binary, 1, instance.status());
+  if (!instance.ok()) {
+    return Fail(binary, StartFailureCode(instance.status()), instance.status());
+  }
   if (auto status = host->Start(server.listen(), server.metrics_listen());
       !status.ok()) {
-    return Fail(binary, 1, status);
+    return Fail(binary, StartFailureCode(status), status);
   }
   const auto grpc_hp = *ParseHostPort(server.listen(), "server.listen");
   const auto metrics_hp =

@@ -7,8 +7,11 @@
 // ServerOptions) loaded from FILE (text proto, or JSON if it ends in .json)
 // over the built-in defaults, then the flags override the server fields,
 // then everything is checked once. Any problem ends the process before it
-// serves, exit code 2, with one line on stderr saying why. A bind failure
-// exits 1. Once serving, it prints one line to stdout:
+// serves, exit code 2, with one line on stderr saying why; so does a
+// refusal while building the service that the operator fixes in the config
+// or its files (INVALID_ARGUMENT, FAILED_PRECONDITION, DATA_LOSS: e.g. a
+// damaged store). A bind failure (UNAVAILABLE) exits 1. Once serving, it prints
+// one line to stdout:
 //   visforce-<name> serving grpc=HOST:PORT metrics=HOST:PORT
 // and runs until SIGTERM or SIGINT, then shuts down gracefully, exit 0.
 #ifndef VISFORCE_LIBS_SERVICE_KIT_SERVICE_MAIN_H_

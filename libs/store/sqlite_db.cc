@@ -291,6 +291,14 @@ Transaction::~Transaction() {
   }
 }
 absl::Status Transaction::Commit() {
+  // A statement left on a row (a SELECT read once, never stepped to its
+  // end) keeps the connection's read transaction open past COMMIT, and the
+  // checkpoint below then moves nothing: every record would live only in
+  // the -wal. Its rows belong to this transaction; reset it.
+  for (sqlite3_stmt* st = sqlite3_next_stmt(db_.raw(), nullptr); st != nullptr;
+       st = sqlite3_next_stmt(db_.raw(), st)) {
+    if (sqlite3_stmt_busy(st)) sqlite3_reset(st);
+  }
   absl::Status s = db_.Exec("COMMIT", "commit");
   committed_ = s.ok();
   // The commit is durable in the WAL (synchronous=FULL); the checkpoint puts

@@ -103,6 +103,32 @@ TEST(SqliteDb, EveryAcknowledgedWriteIsInTheMainFile) {
   EXPECT_LT(std::filesystem::file_size(path + "-wal"), 4u << 20);
 }
 
+// The calibration store's pattern: a SELECT stepped to its row (never to
+// SQLITE_DONE) inside the transaction, still alive at Commit. An un-reset
+// statement keeps the connection's read transaction open, so the
+// checkpoint after the commit moved nothing and every record lived only in
+// the -wal (found by tests/store_e2e_test: 30 of 30 records lost).
+TEST(SqliteDb, ACommitWithAStatementStillOnARowReachesTheMainFile) {
+  const std::string path = TempPath("c.db");
+  absl::StatusOr<std::unique_ptr<SqliteDb>> db =
+      SqliteDb::Open(path, TestSchema());
+  ASSERT_TRUE(db.ok()) << db.status();
+  for (int i = 1; i <= 20; ++i) {
+    Transaction tx(**db);
+    ASSERT_TRUE(tx.status().ok());
+    Statement max_id(**db, "SELECT COALESCE(MAX(id), 0) FROM items");
+    ASSERT_EQ(max_id.Step(), SQLITE_ROW);
+    Statement st(**db,
+                 "INSERT INTO items (id, name, payload) VALUES (?1, 'n', 'p')");
+    st.Bind(1, max_id.Int(0) + 1);
+    ASSERT_TRUE(st.Run("insert").ok());
+    ASSERT_TRUE(tx.Commit().ok());
+  }
+  const std::string copy = TempPath("c_main_only.db");
+  std::filesystem::copy_file(path, copy);
+  EXPECT_EQ(CountRows(copy), 20);
+}
+
 TEST(SqliteDb, UncommittedTransactionRollsBack) {
   const std::string path = TempPath("c.db");
   absl::StatusOr<std::unique_ptr<SqliteDb>> db =
