@@ -12,7 +12,7 @@ visforce_test(geometry_test
 visforce_library(visforce_geometry_proto
   SOURCES proto_conversions.cc
   HEADERS proto_conversions.h
-  DEPS visforce_geometry visforce_api_proto_messages)
+  DEPS visforce_geometry visforce_api_proto_messages visforce_service_kit_core)
 
 visforce_test(geometry_proto_test
   SOURCES proto_conversions_test.cc

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "libs/service_kit/request_limits.h"
 
 namespace visforce::geometry {
 namespace {
@@ -17,8 +18,9 @@ absl::Status CheckFrame(absl::string_view field, absl::string_view which,
   if (expected.empty() || got.empty() || got == expected) {
     return absl::OkStatus();
   }
-  return absl::InvalidArgumentError(absl::StrCat(
-      field, ".", which, " is \"", got, "\", expected \"", expected, "\""));
+  return absl::InvalidArgumentError(
+      absl::StrCat(field, ".", which, " is \"", service_kit::Echo(got),
+                   "\", expected \"", expected, "\""));
 }
 
 }  // namespace

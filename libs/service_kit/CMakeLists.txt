@@ -5,9 +5,10 @@ visforce_proto_library(visforce_server_options_proto
 # What needs no gRPC: options files and addresses, the host clock. The
 # twin's real-time core uses these without linking gRPC.
 visforce_library(visforce_service_kit_core
-  SOURCES config.cc
-  HEADERS clock.h config.h
-  DEPS protobuf::libprotobuf absl::status absl::statusor absl::strings)
+  SOURCES config.cc request_limits.cc
+  HEADERS clock.h config.h request_limits.h
+  DEPS protobuf::libprotobuf absl::status absl::statusor absl::strings
+       absl::str_format)
 
 visforce_library(visforce_service_kit
   SOURCES health_service.cc metrics.cc rpc_interceptor.cc
@@ -38,6 +39,6 @@ visforce_library(visforce_service_kit_client
 
 visforce_test(service_kit_test
   SOURCES config_test.cc status_test.cc service_host_test.cc
-          sample_time_test.cc
+          sample_time_test.cc request_limits_test.cc
   DEPS visforce_service_kit visforce_service_kit_client visforce_api_proto
        visforce_sample_time)
