@@ -2,20 +2,21 @@
 
 #include <arpa/inet.h>
 
-#include <optional>
-#include <set>
-#include <vector>
-#include <string>
-
 #include <algorithm>
 #include <chrono>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/geometry/transform.h"
 #include "libs/service_kit/clock.h"
-#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
+#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/status.h"
 #include "libs/service_kit/wait_for_update.h"
 #include "spdlog/spdlog.h"
@@ -44,25 +45,56 @@ absl::Status CheckPort(uint32_t port, const char* field) {
 
 // Inter-marker distances closer than this are ambiguous for labelling.
 constexpr double kMinDistanceDifference_m = 0.005;
+// A rigid body's markers: enough to fix a pose, few enough that checking
+// the layout (all pairwise distances) stays well under a millisecond.
+constexpr size_t kMinMarkers = 3, kMaxMarkers = 64;
+// Markers sit within this distance of the body's origin (a hand-held probe
+// or an end-effector body is a few decimetres across).
+constexpr double kMaxMarkerRadius_m = 0.5;
+// Above this mean marker error no tracker frame is worth using.
+constexpr double kMaxMeanMarkerError_m = 0.01;
+// Rigid bodies defined at once (a cell has a handful).
+constexpr size_t kMaxBodies = 64;
 
-// A definition the tracker can use: name, marker error limit, layout.
+// A definition the tracker can use: name, streaming id, marker error limit,
+// layout. Pure: called before any shared state is touched.
 absl::Status CheckRigidBody(const v1::RigidBodyDefinition& definition) {
   const std::string& name = definition.name();
   if (name.empty() || name.size() > 64 ||
       name.find_first_not_of("abcdefghijklmnopqrstuvwxyz0123456789_") !=
           std::string::npos) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "body.name: \"", name, "\" must be 1-64 of [a-z0-9_]"));
-  }
-  if (!(definition.max_mean_marker_error_m() >= 0)) {
     return absl::InvalidArgumentError(
-        "body.max_mean_marker_error_m: must be >= 0 metres");
+        absl::StrCat("body.name: \"", service_kit::Echo(name),
+                     "\" must be 1-64 of [a-z0-9_]"));
+  }
+  if (definition.streaming_id() < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("body.streaming_id: ", definition.streaming_id(),
+                     " is not a Motive streaming id (>= 1)"));
+  }
+  if (definition.max_mean_marker_error_m() != 0) {
+    if (auto s = service_kit::CheckRange("body.max_mean_marker_error_m",
+                                         definition.max_mean_marker_error_m(),
+                                         0, kMaxMeanMarkerError_m, "m");
+        !s.ok()) {
+      return s;
+    }
+  }
+  if (auto s = service_kit::CheckCount(
+          "body.markers", definition.markers_size(), kMaxMarkers, kMinMarkers);
+      !s.ok()) {
+    return s;
   }
   std::vector<Eigen::Vector3d> markers;
   for (int i = 0; i < definition.markers_size(); ++i) {
-    auto m = geometry::FromProto(definition.markers(i),
-                                 absl::StrCat("body.markers[", i, "]"));
+    const std::string field = absl::StrCat("body.markers[", i, "]");
+    auto m = geometry::FromProto(definition.markers(i), field);
     if (!m.ok()) return m.status();
+    if (m->norm() > kMaxMarkerRadius_m) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s: %.4g m from the body origin; markers are within %g m", field,
+          m->norm(), kMaxMarkerRadius_m));
+    }
     markers.push_back(*m);
   }
   if (auto s = CheckMarkerLayout(markers, kMinDistanceDifference_m); !s.ok()) {
@@ -122,16 +154,21 @@ absl::Status ValidateOptions(const TrackingOptions& options) {
         "frame_timeout_s: ", options.frame_timeout_s(),
         " is outside (0, 10] seconds"));
   }
+  if (auto s = service_kit::CheckCount("rigid_bodies",
+                                       options.rigid_bodies_size(), kMaxBodies);
+      !s.ok()) {
+    return s;
+  }
   std::set<std::string> names;
   for (int i = 0; i < options.rigid_bodies_size(); ++i) {
     const auto& body = options.rigid_bodies(i);
     const std::string field = absl::StrCat("rigid_bodies[", i, "]");
+    if (auto s = CheckRigidBody(body); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ": ", s.message()));
+    }
     if (!names.insert(body.name()).second) {
       return absl::InvalidArgumentError(absl::StrCat(
           field, ".name: \"", body.name(), "\" is used twice"));
-    }
-    if (auto s = CheckRigidBody(body); !s.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat(field, ": ", s.message()));
     }
   }
   std::set<int> ids;
@@ -298,7 +335,6 @@ void TrackingServiceImpl::OnFrame(const FrameOfData& frame) {
 
 absl::Status TrackingServiceImpl::AddBody(
     const v1::RigidBodyDefinition& definition) {
-  if (auto s = CheckRigidBody(definition); !s.ok()) return s;
   const std::string& name = definition.name();
   const auto other = by_streaming_id_.find(definition.streaming_id());
   if (other != by_streaming_id_.end() && other->second != name) {
@@ -307,6 +343,12 @@ absl::Status TrackingServiceImpl::AddBody(
         other->second, "\""));
   }
   const auto old = bodies_.find(name);
+  if (old == bodies_.end() && bodies_.size() >= kMaxBodies) {
+    return absl::ResourceExhaustedError(absl::StrCat(
+        "body: ", kMaxBodies,
+        " rigid bodies are defined, the most the "
+        "service keeps; redefine one of them (ListRigidBodies) instead"));
+  }
   if (old != bodies_.end()) {
     by_streaming_id_.erase(old->second.definition.streaming_id());
   }
@@ -318,6 +360,10 @@ absl::Status TrackingServiceImpl::AddBody(
 grpc::Status TrackingServiceImpl::DefineRigidBody(
     grpc::ServerContext*, const v1::DefineRigidBodyRequest* request,
     v1::RigidBodyDefinition* response) {
+  // Checked before the lock: OnFrame (the NatNet data thread) needs it.
+  if (auto s = CheckRigidBody(request->body()); !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
+  }
   absl::MutexLock lock(&mu_);
   if (auto s = AddBody(request->body()); !s.ok()) {
     return service_kit::ToGrpcStatus(s);

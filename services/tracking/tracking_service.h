@@ -68,6 +68,8 @@ class TrackingServiceImpl final : public visforce::v1::TrackingService::Service 
 
   void LinkLoop();
   void OnFrame(const drivers::natnet::FrameOfData& frame);
+  // `definition` passed CheckRigidBody already: only the maps change here,
+  // under the lock OnFrame needs.
   absl::Status AddBody(const v1::RigidBodyDefinition& definition)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   v1::PoseSample ToSample(const Body& body, const PoseSample& s) const;

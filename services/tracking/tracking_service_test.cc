@@ -3,14 +3,17 @@
 // itself is tested against hand-written packets in libs/drivers).
 #include "services/tracking/tracking_service.h"
 
-#include <atomic>
-#include <random>
-#include <thread>
-
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <cmath>
+#include <functional>
+#include <random>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
 #include "libs/drivers/natnet/natnet_codec.h"
 #include "libs/drivers/udp/udp_socket.h"
 #include "libs/geometry/proto_conversions.h"
@@ -288,6 +291,95 @@ TEST_F(TrackingServiceTest, BadRequestsAreRefusedWithTheFieldNamed) {
   ASSERT_TRUE(stub_->ListRigidBodies(&context, {}, &list).ok());
   ASSERT_EQ(list.bodies_size(), 1);
   EXPECT_EQ(list.bodies(0).definition().name(), "ee_body");
+}
+
+// A definition's cost is bounded and paid outside the lock the NatNet data
+// thread needs: defining bodies (the largest accepted, and refused ones of
+// 5,000 and 10,000 markers) while frames stream loses no frame.
+TEST_F(TrackingServiceTest, DefiningBodiesWhileStreamingLosesNoFrame) {
+  FakeMotive motive;
+  Start(motive.port());
+  WaitConnected();
+  auto status = [&] {
+    grpc::ClientContext c;
+    v1::TrackingStatus st;
+    EXPECT_TRUE(stub_->GetStatus(&c, {}, &st).ok());
+    return st;
+  };
+  const v1::TrackingStatus before = status();
+  auto define = [&](int markers, const std::string& name, int id) {
+    grpc::ClientContext context;
+    v1::DefineRigidBodyRequest request;
+    auto* body = request.mutable_body();
+    body->set_name(name);
+    body->set_streaming_id(id);
+    // A spiral of markers, every distance distinct when few.
+    for (int i = 0; i < markers; ++i) {
+      const double t = 0.1 + 0.37 * i;
+      *body->add_markers() = geometry::ToProto(Eigen::Vector3d(
+          0.4 * std::cos(t) * i / markers, 0.4 * std::sin(t) * i / markers,
+          0.3 * i * i / (double(markers) * markers)));
+    }
+    v1::RigidBodyDefinition response;
+    return stub_->DefineRigidBody(&context, request, &response);
+  };
+  for (int n : {5000, 10000}) {
+    const grpc::Status s = define(n, "big", 20);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_EQ(
+        s.error_message(),
+        absl::StrCat("body.markers: ", n, " given, at most 64 are accepted"));
+  }
+  // 64 markers: accepted or refused as ambiguous, either way quickly.
+  const grpc::Status largest = define(64, "largest", 21);
+  EXPECT_TRUE(largest.ok() ||
+              largest.error_code() == grpc::StatusCode::FAILED_PRECONDITION)
+      << largest.error_message();
+  // Frames keep coming, none missing.
+  uint64_t received = before.frames_received();
+  for (int i = 0; i < 500 && received < before.frames_received() + 50; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    received = status().frames_received();
+  }
+  const v1::TrackingStatus after = status();
+  EXPECT_GE(after.frames_received(), before.frames_received() + 50);
+  EXPECT_EQ(after.frames_missing(), before.frames_missing());
+}
+
+TEST_F(TrackingServiceTest, PhysicalBoundsOfADefinitionNameTheField) {
+  FakeMotive motive;
+  Start(motive.port());
+  struct Case {
+    std::string what;
+    std::function<void(v1::RigidBodyDefinition*)> edit;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {"far marker", [](auto* b) { b->mutable_markers(1)->set_x(1e308); },
+       "body.markers[1]: "},
+      {"streaming id", [](auto* b) { b->set_streaming_id(-5); },
+       "body.streaming_id: -5 is not a Motive streaming id (>= 1)"},
+      {"two markers",
+       [](auto* b) { b->mutable_markers()->DeleteSubrange(2, 2); },
+       "body.markers: 2 given, at least 3 are needed"},
+      {"marker error", [](auto* b) { b->set_max_mean_marker_error_m(-1); },
+       "body.max_mean_marker_error_m: -1 m is outside [0, 0.01] m"},
+      {"long name", [](auto* b) { b->set_name(std::string(8000, 'a')); },
+       "...(8000 bytes)\" must be 1-64 of [a-z0-9_]"},
+  };
+  for (const Case& c : cases) {
+    grpc::ClientContext context;
+    v1::DefineRigidBodyRequest request;
+    *request.mutable_body() = EeBody();
+    request.mutable_body()->set_name("other_body");
+    request.mutable_body()->set_streaming_id(9);
+    c.edit(request.mutable_body());
+    v1::RigidBodyDefinition response;
+    const grpc::Status s = stub_->DefineRigidBody(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.what;
+    EXPECT_THAT(s.error_message(), HasSubstr(c.message)) << c.what;
+    EXPECT_LT(s.error_message().size(), 200u) << c.what;
+  }
 }
 
 TEST_F(TrackingServiceTest, NoTrackerIsUnavailableNotAnError) {
