@@ -17,6 +17,31 @@ Eigen::Vector3d GravityInSensor(const Eigen::Quaterniond& R_gravity_sensor,
 
 }  // namespace
 
+absl::Status CheckPayload(const Payload& p, absl::string_view field) {
+  if (!(std::isfinite(p.mass_kg) && p.mass_kg >= kMinPayloadMassKg &&
+        p.mass_kg <= kMaxPayloadMassKg)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s.mass_kg: %g kg is outside [%g, %g] kg (the sensor's rating)", field,
+        p.mass_kg, kMinPayloadMassKg, kMaxPayloadMassKg));
+  }
+  // stableNorm: |(0, 0, 1e308)| is 1e308, not an overflow to inf.
+  const double com = p.p_sensor_com.stableNorm();
+  if (!p.p_sensor_com.allFinite() || com > kMaxPayloadComM) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s.p_sensor_com: %g m from the sensor, more than the %g m within "
+        "its reach",
+        field, com, kMaxPayloadComM));
+  }
+  const double f = p.bias.force.stableNorm(), t = p.bias.torque.stableNorm();
+  if (!p.bias.force.allFinite() || !p.bias.torque.allFinite() ||
+      f > kMaxBiasForceN || t > kMaxBiasTorqueNm) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s.bias: |F| %g N, |T| %g N m; the sensor's range is %g N, %g N m",
+        field, f, t, kMaxBiasForceN, kMaxBiasTorqueNm));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<PayloadFit> IdentifyPayload(
     const std::vector<StaticSample>& samples, double gravity_mps2,
     double min_spread_rad) {
@@ -29,6 +54,11 @@ absl::StatusOr<PayloadFit> IdentifyPayload(
     return absl::InvalidArgumentError(absl::StrCat(
         "samples: ", n, " given, payload identification needs at least 3 "
         "static poses"));
+  }
+  if (n > kMaxPayloadSamples) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("samples: ", n, " given, at most ", kMaxPayloadSamples,
+                     " are accepted (kMaxPayloadSamples)"));
   }
   std::vector<Eigen::Vector3d> g(n);
   for (size_t i = 0; i < n; ++i) {
@@ -112,6 +142,16 @@ absl::StatusOr<PayloadFit> IdentifyPayload(
   }
   fit.force_rms_n = std::sqrt(fsq / n);
   fit.torque_rms_nm = std::sqrt(tsq / n);
+  if (auto s = CheckPayload(fit.payload, "fitted payload"); !s.ok()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat(s.message(),
+                     "; the samples do not describe a payload on this "
+                     "sensor (check their units and R_gravity_sensor)"));
+  }
+  if (!std::isfinite(fit.force_rms_n) || !std::isfinite(fit.torque_rms_nm)) {
+    return absl::FailedPreconditionError(
+        "fitted payload: non-finite residuals; check the samples' values");
+  }
   return fit;
 }
 

@@ -8,12 +8,13 @@
 #ifndef VISFORCE_LIBS_FORCE_PAYLOAD_H_
 #define VISFORCE_LIBS_FORCE_PAYLOAD_H_
 
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <vector>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "libs/geometry/spatial.h"
 
 namespace visforce::force {
@@ -25,6 +26,21 @@ struct Payload {
   Eigen::Vector3d p_sensor_com = Eigen::Vector3d::Zero();  // m
   Wrench bias;                                             // in sensor
 };
+
+// What a payload can physically be on the cell's sensor (ATI Omega190,
+// rated 1,800 N lateral: a mass it carries at any orientation), with its
+// centre of mass within the sensor's reach and a bias within its range.
+inline constexpr double kMinPayloadMassKg = 0.01;
+inline constexpr double kMaxPayloadMassKg = 180;
+inline constexpr double kMaxPayloadComM = 2.0;
+inline constexpr double kMaxBiasForceN = 1800;
+inline constexpr double kMaxBiasTorqueNm = 350;
+// Static poses accepted by IdentifyPayload (a handful is the practice).
+inline constexpr size_t kMaxPayloadSamples = 1000;
+
+// INVALID_ARGUMENT naming `field`.mass_kg, .p_sensor_com or .bias if the
+// payload is non-finite or outside the bounds above.
+absl::Status CheckPayload(const Payload& payload, absl::string_view field);
 
 struct StaticSample {
   // Orientation of the sensor in a gravity-aligned frame (z up).
@@ -44,10 +60,11 @@ struct PayloadFit {
 };
 
 // Least squares over the samples: forces give m and b_F, then torques give
-// c and b_T. Needs at least 3 samples whose gravity directions (in sensor)
-// span more than `min_spread_rad` (default 30 deg); otherwise
-// FailedPrecondition saying the measured spread. Non-unit quaternions or
-// non-finite values: InvalidArgument naming samples[i].
+// c and b_T. Needs 3 to kMaxPayloadSamples samples whose gravity
+// directions (in sensor) span more than `min_spread_rad` (default 30 deg);
+// otherwise FailedPrecondition saying the measured spread. Non-unit
+// quaternions or non-finite values: InvalidArgument naming samples[i]. A
+// fit outside CheckPayload's bounds is FailedPrecondition, never returned.
 absl::StatusOr<PayloadFit> IdentifyPayload(
     const std::vector<StaticSample>& samples, double gravity_mps2 = 9.80665,
     double min_spread_rad = 30.0 * M_PI / 180.0);

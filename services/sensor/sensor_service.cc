@@ -1,16 +1,16 @@
 #include "services/sensor/sensor_service.h"
 
-#include <optional>
-#include <string>
-
 #include <algorithm>
 #include <chrono>
+#include <optional>
+#include <string>
 
 #include "absl/strings/str_cat.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/clock.h"
-#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
+#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/status.h"
 #include "libs/service_kit/wait_for_update.h"
 
@@ -51,6 +51,10 @@ absl::Status ValidateOptions(const SensorOptions& options) {
 }
 
 namespace {
+
+// Averaging windows of GetWrench and Tare: a few samples at least, and not
+// so long that a call holds a stream for ever.
+constexpr double kMinWindowS = 0.01, kMaxWindowS = 2.0;
 
 v1::PayloadModel PayloadToProto(const force::Payload& p, double force_rms,
                                 double torque_rms) {
@@ -169,11 +173,10 @@ grpc::Status SensorServiceImpl::StreamWrench(
 grpc::Status SensorServiceImpl::GetWrench(grpc::ServerContext* context,
                                           const v1::GetWrenchRequest* request,
                                           v1::GetWrenchResponse* response) {
-  const double window = service_kit::DurationSeconds(request->window(), 0.1);
-  if (window > 2.0) {
-    return service_kit::ToGrpcStatus(
-        absl::InvalidArgumentError("window: at most 2 s"));
-  }
+  const absl::StatusOr<double> window_s = service_kit::RequestSeconds(
+      request->window(), "window", 0.1, kMinWindowS, kMaxWindowS);
+  if (!window_s.ok()) return service_kit::ToGrpcStatus(window_s.status());
+  const double window = *window_s;
   auto stats = Collect(context, window);
   if (!stats.ok()) return service_kit::ToGrpcStatus(stats.status());
   absl::MutexLock lock(&mu_);
@@ -191,11 +194,10 @@ grpc::Status SensorServiceImpl::GetWrench(grpc::ServerContext* context,
 grpc::Status SensorServiceImpl::Tare(grpc::ServerContext* context,
                                      const v1::TareRequest* request,
                                      v1::TareResponse* response) {
-  const double window = service_kit::DurationSeconds(request->window(), 0.5);
-  if (window > 2.0) {
-    return service_kit::ToGrpcStatus(
-        absl::InvalidArgumentError("window: at most 2 s"));
-  }
+  const absl::StatusOr<double> window_s = service_kit::RequestSeconds(
+      request->window(), "window", 0.5, kMinWindowS, kMaxWindowS);
+  if (!window_s.ok()) return service_kit::ToGrpcStatus(window_s.status());
+  const double window = *window_s;
   {
     absl::MutexLock lock(&mu_);
     if (payload_.has_value()) {
@@ -229,6 +231,11 @@ grpc::Status SensorServiceImpl::Tare(grpc::ServerContext* context,
 grpc::Status SensorServiceImpl::IdentifyPayload(
     grpc::ServerContext*, const v1::IdentifyPayloadRequest* request,
     v1::IdentifyPayloadResponse* response) {
+  if (auto s = service_kit::CheckCount("samples", request->samples_size(),
+                                       force::kMaxPayloadSamples);
+      !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
+  }
   std::vector<force::StaticSample> samples;
   for (int i = 0; i < request->samples_size(); ++i) {
     const auto& in = request->samples(i);
@@ -263,16 +270,16 @@ grpc::Status SensorServiceImpl::SetPayload(grpc::ServerContext*,
                                            const v1::SetPayloadRequest* request,
                                            v1::PayloadModel* response) {
   const auto& p = request->payload();
-  if (!(p.mass_kg() > 0) || p.mass_kg() > 500) {
-    return service_kit::ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat(
-        "payload.mass_kg: ", p.mass_kg(), " kg is outside (0, 500]")));
-  }
   auto com = geometry::FromProto(p.p_sensor_com(), "payload.p_sensor_com");
   if (!com.ok()) return service_kit::ToGrpcStatus(com.status());
   auto bias = geometry::FromProto(p.bias(), "payload.bias", "sensor");
   if (!bias.ok()) return service_kit::ToGrpcStatus(bias.status());
+  const force::Payload payload{p.mass_kg(), *com, *bias};
+  if (auto s = force::CheckPayload(payload, "payload"); !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
+  }
   absl::MutexLock lock(&mu_);
-  payload_ = force::Payload{p.mass_kg(), *com, *bias};
+  payload_ = payload;
   *response = PayloadToProto(*payload_, p.force_rms_n(), p.torque_rms_nm());
   return grpc::Status::OK;
 }

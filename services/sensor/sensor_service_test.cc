@@ -212,6 +212,93 @@ TEST_F(SensorServiceTest, TareRefusesAMovingSensorAndPayloadNeedsOrientations) {
   EXPECT_THAT(s.error_message(), HasSubstr("payload.mass_kg"));
 }
 
+// Physical ranges of a payload, window bounds and the sample limit: each
+// refusal names the field (and the bound).
+TEST_F(SensorServiceTest, MeaninglessRequestsAreRefusedNamingTheField) {
+  udp::UdpSocket silent = *udp::UdpSocket::Bind("127.0.0.1", 0);
+  Start(silent.local().port);
+  auto set_payload = [&](double mass, const Eigen::Vector3d& com) {
+    grpc::ClientContext context;
+    v1::SetPayloadRequest request;
+    request.mutable_payload()->set_mass_kg(mass);
+    *request.mutable_payload()->mutable_p_sensor_com() = geometry::ToProto(com);
+    v1::PayloadModel out;
+    return stub_->SetPayload(&context, request, &out);
+  };
+  {
+    const grpc::Status s = set_payload(1e-300, Eigen::Vector3d(0, 0, 0.1));
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(),
+                HasSubstr("payload.mass_kg: 1e-300 kg is outside [0.01, 180]"));
+  }
+  {
+    const grpc::Status s = set_payload(30, Eigen::Vector3d(0, 0, 1e308));
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(), HasSubstr("payload.p_sensor_com: 1e+308 m"));
+  }
+  EXPECT_TRUE(set_payload(30, Eigen::Vector3d(0, 0, 0.1)).ok());
+  {
+    grpc::ClientContext context;
+    v1::GetWrenchRequest request;
+    request.mutable_window()->set_seconds(-1);
+    v1::GetWrenchResponse response;
+    const grpc::Status s = stub_->GetWrench(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(),
+                HasSubstr("window: -1 s is outside [0.01, 2]"));
+  }
+  {
+    grpc::ClientContext context;
+    v1::TareRequest request;
+    request.mutable_window()->set_seconds(3);
+    v1::TareResponse response;
+    const grpc::Status s = stub_->Tare(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(), HasSubstr("window: 3 s is outside"));
+  }
+  {
+    grpc::ClientContext context;
+    v1::IdentifyPayloadRequest request;
+    for (int i = 0; i < 1001; ++i) request.add_samples();
+    v1::IdentifyPayloadResponse response;
+    const grpc::Status s = stub_->IdentifyPayload(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_EQ(s.error_message(),
+              "samples: 1001 given, at most 1000 are accepted");
+  }
+  // Readings of a 300 kg load (beyond the sensor's rating) and of 1e299
+  // kg: a "fit" that is no payload on this sensor, refused, not applied.
+  for (const double mass : {300.0, 1e299}) {
+    grpc::ClientContext context;
+    v1::IdentifyPayloadRequest request;
+    request.set_apply(true);
+    for (const auto& R : {Eigen::Quaterniond::Identity(),
+                          Eigen::Quaterniond(Eigen::AngleAxisd(
+                              M_PI / 2, Eigen::Vector3d::UnitX())),
+                          Eigen::Quaterniond(Eigen::AngleAxisd(
+                              M_PI / 2, Eigen::Vector3d::UnitY()))}) {
+      const Eigen::Vector3d weight =
+          mass * (R.conjugate() * Eigen::Vector3d(0, 0, -9.80665));
+      const Eigen::Vector3d com(0, 0, 0.1);
+      auto* sample = request.add_samples();
+      *sample->mutable_r_gravity_sensor() = geometry::ToProto(R);
+      *sample->mutable_f_sensor() = geometry::ToProto(
+          geometry::Wrench{weight, com.cross(weight)}, "sensor");
+    }
+    v1::IdentifyPayloadResponse response;
+    const grpc::Status s = stub_->IdentifyPayload(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << mass;
+    if (mass == 300.0) {
+      EXPECT_THAT(s.error_message(),
+                  HasSubstr("fitted payload.mass_kg: 300 kg is outside"));
+    }
+    grpc::ClientContext get;
+    v1::PayloadModel kept;
+    ASSERT_TRUE(stub_->GetPayload(&get, {}, &kept).ok());
+    EXPECT_EQ(kept.mass_kg(), 30);  // the one set above, untouched
+  }
+}
+
 TEST_F(SensorServiceTest, NoSensorIsUnavailable) {
   udp::UdpSocket silent = *udp::UdpSocket::Bind("127.0.0.1", 0);
   Start(silent.local().port);
