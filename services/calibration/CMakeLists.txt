@@ -3,7 +3,8 @@
 visforce_library(visforce_calibration_store
   SOURCES calibration_store.cc
   HEADERS calibration_store.h
-  DEPS visforce_api_proto visforce_store SQLite::SQLite3 absl::status absl::statusor
+  DEPS visforce_api_proto visforce_store visforce_service_kit_core SQLite::SQLite3
+       absl::status absl::statusor
        absl::strings absl::str_format absl::synchronization absl::time)
 
 visforce_library(visforce_calibration_service

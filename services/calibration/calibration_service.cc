@@ -12,6 +12,7 @@
 #include "libs/calibration/pose_generator.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/geometry/rotation.h"
+#include "libs/service_kit/request_limits.h"
 #include "libs/service_kit/status.h"
 
 namespace visforce::calibration {
@@ -120,6 +121,12 @@ absl::StatusOr<HandEyeNoise> NoiseFromProto(const v1::HandEyeNoise& proto) {
 
 absl::StatusOr<std::vector<HandEyeSample>> HandEyeSamplesFromProto(
     const google::protobuf::RepeatedPtrField<v1::HandEyeSample>& samples) {
+  // Before converting: the solver's limit holds for VerifyHandEye too.
+  if (absl::Status s = service_kit::CheckCount("samples", samples.size(),
+                                               calibration::kMaxHandEyeSamples);
+      !s.ok()) {
+    return s;
+  }
   std::vector<HandEyeSample> out;
   out.reserve(samples.size());
   for (int i = 0; i < samples.size(); ++i) {
@@ -344,6 +351,11 @@ absl::Status CalibrationServiceImpl::DoSolveHandEye(
       !s.ok()) {
     return s;
   }
+  if (absl::Status s =
+          CalibrationStore::CheckText(request.created_by(), request.note());
+      !s.ok()) {
+    return s;
+  }
   absl::StatusOr<std::vector<HandEyeSample>> samples =
       HandEyeSamplesFromProto(request.samples());
   if (!samples.ok()) return samples.status();
@@ -382,6 +394,21 @@ absl::Status CalibrationServiceImpl::DoSolvePivot(
   if (request.probe_body().empty()) {
     return absl::InvalidArgumentError(
         "probe_body: empty; name the probe's rigid body (e.g. \"probe\")");
+  }
+  if (absl::Status s =
+          service_kit::CheckLength("probe_body", request.probe_body(), 64);
+      !s.ok()) {
+    return s;
+  }
+  if (absl::Status s =
+          CalibrationStore::CheckText(request.created_by(), request.note());
+      !s.ok()) {
+    return s;
+  }
+  if (absl::Status s = service_kit::CheckCount(
+          "samples", request.samples_size(), calibration::kMaxPivotSamples);
+      !s.ok()) {
+    return s;
   }
   absl::StatusOr<PivotOptions> options = PivotOptionsFromProto(request);
   if (!options.ok()) return options.status();
@@ -654,10 +681,10 @@ absl::Status CalibrationServiceImpl::DoGetCalibration(
     }
     if (request.kind() != v1::CALIBRATION_KIND_UNSPECIFIED &&
         request.kind() != stored->record.kind()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("kind: ", v1::CalibrationKind_Name(request.kind()),
-                       ", but record \"", request.id(), "\" is ",
-                       v1::CalibrationKind_Name(stored->record.kind())));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "kind: ", v1::CalibrationKind_Name(request.kind()), ", but record \"",
+          service_kit::Echo(request.id()), "\" is ",
+          v1::CalibrationKind_Name(stored->record.kind())));
     }
   } else {
     if (request.kind() == v1::CALIBRATION_KIND_UNSPECIFIED) {

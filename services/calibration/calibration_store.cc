@@ -11,6 +11,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "libs/service_kit/request_limits.h"
 #include "libs/store/sqlite_db.h"
 
 namespace visforce::calibration {
@@ -177,9 +178,22 @@ absl::Status CalibrationStore::Backup(const std::string& dest_path) const {
   return db_->BackupTo(dest_path);
 }
 
+absl::Status CalibrationStore::CheckText(absl::string_view created_by,
+                                         absl::string_view note) {
+  if (absl::Status s = service_kit::CheckLength("created_by", created_by,
+                                                kMaxCreatedByBytes);
+      !s.ok()) {
+    return s;
+  }
+  return service_kit::CheckLength("note", note, kMaxNoteBytes);
+}
+
 absl::StatusOr<v1::CalibrationRecord> CalibrationStore::Add(
     const v1::CalibrationRecord& record, const v1::CalibrationInputs& inputs,
     bool activate) {
+  if (absl::Status s = CheckText(record.created_by(), record.note()); !s.ok()) {
+    return s;
+  }
   absl::StatusOr<std::string> kind_name = CalibrationKindName(record.kind());
   if (!kind_name.ok()) return kind_name.status();
   if (record.result_case() != ResultCaseOf(record.kind())) {
@@ -255,8 +269,9 @@ absl::StatusOr<StoredCalibration> CalibrationStore::Get(
   store::Statement st(*db_, absl::StrCat(kSelectRecord, "WHERE r.id = ?1"));
   if (!st.status().ok()) return st.status();
   st.Bind(1, std::string(id));
-  return ReadOne(path_, *db_, st, include_inputs,
-                 absl::StrCat("no calibration record \"", id, "\""));
+  return ReadOne(
+      path_, *db_, st, include_inputs,
+      absl::StrCat("no calibration record \"", service_kit::Echo(id), "\""));
 }
 
 absl::StatusOr<StoredCalibration> CalibrationStore::GetActive(
@@ -282,7 +297,7 @@ absl::StatusOr<v1::CalibrationRecord> CalibrationStore::Activate(
   const int rc = find.Step();
   if (rc == SQLITE_DONE) {
     return absl::NotFoundError(
-        absl::StrCat("no calibration record \"", id, "\""));
+        absl::StrCat("no calibration record \"", service_kit::Echo(id), "\""));
   }
   if (rc != SQLITE_ROW) return db_->Error(rc, "find record");
   absl::StatusOr<v1::CalibrationRecord> record =
@@ -323,6 +338,7 @@ absl::StatusOr<CalibrationPage> CalibrationStore::List(
   st.Bind(2, *before);
   st.Bind(3, static_cast<int64_t>(page_size) + 1);  // one more: is there more?
   CalibrationPage page;
+  size_t page_bytes = 0;
   int64_t last_seq = 0;
   for (;;) {
     const int rc = st.Step();
@@ -335,6 +351,12 @@ absl::StatusOr<CalibrationPage> CalibrationStore::List(
     absl::StatusOr<v1::CalibrationRecord> record =
         ParseRecord(path_, st.Blob(0), st.Int(2) != 0);
     if (!record.ok()) return record.status();
+    const size_t bytes = record->ByteSizeLong();
+    if (!page.records.empty() && page_bytes + bytes > kMaxPageBytes) {
+      page.next_page_token = EncodePageToken(kind, last_seq);
+      break;
+    }
+    page_bytes += bytes;
     page.records.push_back(*std::move(record));
     last_seq = st.Int(3);
   }

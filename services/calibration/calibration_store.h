@@ -50,6 +50,16 @@ class CalibrationStore {
  public:
   static constexpr uint32_t kDefaultPageSize = 50;
   static constexpr uint32_t kMaxPageSize = 1000;
+  // A page stops before its records exceed this many bytes (a client's
+  // default receive limit is 4 MiB); it holds at least one record.
+  static constexpr size_t kMaxPageBytes = 1 << 20;
+  // Records are immutable: their free text is bounded when written.
+  static constexpr size_t kMaxNoteBytes = 4096;
+  static constexpr size_t kMaxCreatedByBytes = 256;
+
+  // InvalidArgument naming created_by or note if longer than the above.
+  static absl::Status CheckText(absl::string_view created_by,
+                                absl::string_view note);
 
   // Opens (creating if missing) the store at `path` and its schema.
   // UNAVAILABLE if the file cannot be opened (missing directory, no
@@ -68,8 +78,8 @@ class CalibrationStore {
   // Stores `record`'s kind, created_by, note, method and result with
   // `inputs`; assigns id, version and created_at (now), and makes it the
   // active one of its kind if `activate`, all in one transaction. Returns the
-  // stored record. InvalidArgument if the kind is not a real kind or the
-  // result is not of that kind.
+  // stored record. InvalidArgument if the kind is not a real kind, the
+  // result is not of that kind, or CheckText refuses the text.
   absl::StatusOr<v1::CalibrationRecord> Add(const v1::CalibrationRecord& record,
                                             const v1::CalibrationInputs& inputs,
                                             bool activate);
@@ -86,8 +96,9 @@ class CalibrationStore {
   absl::StatusOr<v1::CalibrationRecord> Activate(absl::string_view id);
 
   // Newest first; `kind` UNSPECIFIED = every kind. page_size 0 = 50, larger
-  // than 1000 = 1000. `page_token` is empty or the next_page_token of an
-  // earlier call with the same kind (InvalidArgument otherwise).
+  // than 1000 = 1000; fewer when the page would exceed kMaxPageBytes.
+  // `page_token` is empty or the next_page_token of an earlier call with the
+  // same kind (InvalidArgument otherwise).
   absl::StatusOr<CalibrationPage> List(v1::CalibrationKind kind,
                                        uint32_t page_size,
                                        absl::string_view page_token) const;

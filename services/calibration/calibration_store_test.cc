@@ -255,6 +255,48 @@ TEST_F(CalibrationStoreTest, PageSizeDefaultsTo50AndCapsAt1000) {
   EXPECT_EQ(rest->records.back().id(), "probe_tip-000001");
 }
 
+// Free text is bounded at write; a page stops before 1 MiB, so even 1000
+// records with the longest notes page through, none lost or repeated.
+TEST_F(CalibrationStoreTest, NotesAreBoundedAndPagesStopBefore1MiB) {
+  auto store = CalibrationStore::Open(path_);
+  ASSERT_TRUE(store.ok()) << store.status();
+  const std::string longest(CalibrationStore::kMaxNoteBytes, 'n');
+  auto too_long = (*store)->Add(HandEyeRecord(0, longest + "n"), {}, false);
+  EXPECT_EQ(too_long.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(too_long.status().message(),
+            "note: 4097 bytes, at most 4096 are accepted");
+  v1::CalibrationRecord who = HandEyeRecord(0);
+  who.set_created_by(std::string(257, 'c'));
+  EXPECT_THAT((*store)->Add(who, {}, false).status().message(),
+              HasSubstr("created_by: 257 bytes, at most 256"));
+  EXPECT_EQ(*(*store)->Count(v1::CALIBRATION_KIND_UNSPECIFIED), 0);
+
+  constexpr int kRecords = 600;  // 600 x 4 kB = 2.4 MB
+  for (int i = 0; i < kRecords; ++i) {
+    ASSERT_TRUE((*store)->Add(HandEyeRecord(i, longest), {}, false).ok());
+  }
+  std::set<std::string> seen;
+  std::string token;
+  int pages = 0;
+  do {
+    auto page = (*store)->List(v1::CALIBRATION_KIND_UNSPECIFIED, 1000, token);
+    ASSERT_TRUE(page.ok()) << page.status();
+    size_t bytes = 0;
+    for (const auto& r : page->records) {
+      bytes += r.ByteSizeLong();
+      EXPECT_TRUE(seen.insert(r.id()).second) << r.id();
+    }
+    EXPECT_LE(bytes, CalibrationStore::kMaxPageBytes);
+    if (!page->next_page_token.empty()) {
+      EXPECT_GT(page->records.size(), 200u);  // full pages, not one by one
+    }
+    token = page->next_page_token;
+    ++pages;
+  } while (!token.empty());
+  EXPECT_EQ(seen.size(), static_cast<size_t>(kRecords));
+  EXPECT_EQ(pages, 3);
+}
+
 TEST_F(CalibrationStoreTest, BadRequestsChangeNothing) {
   auto store = CalibrationStore::Open(path_);
   ASSERT_TRUE(store.ok()) << store.status();
