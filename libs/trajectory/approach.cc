@@ -34,10 +34,11 @@ absl::Status CheckPositive(double v, absl::string_view name,
 }
 
 absl::Status CheckOptions(const ApproachOptions& o) {
-  if (!std::isfinite(o.speed_fraction) || !(o.speed_fraction > 0) ||
-      o.speed_fraction > 1) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "speed_fraction: ", o.speed_fraction, " is outside (0, 1]"));
+  if (!std::isfinite(o.speed_fraction) ||
+      !(o.speed_fraction >= kMinSpeedFraction) || o.speed_fraction > 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("speed_fraction: ", o.speed_fraction, " is outside [",
+                     kMinSpeedFraction, ", 1]"));
   }
   if (absl::Status s = CheckPositive(o.standoff_m, "standoff_m", " m");
       !s.ok()) {

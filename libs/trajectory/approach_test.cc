@@ -188,9 +188,9 @@ TEST_F(ApproachTest, BadOptionsNameTheField) {
   };
   ApproachOptions o = options_;
   o.speed_fraction = 1.5;
-  expect(o, "speed_fraction: 1.5 is outside (0, 1]");
+  expect(o, "speed_fraction: 1.5 is outside [0.01, 1]");
   o.speed_fraction = std::nan("");
-  expect(o, "speed_fraction: nan is outside (0, 1]");
+  expect(o, "speed_fraction: nan is outside [0.01, 1]");
   o = options_;
   o.standoff_m = -0.01;
   expect(o, "standoff_m: -0.01 m must be positive");

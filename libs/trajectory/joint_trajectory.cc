@@ -150,10 +150,11 @@ Segment TimeSegment(const Eigen::VectorXd& from, const Eigen::VectorXd& to,
 absl::StatusOr<JointLimits> Kr210Limits(
     const kinematics::Kr210Parameters& parameters, double speed_fraction,
     double acceleration_per_speed) {
-  if (!std::isfinite(speed_fraction) || !(speed_fraction > 0) ||
-      speed_fraction > 1) {
+  if (!std::isfinite(speed_fraction) ||
+      !(speed_fraction >= kMinSpeedFraction) || speed_fraction > 1) {
     return absl::InvalidArgumentError(
-        absl::StrCat("speed_fraction: ", speed_fraction, " is outside (0, 1]"));
+        absl::StrCat("speed_fraction: ", speed_fraction, " is outside [",
+                     kMinSpeedFraction, ", 1]"));
   }
   if (!std::isfinite(acceleration_per_speed) || !(acceleration_per_speed > 0)) {
     return absl::InvalidArgumentError(

@@ -49,10 +49,16 @@ inline constexpr double kLimitSlackRad = 1e-9;
 // on a 210 kg robot. Tune against $ACC_AXIS of the real controller.
 inline constexpr double kDefaultAccelerationPerSpeed = 2.5;
 
+// Slowest speed fraction planned: 1% of the data-sheet speeds still moves
+// a joint its whole range within minutes, not for ever (1e-300 planned
+// 4.7e297 s and held the robot).
+inline constexpr double kMinSpeedFraction = 0.01;
+
 // KR210 limits from the kinematics parameters: max speeds (data sheet) and
 // max accelerations (acceleration_per_speed x max speed), both scaled by
-// speed_fraction in (0, 1]; the joint ranges as the position box.
-// InvalidArgument naming the argument if speed_fraction is outside (0, 1]
+// speed_fraction in [kMinSpeedFraction, 1]; the joint ranges as the
+// position box. InvalidArgument naming the argument if speed_fraction is
+// outside [kMinSpeedFraction, 1]
 // or acceleration_per_speed is not positive and finite.
 absl::StatusOr<JointLimits> Kr210Limits(
     const kinematics::Kr210Parameters& parameters, double speed_fraction,

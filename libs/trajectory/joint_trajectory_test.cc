@@ -345,15 +345,17 @@ TEST(JointTrajectoryTest, BadInputsNameTheProblem) {
 
 TEST(JointTrajectoryTest, Kr210LimitsRefusesBadFractions) {
   const kinematics::Kr210Parameters p;
-  for (double f : {0.0, -0.1, 1.5, std::nan("")}) {
+  // 1e-300 planned 4.7e297 s (issue 13); 0.009 is under the 1% floor.
+  for (double f : {0.0, -0.1, 1.5, std::nan(""), 1e-300, 0.009}) {
     auto l = Kr210Limits(p, f);
     ASSERT_FALSE(l.ok()) << f;
     EXPECT_EQ(l.status().code(), absl::StatusCode::kInvalidArgument);
     EXPECT_THAT(std::string(l.status().message()), HasSubstr("speed_fraction"));
   }
   EXPECT_THAT(std::string(Kr210Limits(p, 1.5).status().message()),
-              HasSubstr("speed_fraction: 1.5 is outside (0, 1]"));
+              HasSubstr("speed_fraction: 1.5 is outside [0.01, 1]"));
   EXPECT_TRUE(Kr210Limits(p, 1.0).ok());
+  EXPECT_TRUE(Kr210Limits(p, kMinSpeedFraction).ok());
   auto l = Kr210Limits(p, 0.5, 0.0);
   EXPECT_EQ(l.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(l.status().message()),

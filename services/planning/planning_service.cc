@@ -16,6 +16,7 @@
 #include "libs/registration/registration.h"
 #include "libs/registration/target_pose.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
 #include "libs/service_kit/status.h"
 #include "libs/trajectory/approach.h"
 #include "libs/trajectory/joint_trajectory.h"
@@ -30,6 +31,8 @@ using registration::RegistrationMethod;
 constexpr double kDefaultOutlierThresholdM = 2e-3;
 constexpr double kDefaultStandoffM = 0.05;
 constexpr double kDefaultSpeedFraction = 0.2;
+// A hole's name, as echoed back in its HoleMatchError.
+constexpr size_t kMaxPointNameBytes = 64;
 
 absl::StatusOr<RegistrationMethod> MethodFromProto(v1::RegistrationMethod m) {
   switch (m) {
@@ -77,9 +80,15 @@ absl::StatusOr<PointSet> PointsFromProto(
   for (int i = 0; i < points.size(); ++i) {
     const v1::MeasuredPoint& p = points[i];
     const std::string name = absl::StrCat(field, "[", i, "]");
+    // Names are echoed back per hole (HoleMatchError): bounded.
+    if (absl::Status s = service_kit::CheckLength(absl::StrCat(name, ".name"),
+                                                  p.name(), kMaxPointNameBytes);
+        !s.ok()) {
+      return s;
+    }
     if (!p.frame().empty() && p.frame() != "world") {
       return absl::InvalidArgumentError(absl::StrCat(
-          name, ".frame is \"", p.frame(),
+          name, ".frame is \"", service_kit::Echo(p.frame()),
           "\", expected \"world\" (both hole sets in the tracker world)"));
     }
     auto position = geometry::FromProto(p.position(), name + ".position");
@@ -106,8 +115,9 @@ absl::StatusOr<PointSet> PointsFromProto(
 absl::StatusOr<Eigen::Isometry3d> MotionFromProto(const v1::RigidMotion& m,
                                                   absl::string_view field) {
   if (!m.frame().empty() && m.frame() != "world") {
-    return absl::InvalidArgumentError(absl::StrCat(
-        field, ".frame is \"", m.frame(), "\", expected \"world\""));
+    return absl::InvalidArgumentError(absl::StrCat(field, ".frame is \"",
+                                                   service_kit::Echo(m.frame()),
+                                                   "\", expected \"world\""));
   }
   auto q = geometry::FromProto(m.rotation(), absl::StrCat(field, ".rotation"));
   if (!q.ok()) return q.status();
@@ -235,6 +245,12 @@ absl::StatusOr<v1::RegisterPointSetsResponse> PlanningServiceImpl::DoRegister(
                      " points, registration needs at least 3 corresponding "
                      "holes (and mount_points the same)"));
   }
+  // Before converting them: the registration's own limit.
+  if (absl::Status s = service_kit::CheckCount(
+          "workpiece_points", n, registration::kMaxRegistrationPoints);
+      !s.ok()) {
+    return s;
+  }
   double threshold = request.outlier_threshold_m();
   if (threshold == 0) threshold = kDefaultOutlierThresholdM;
   if (!std::isfinite(threshold) || !(threshold > 0)) {
@@ -343,8 +359,8 @@ absl::StatusOr<v1::TargetPose> PlanningServiceImpl::DoComputeTargetPose(
   const std::string& id = request.hand_eye_calibration_id();
   if (!id.empty() && (has_base || has_tool)) {
     return absl::InvalidArgumentError(absl::StrCat(
-        "hand_eye_calibration_id: \"", id, "\" given together with ",
-        has_base ? "X_world_base" : "X_tool_eebody",
+        "hand_eye_calibration_id: \"", service_kit::Echo(id),
+        "\" given together with ", has_base ? "X_world_base" : "X_tool_eebody",
         "; give the calibration id or the two transforms, not both"));
   }
   if (has_base != has_tool) {

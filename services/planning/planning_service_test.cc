@@ -540,6 +540,26 @@ TEST_F(PlanningServiceTest, RegisterBadRequestsNameTheField) {
   ExpectError(Register(stub(), frame, &r), grpc::StatusCode::INVALID_ARGUMENT,
               "mount_points[4].frame is \"ee_body\", expected \"world\"");
 
+  // Issue 13: bounded before any work, echoed input capped.
+  v1::RegisterPointSetsRequest many;
+  for (int i = 0; i < 10001; ++i) {
+    many.add_workpiece_points();
+    many.add_mount_points();
+  }
+  ExpectError(Register(stub(), many, &r), grpc::StatusCode::INVALID_ARGUMENT,
+              "workpiece_points: 10001 given, at most 10000 are accepted");
+  v1::RegisterPointSetsRequest long_name =
+      Table1Request(v1::REGISTRATION_METHOD_SVD);
+  long_name.mutable_workpiece_points(1)->set_name(std::string(8000, 'n'));
+  ExpectError(Register(stub(), long_name, &r),
+              grpc::StatusCode::INVALID_ARGUMENT,
+              "workpiece_points[1].name: 8000 bytes, at most 64 are accepted");
+  long_name = Table1Request(v1::REGISTRATION_METHOD_SVD);
+  long_name.mutable_mount_points(0)->set_frame(std::string(8000, 'f'));
+  const grpc::Status echoed = Register(stub(), long_name, &r);
+  ExpectError(echoed, grpc::StatusCode::INVALID_ARGUMENT, "...(8000 bytes)");
+  EXPECT_LT(echoed.error_message().size(), 200u);
+
   v1::RegisterPointSetsRequest method =
       Table1Request(v1::REGISTRATION_METHOD_SVD);
   method.set_method(static_cast<v1::RegistrationMethod>(9));
@@ -1052,7 +1072,7 @@ TEST_F(PlanningServiceTest, ApproachBadRequestsAndUnreachableTargets) {
   r = good;
   r.set_speed_fraction(1.5);
   ExpectError(Approach(stub(), r, &plan), grpc::StatusCode::INVALID_ARGUMENT,
-              "speed_fraction: 1.5 is outside (0, 1]");
+              "speed_fraction: 1.5 is outside [0.01, 1]");
   r = good;
   r.set_standoff_m(-0.01);
   ExpectError(Approach(stub(), r, &plan), grpc::StatusCode::INVALID_ARGUMENT,
