@@ -11,6 +11,7 @@
 #include "absl/time/clock.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
 #include "libs/service_kit/status.h"
 #include "sim/probe_motion.h"
 #include "sim/scenario_loader.h"
@@ -24,6 +25,14 @@ namespace {
 
 constexpr double kDefaultPivotAmplitudeRad = M_PI / 6;  // 30 deg
 constexpr double kDefaultPivotPeriodS = 4.0;
+// A pivot cycle an operator's hand can follow.
+constexpr double kMinPivotPeriodS = 0.5, kMaxPivotPeriodS = 600;
+// A scenario given as text (the shipped ones are a few kB).
+constexpr size_t kMaxScenarioTextBytes = 1 << 20;
+constexpr size_t kMaxPathBytes = 4096;
+// Faults scheduled at once, and how far ahead and how long.
+constexpr size_t kMaxFaults = 64;
+constexpr absl::Duration kMaxFaultTime = absl::Hours(24);
 constexpr absl::Duration kSchedulerTick = absl::Milliseconds(20);
 constexpr absl::Duration kStallSlice = absl::Milliseconds(100);
 const Eigen::Vector3d kProbeAwayWorld(100, 100, 100);
@@ -155,9 +164,19 @@ grpc::Status CellSimServiceImpl::LoadScenario(
   absl::StatusOr<sim::Scenario> scenario;
   switch (request->source_case()) {
     case v1::LoadScenarioRequest::kPath:
+      if (auto s =
+              service_kit::CheckLength("path", request->path(), kMaxPathBytes);
+          !s.ok()) {
+        return Grpc(s);
+      }
       scenario = sim::LoadScenarioFile(request->path());
       break;
     case v1::LoadScenarioRequest::kText:
+      if (auto s = service_kit::CheckLength("text", request->text(),
+                                            kMaxScenarioTextBytes);
+          !s.ok()) {
+        return Grpc(s);
+      }
       scenario = sim::ParseScenarioText(request->text(), "text");
       break;
     default:
@@ -297,7 +316,7 @@ grpc::Status CellSimServiceImpl::PlaceProbe(grpc::ServerContext*,
     workpiece = true;
   } else {
     return Grpc(absl::InvalidArgumentError(absl::StrCat(
-        "hole: \"", request->hole(),
+        "hole: \"", service_kit::Echo(request->hole()),
         "\" must be \"mount/<hole>\" or \"workpiece/<hole>\", e.g. "
         "\"mount/hole_03\"")));
   }
@@ -364,14 +383,11 @@ grpc::Status CellSimServiceImpl::PivotProbe(grpc::ServerContext*,
     return Grpc(absl::InvalidArgumentError(absl::StrCat(
         "amplitude_rad: must be in [0, pi/2) (got ", amplitude, ")")));
   }
-  const double period =
-      request->has_period()
-          ? absl::ToDoubleSeconds(FromProtoDuration(request->period()))
-          : kDefaultPivotPeriodS;
-  if (!(period > 0)) {
-    return Grpc(absl::InvalidArgumentError(
-        absl::StrCat("period: must be > 0 (got ", period, " s)")));
-  }
+  const absl::StatusOr<double> period_s = service_kit::RequestSeconds(
+      request->period(), "period", kDefaultPivotPeriodS, kMinPivotPeriodS,
+      kMaxPivotPeriodS);
+  if (!period_s.ok()) return Grpc(period_s.status());
+  const double period = *period_s;
   absl::MutexLock lock(&mu_);
   if (!cell_) {
     return Grpc(absl::FailedPreconditionError("no scenario running; load one"));
@@ -509,7 +525,8 @@ grpc::Status CellSimServiceImpl::ScheduleFault(
       if (!fault.target().empty() && fault.target() != "ee_body" &&
           fault.target() != "probe_body") {
         return Grpc(absl::InvalidArgumentError(absl::StrCat(
-            "fault.target: tracker dropout of \"", fault.target(),
+            "fault.target: tracker dropout of \"",
+            service_kit::Echo(fault.target()),
             "\"; use \"ee_body\", \"probe_body\" or empty (all)")));
       }
       break;
@@ -521,9 +538,10 @@ grpc::Status CellSimServiceImpl::ScheduleFault(
       }
       if (fault.target() != "netft" && fault.target() != "rsi" &&
           fault.target() != "natnet") {
-        return Grpc(absl::InvalidArgumentError(absl::StrCat(
-            "fault.target: packet loss on \"", fault.target(),
-            "\"; use \"netft\", \"rsi\" or \"natnet\"")));
+        return Grpc(absl::InvalidArgumentError(
+            absl::StrCat("fault.target: packet loss on \"",
+                         service_kit::Echo(fault.target()),
+                         "\"; use \"netft\", \"rsi\" or \"natnet\"")));
       }
       break;
     case v1::FAULT_KIND_SENSOR_STALL:
@@ -541,6 +559,11 @@ grpc::Status CellSimServiceImpl::ScheduleFault(
     return Grpc(absl::InvalidArgumentError(
         "fault.start_after must be >= 0 and fault.duration > 0 (or unset)"));
   }
+  if (start_after > kMaxFaultTime || duration > kMaxFaultTime) {
+    return Grpc(absl::InvalidArgumentError(
+        absl::StrCat("fault.start_after and fault.duration: at most ",
+                     absl::FormatDuration(kMaxFaultTime), " each")));
+  }
   if (fault.kind() == v1::FAULT_KIND_ROBOT_STOP && fault.has_duration() &&
       duration < absl::Seconds(1)) {
     // Its end restarts RSI, which on a KR C4 takes an operator: seconds.
@@ -554,6 +577,12 @@ grpc::Status CellSimServiceImpl::ScheduleFault(
   absl::MutexLock lock(&mu_);
   if (!cell_) {
     return Grpc(absl::FailedPreconditionError("no scenario running; load one"));
+  }
+  if (faults_.size() >= kMaxFaults) {
+    return Grpc(absl::ResourceExhaustedError(
+        absl::StrCat("fault: ", kMaxFaults,
+                     " faults are scheduled, the most kept; "
+                     "ClearFaults first")));
   }
   ActiveFault f;
   f.fault = fault;

@@ -204,6 +204,58 @@ TEST_F(CellSimServiceTest, BadScenarioIsInvalidArgumentAndTheOldOneRuns) {
             grpc::StatusCode::INVALID_ARGUMENT);
 }
 
+// What a request makes the twin loop over, echo or keep is bounded; each
+// refusal names the field and the bound.
+TEST_F(CellSimServiceTest, UnboundedRequestsAreRefusedNamingTheLimit) {
+  {
+    grpc::ClientContext c;
+    v1::LoadScenarioRequest request;
+    request.set_text(std::string((1 << 20) + 1, ' '));
+    v1::ScenarioSummary summary;
+    const grpc::Status s = stub_->LoadScenario(&c, request, &summary);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_EQ(s.error_message(),
+              "text: 1048577 bytes, at most 1048576 are accepted");
+  }
+  {
+    grpc::ClientContext c;
+    v1::PlaceProbeRequest request;
+    request.set_hole(std::string(8000, 'h'));
+    v1::ProbeState state;
+    const grpc::Status s = stub_->PlaceProbe(&c, request, &state);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(), HasSubstr("...(8000 bytes)"));
+    EXPECT_LT(s.error_message().size(), 200u);
+  }
+  {
+    grpc::ClientContext c;
+    v1::PivotProbeRequest request;
+    request.mutable_period()->set_seconds(-4);
+    v1::ProbeState state;
+    const grpc::Status s = stub_->PivotProbe(&c, request, &state);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(),
+                HasSubstr("period: -4 s is outside [0.5, 600]"));
+  }
+  v1::ScheduleFaultRequest loss;
+  loss.mutable_fault()->set_kind(v1::FAULT_KIND_PACKET_LOSS);
+  loss.mutable_fault()->set_target("natnet");
+  loss.mutable_fault()->set_probability(0);
+  loss.mutable_fault()->mutable_start_after()->set_seconds(3600);
+  for (int i = 0; i < 64; ++i) {
+    grpc::ClientContext c;
+    v1::FaultSchedule schedule;
+    ASSERT_TRUE(stub_->ScheduleFault(&c, loss, &schedule).ok()) << i;
+  }
+  grpc::ClientContext c;
+  v1::FaultSchedule schedule;
+  const grpc::Status s = stub_->ScheduleFault(&c, loss, &schedule);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_THAT(s.error_message(), HasSubstr("64 faults are scheduled"));
+  grpc::ClientContext cc;
+  ASSERT_TRUE(stub_->ClearFaults(&cc, {}, &schedule).ok());
+}
+
 TEST_F(CellSimServiceTest, LoadScenarioWithSeedRestarts) {
   std::ifstream in(kDefaultScenarioPath);
   std::stringstream text;
