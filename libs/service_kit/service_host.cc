@@ -95,6 +95,7 @@ absl::Status ServiceHost::Start(const std::string& listen,
   grpc::ServerBuilder builder;
   // Without this Linux lets a second server bind the same port silently.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.SetMaxReceiveMessageSize(max_receive_bytes_);
   builder.AddListeningPort(listen, grpc::InsecureServerCredentials(), &port_);
   builder.RegisterService(&health_);
   for (grpc::Service* service : services_) builder.RegisterService(service);

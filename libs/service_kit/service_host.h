@@ -45,6 +45,11 @@ class ServiceHost {
   void AddService(grpc::Service* service, std::string full_name,
                   std::map<std::string, std::string> unimplemented = {});
 
+  // A request larger than this is refused (RESOURCE_EXHAUSTED) before any
+  // handler sees it; call before Start(). Default 4 MiB.
+  static constexpr int kDefaultMaxReceiveMessageBytes = 4 << 20;
+  void SetMaxReceiveMessageBytes(int bytes) { max_receive_bytes_ = bytes; }
+
   // Binds both listeners and starts serving; health turns SERVING for ""
   // and every registered service. UNAVAILABLE with the address if a port
   // cannot be bound.
@@ -78,6 +83,7 @@ class ServiceHost {
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<MetricsExporter> exporter_;
   int port_ = 0;
+  int max_receive_bytes_ = kDefaultMaxReceiveMessageBytes;
   bool shut_down_ = false;
 };
 

@@ -39,6 +39,33 @@ class ServiceHostTest : public ::testing::Test {
   std::shared_ptr<grpc::Channel> channel_;
 };
 
+// A request over the host's limit never reaches a handler.
+TEST(ServiceHostLimits, RequestOverTheMessageLimitIsResourceExhausted) {
+  EmptyPlanning planning;
+  ServiceHost host("planning");
+  host.AddService(&planning,
+                  visforce::v1::PlanningService::service_full_name());
+  host.SetMaxReceiveMessageBytes(64 << 10);
+  ASSERT_TRUE(host.Start("127.0.0.1:0", "127.0.0.1:0").ok());
+  auto stub = visforce::v1::PlanningService::NewStub(
+      CreateClientChannel("127.0.0.1:" + std::to_string(host.port())));
+  auto call = [&](int points) {
+    visforce::v1::RegisterPointSetsRequest request;
+    for (int i = 0; i < points; ++i) {
+      request.add_workpiece_points()->set_name(std::string(40, 'h'));
+    }
+    grpc::ClientContext context;
+    visforce::v1::RegisterPointSetsResponse response;
+    return stub->RegisterPointSets(&context, request, &response);
+  };
+  // Under the limit: the (empty) service answers UNIMPLEMENTED.
+  EXPECT_EQ(call(100).error_code(), grpc::StatusCode::UNIMPLEMENTED);
+  const grpc::Status big = call(5000);  // ~210 kB
+  EXPECT_EQ(big.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+      << big.error_message();
+  host.Shutdown(absl::Seconds(1));
+}
+
 TEST_F(ServiceHostTest, HealthServingForServerAndService) {
   auto stub = grpc::health::v1::Health::NewStub(channel_);
   for (const std::string name : {"", "visforce.v1.PlanningService"}) {

@@ -83,6 +83,12 @@ absl::Status ValidateServerOptions(const ServerOptions& server) {
         "server.log_level: \"", server.log_level(),
         "\" is not one of trace, debug, info, warn, error, critical, off"));
   }
+  if (const uint32_t bytes = server.max_receive_message_bytes();
+      bytes != 0 && (bytes < (64u << 10) || bytes > (64u << 20))) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("server.max_receive_message_bytes: ", bytes,
+                     " is outside [65536, 67108864] (0 = 4 MiB)"));
+  }
   if (server.shutdown_grace_s() < 0 || server.shutdown_grace_s() > 600) {
     return absl::InvalidArgumentError(absl::StrCat(
         "server.shutdown_grace_s: ", server.shutdown_grace_s(),
@@ -146,6 +152,10 @@ int RunServiceMain(int argc, char** argv, const ServiceMainSpec& spec) {
   gpr_set_log_function(LogGrpcThroughSpdlog);
 
   auto host = std::make_unique<ServiceHost>(spec.name);
+  if (server.max_receive_message_bytes() != 0) {
+    host->SetMaxReceiveMessageBytes(
+        static_cast<int>(server.max_receive_message_bytes()));
+  }
   absl::StatusOr<std::unique_ptr<ServiceInstance>> instance =
       spec.create(*host);
   if (!instance.ok()) {
