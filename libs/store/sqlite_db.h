@@ -145,6 +145,25 @@ class Transaction {
 absl::Status BackupFile(const std::string& source, const std::string& dest);
 absl::StatusOr<std::string> CheckFile(const std::string& path);
 
+// The byte budget of one page of a List RPC: a page stops before its items
+// exceed kMaxPageBytes (a client's default receive limit is 4 MiB), and
+// holds at least one item, so an oversized old record still pages through.
+class PageBytes {
+ public:
+  static constexpr size_t kMaxPageBytes = 1 << 20;
+  // True (and counted) if an item of `bytes` still fits on the page.
+  bool Take(size_t bytes) {
+    if (items_ > 0 && bytes_ + bytes > kMaxPageBytes) return false;
+    bytes_ += bytes;
+    ++items_;
+    return true;
+  }
+
+ private:
+  size_t bytes_ = 0;
+  size_t items_ = 0;
+};
+
 }  // namespace visforce::store
 
 #endif  // VISFORCE_LIBS_STORE_SQLITE_DB_H_

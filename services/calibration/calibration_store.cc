@@ -338,7 +338,7 @@ absl::StatusOr<CalibrationPage> CalibrationStore::List(
   st.Bind(2, *before);
   st.Bind(3, static_cast<int64_t>(page_size) + 1);  // one more: is there more?
   CalibrationPage page;
-  size_t page_bytes = 0;
+  store::PageBytes page_bytes;
   int64_t last_seq = 0;
   for (;;) {
     const int rc = st.Step();
@@ -351,12 +351,10 @@ absl::StatusOr<CalibrationPage> CalibrationStore::List(
     absl::StatusOr<v1::CalibrationRecord> record =
         ParseRecord(path_, st.Blob(0), st.Int(2) != 0);
     if (!record.ok()) return record.status();
-    const size_t bytes = record->ByteSizeLong();
-    if (!page.records.empty() && page_bytes + bytes > kMaxPageBytes) {
+    if (!page_bytes.Take(record->ByteSizeLong())) {
       page.next_page_token = EncodePageToken(kind, last_seq);
       break;
     }
-    page_bytes += bytes;
     page.records.push_back(*std::move(record));
     last_seq = st.Int(3);
   }

@@ -50,9 +50,6 @@ class CalibrationStore {
  public:
   static constexpr uint32_t kDefaultPageSize = 50;
   static constexpr uint32_t kMaxPageSize = 1000;
-  // A page stops before its records exceed this many bytes (a client's
-  // default receive limit is 4 MiB); it holds at least one record.
-  static constexpr size_t kMaxPageBytes = 1 << 20;
   // Records are immutable: their free text is bounded when written.
   static constexpr size_t kMaxNoteBytes = 4096;
   static constexpr size_t kMaxCreatedByBytes = 256;
@@ -96,9 +93,10 @@ class CalibrationStore {
   absl::StatusOr<v1::CalibrationRecord> Activate(absl::string_view id);
 
   // Newest first; `kind` UNSPECIFIED = every kind. page_size 0 = 50, larger
-  // than 1000 = 1000; fewer when the page would exceed kMaxPageBytes.
-  // `page_token` is empty or the next_page_token of an earlier call with the
-  // same kind (InvalidArgument otherwise).
+  // than 1000 = 1000; fewer when the page would exceed
+  // store::PageBytes::kMaxPageBytes. `page_token` is empty or the
+  // next_page_token of an earlier call with the same kind (InvalidArgument
+  // otherwise).
   absl::StatusOr<CalibrationPage> List(v1::CalibrationKind kind,
                                        uint32_t page_size,
                                        absl::string_view page_token) const;

@@ -286,7 +286,7 @@ TEST_F(CalibrationStoreTest, NotesAreBoundedAndPagesStopBefore1MiB) {
       bytes += r.ByteSizeLong();
       EXPECT_TRUE(seen.insert(r.id()).second) << r.id();
     }
-    EXPECT_LE(bytes, CalibrationStore::kMaxPageBytes);
+    EXPECT_LE(bytes, store::PageBytes::kMaxPageBytes);
     if (!page->next_page_token.empty()) {
       EXPECT_GT(page->records.size(), 200u);  // full pages, not one by one
     }

@@ -191,6 +191,7 @@ absl::StatusOr<PointSetPage> PointSetStore::List(
   st.Bind(1, *before);
   st.Bind(2, static_cast<int64_t>(page_size) + 1);  // one more: is there more?
   PointSetPage page;
+  store::PageBytes page_bytes;
   int64_t last_seq = 0;
   for (;;) {
     const int rc = st.Step();
@@ -203,6 +204,11 @@ absl::StatusOr<PointSetPage> PointSetStore::List(
     }
     absl::StatusOr<v1::PointSet> set = Parse(*db_, st.Blob(0));
     if (!set.ok()) return set.status();
+    if (!page_bytes.Take(set->ByteSizeLong())) {
+      page.next_page_token =
+          absl::WebSafeBase64Escape(absl::StrCat(kTokenPrefix, last_seq));
+      break;
+    }
     page.point_sets.push_back(*std::move(set));
     last_seq = st.Int(1);
   }

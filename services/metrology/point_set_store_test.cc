@@ -5,6 +5,7 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <set>
 #include <string>
 
 #include "absl/strings/str_cat.h"
@@ -112,6 +113,34 @@ TEST(PointSetStoreTest, ListPagesNewestFirstAndDeleteSaysWhatIsMissing) {
   EXPECT_EQ(again.code(), absl::StatusCode::kNotFound);
   EXPECT_THAT(std::string(again.message()), HasSubstr("name: no point set \"set_2\""));
   EXPECT_EQ(*(*store)->Count(), 4);
+}
+
+// 1000 sets of 256 points would have been one ~30 MB page; pages stop
+// before 1 MiB and every set still comes back once.
+TEST(PointSetStoreTest, PagesStopBefore1MiB) {
+  auto store = PointSetStore::Open(Path("big_pages"));
+  ASSERT_TRUE(store.ok());
+  constexpr int kSets = 120;
+  for (int i = 0; i < kSets; ++i) {
+    ASSERT_TRUE((*store)->Put(Set(absl::StrCat("set_", i), 256), false).ok());
+  }
+  std::set<std::string> names;
+  std::string token;
+  int pages = 0;
+  do {
+    auto page = (*store)->List(1000, token);
+    ASSERT_TRUE(page.ok()) << page.status();
+    size_t bytes = 0;
+    for (const auto& s : page->point_sets) {
+      bytes += s.ByteSizeLong();
+      EXPECT_TRUE(names.insert(s.name()).second);
+    }
+    EXPECT_LE(bytes, store::PageBytes::kMaxPageBytes);
+    token = page->next_page_token;
+    ++pages;
+  } while (!token.empty());
+  EXPECT_EQ(names.size(), static_cast<size_t>(kSets));
+  EXPECT_GE(pages, 2);
 }
 
 TEST(PointSetStoreTest, AnotherProgramsDatabaseIsRefused) {
