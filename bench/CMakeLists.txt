@@ -39,3 +39,10 @@ visforce_bench(solver_limits_bench
   SOURCES solver_limits_bench.cc
   DEPS visforce_calibration visforce_registration visforce_geometry
        Eigen3::Eigen absl::status absl::statusor)
+
+# Time and memory of the largest bounded requests: DefineRigidBody and a
+# List page (issue 13).
+visforce_bench(request_limits_bench
+  SOURCES request_limits_bench.cc
+  DEPS visforce_tracking_service visforce_calibration_store
+       visforce_geometry_proto gRPC::grpc++ absl::strings)
