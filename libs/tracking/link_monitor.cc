@@ -20,6 +20,8 @@ void LinkMonitor::OnConnected(double now_s) {
 uint64_t LinkMonitor::OnFrame(int64_t frame_number, double now_s,
                               std::optional<double> latency_s) {
   ++frames_received_;
+  ++frames_received_total_;
+  newest_frame_s_ = now_s;
   uint64_t gap = 0;
   if (last_frame_number_ >= 0 && frame_number > last_frame_number_ + 1) {
     gap = static_cast<uint64_t>(frame_number - last_frame_number_ - 1);

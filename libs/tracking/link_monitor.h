@@ -58,8 +58,16 @@ class LinkMonitor {
   double last_frame_age_s(double now_s) const {
     return now_s - last_frame_time_s_;
   }
+  // Age of the newest frame itself (not of the connection); nullopt before
+  // the first frame.
+  std::optional<double> newest_frame_age_s(double now_s) const {
+    if (newest_frame_s_ < 0) return std::nullopt;
+    return now_s - newest_frame_s_;
+  }
   // Since the last OnConnected.
   uint64_t frames_received() const { return frames_received_; }
+  // Over the monitor's life (every connection).
+  uint64_t frames_received_total() const { return frames_received_total_; }
   // Gaps in the frame numbers, summed over the monitor's life.
   uint64_t frames_missing() const { return frames_missing_; }
   // Frames in the second up to the newest one.
@@ -73,7 +81,9 @@ class LinkMonitor {
   const LinkMonitorOptions options_;
   double last_frame_time_s_ = -1e9;
   int64_t last_frame_number_ = -1;
+  double newest_frame_s_ = -1;
   uint64_t frames_received_ = 0;
+  uint64_t frames_received_total_ = 0;
   uint64_t frames_missing_ = 0;
   double latency_s_ = 0;
   std::deque<double> frame_times_s_;  // the last second

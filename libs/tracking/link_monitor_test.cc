@@ -68,6 +68,24 @@ TEST(LinkMonitor, ReconnectsOnlyALinkThatDeliveredAndFellSilent) {
   EXPECT_EQ(link.frames_received(), 1u);
 }
 
+// Ages and counts mean what their names say across a reconnect: the age
+// of the newest frame (none before the first, not the connection's age)
+// and every frame received since start.
+TEST(LinkMonitor, NewestFrameAgeAndTotalSurviveAReconnect) {
+  LinkMonitor link({0.1, 2.0});
+  EXPECT_FALSE(link.newest_frame_age_s(5.0).has_value());
+  link.OnConnected(10.0);
+  EXPECT_FALSE(link.newest_frame_age_s(10.5).has_value());
+  link.OnFrame(1, 11.0, std::nullopt);
+  link.OnFrame(2, 11.5, std::nullopt);
+  EXPECT_DOUBLE_EQ(*link.newest_frame_age_s(14.0), 2.5);
+  link.OnConnected(20.0);  // after a dropout
+  EXPECT_DOUBLE_EQ(*link.newest_frame_age_s(21.0), 9.5);
+  link.OnFrame(3, 21.0, std::nullopt);
+  EXPECT_EQ(link.frames_received(), 1u);
+  EXPECT_EQ(link.frames_received_total(), 3u);
+}
+
 TEST(LinkMonitor, KeepsTheLatencyOfTheNewestFrameThatReportsOne) {
   LinkMonitor link(Options());
   EXPECT_EQ(link.latency_s(), 0);

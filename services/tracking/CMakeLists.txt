@@ -11,4 +11,4 @@ target_link_libraries(visforce-tracking PRIVATE visforce_tracking_service)
 
 visforce_test(tracking_service_test
   SOURCES tracking_service_test.cc
-  DEPS visforce_tracking_service)
+  DEPS visforce_tracking_service visforce_service_kit_client)

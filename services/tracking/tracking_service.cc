@@ -209,8 +209,9 @@ TrackingServiceImpl::TrackingServiceImpl(const TrackingOptions& options,
                           "Gaps in the tracker's frame numbers.")
               .With({})),
       connected_(metrics
-                     .AddGauge("connected",
-                               "1 while the NatNet link delivers frames.")
+                     .AddGauge("device_connected",
+                               "1 while the NatNet link delivers frames "
+                               "(the tracker is connected).")
                      .With({})),
       latency_(metrics
                    .AddHistogram("latency_seconds",
@@ -260,7 +261,21 @@ void TrackingServiceImpl::LinkLoop() {
         stale = std::move(client_);
         connected = false;
       }
-      connected_.Set(connected && link_.Live(now) ? 1 : 0);
+      const bool live = connected && link_.Live(now);
+      connected_.Set(live ? 1 : 0);
+      // Once on loss and once on recovery, with the reason.
+      if (was_live_ && !live) {
+        lost_since_s_ = now;
+        spdlog::warn("tracker: link lost: {} from natnet.server_address {}:{}",
+                     connected ? absl::StrFormat("no frame for %.2f s",
+                                                 link_.last_frame_age_s(now))
+                               : std::string("disconnected"),
+                     n.server_address(), n.command_port());
+      } else if (!was_live_ && live && lost_since_s_ >= 0) {
+        spdlog::info("tracker: link back: frames again after {:.1f} s",
+                     now - lost_since_s_);
+      }
+      was_live_ = live;
     }
     // Outside the lock (see Shutdown).
     if (stale != nullptr) stale->Stop();
@@ -327,6 +342,7 @@ void TrackingServiceImpl::OnFrame(const FrameOfData& frame) {
                           body.definition.max_mean_marker_error_m());
     s.X_world_body = geometry::MakeTransform(rb.q_world_body, rb.p_world);
     s.mean_marker_error_m = rb.mean_marker_error;
+    if (s.valid) body.last_valid_time_s = now;
     body.window.Add(s);
   }
   last_frame_ = std::move(copy);
@@ -381,11 +397,10 @@ grpc::Status TrackingServiceImpl::ListRigidBodies(
     auto* state = response->add_bodies();
     *state->mutable_definition() = body.definition;
     const PoseSample* last = body.window.Latest();
-    double last_valid = -1e9;
-    if (last != nullptr && last->valid) last_valid = last->receive_time_s;
     state->set_tracked(last != nullptr && last->valid &&
                        now - last->receive_time_s < options_.frame_timeout_s());
-    state->set_last_valid_age_s(now - last_valid);
+    state->set_last_valid_age_s(
+        body.last_valid_time_s < 0 ? -1 : now - body.last_valid_time_s);
   }
   return grpc::Status::OK;
 }
@@ -561,9 +576,9 @@ grpc::Status TrackingServiceImpl::GetStatus(
     response->set_packets_rejected(client_->counters().parse_errors);
   }
   response->set_frame_rate_hz(link_.frame_rate_hz());
-  response->set_frames_received(link_.frames_received());
+  response->set_frames_received(link_.frames_received_total());
   response->set_frames_missing(link_.frames_missing());
-  response->set_last_frame_age_s(link_.last_frame_age_s(now));
+  response->set_last_frame_age_s(link_.newest_frame_age_s(now).value_or(-1));
   response->set_latency_s(link_.latency_s());
   return grpc::Status::OK;
 }

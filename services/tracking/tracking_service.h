@@ -64,6 +64,8 @@ class TrackingServiceImpl final : public visforce::v1::TrackingService::Service 
   struct Body {
     v1::RigidBodyDefinition definition;
     PoseWindow window{10.0};
+    // Host time of the newest valid pose; -1 before the first.
+    double last_valid_time_s = -1;
   };
 
   void LinkLoop();
@@ -90,6 +92,10 @@ class TrackingServiceImpl final : public visforce::v1::TrackingService::Service 
       ABSL_GUARDED_BY(mu_);
   uint64_t frame_generation_ ABSL_GUARDED_BY(mu_) = 0;
   LinkMonitor link_ ABSL_GUARDED_BY(mu_);
+  // Whether LinkLoop last saw the link live, and since when it is not
+  // (for the one line logged on loss and on recovery).
+  bool was_live_ = false;
+  double lost_since_s_ = -1;
 
   service_kit::Counter frames_total_;
   service_kit::Counter frames_missing_total_;

@@ -13,10 +13,12 @@
 #include <random>
 #include <thread>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "libs/drivers/natnet/natnet_codec.h"
 #include "libs/drivers/udp/udp_socket.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/service_kit/client/http_get.h"
 
 namespace visforce::tracking {
 namespace {
@@ -382,6 +384,42 @@ TEST_F(TrackingServiceTest, PhysicalBoundsOfADefinitionNameTheField) {
   }
 }
 
+// After a dropout last_valid_age_s is the age of the last valid pose (it
+// read 1e9 s, issue 13); the gauge follows the link.
+TEST_F(TrackingServiceTest, AgesMeanWhatTheySayAndTheGaugeFollowsTheLink) {
+  FakeMotive motive;
+  Start(motive.port());
+  WaitConnected();
+  auto metric = [&] {
+    auto body = service_kit::client::HttpGet("127.0.0.1", host_.metrics_port(),
+                                             "/metrics");
+    EXPECT_TRUE(body.ok()) << body.status();
+    return body.ok() ? *body : std::string();
+  };
+  // LinkLoop sets it every 200 ms.
+  bool gauge = false;
+  for (int i = 0; i < 500 && !gauge; ++i) {
+    gauge =
+        absl::StrContains(metric(), "\nvisforce_tracking_device_connected 1\n");
+    if (!gauge) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(gauge);
+  motive.visible = false;  // frames go on, the body is not tracked
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  grpc::ClientContext lc;
+  v1::ListRigidBodiesResponse list;
+  ASSERT_TRUE(stub_->ListRigidBodies(&lc, {}, &list).ok());
+  ASSERT_EQ(list.bodies_size(), 1);
+  EXPECT_FALSE(list.bodies(0).tracked());
+  EXPECT_GE(list.bodies(0).last_valid_age_s(), 0.25);
+  EXPECT_LT(list.bodies(0).last_valid_age_s(), 10);
+  grpc::ClientContext sc;
+  v1::TrackingStatus status;
+  ASSERT_TRUE(stub_->GetStatus(&sc, {}, &status).ok());
+  EXPECT_GE(status.last_frame_age_s(), 0);
+  EXPECT_LT(status.last_frame_age_s(), 1);
+}
+
 TEST_F(TrackingServiceTest, NoTrackerIsUnavailableNotAnError) {
   udp::UdpSocket silent = *udp::UdpSocket::Bind("127.0.0.1", 0);
   Start(silent.local().port);
@@ -392,6 +430,16 @@ TEST_F(TrackingServiceTest, NoTrackerIsUnavailableNotAnError) {
   const grpc::Status s = stub_->GetPose(&context, request, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
   EXPECT_THAT(s.error_message(), HasSubstr("tracker not connected"));
+  // Nothing seen yet: -1, not a huge age.
+  grpc::ClientContext lc;
+  v1::ListRigidBodiesResponse list;
+  ASSERT_TRUE(stub_->ListRigidBodies(&lc, {}, &list).ok());
+  ASSERT_EQ(list.bodies_size(), 1);
+  EXPECT_EQ(list.bodies(0).last_valid_age_s(), -1);
+  grpc::ClientContext sc;
+  v1::TrackingStatus status;
+  ASSERT_TRUE(stub_->GetStatus(&sc, {}, &status).ok());
+  EXPECT_EQ(status.last_frame_age_s(), -1);
 }
 
 }  // namespace
