@@ -11,4 +11,4 @@ target_link_libraries(visforce-sensor PRIVATE visforce_sensor_service)
 
 visforce_test(sensor_service_test
   SOURCES sensor_service_test.cc
-  DEPS visforce_sensor_service)
+  DEPS visforce_sensor_service visforce_service_kit_client)

@@ -13,6 +13,7 @@
 #include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/status.h"
 #include "libs/service_kit/wait_for_update.h"
+#include "spdlog/spdlog.h"
 
 namespace visforce::sensor {
 
@@ -75,15 +76,21 @@ SensorServiceImpl::SensorServiceImpl(
     service_kit::Metrics& metrics)
     : options_(options),
       client_(std::move(client)),
-      samples_total_(metrics
-                         .AddCounter("samples_total",
-                                     "F/T samples received over RDT.")
-                         .With({})),
+      samples_total_(
+          metrics.AddCounter("samples_total", "F/T samples received over RDT.")
+              .With({})),
       force_norm_(metrics
                       .AddGauge("force_newtons",
                                 "|F| of the latest bias-removed reading, in "
                                 "the sensor frame.")
-                      .With({})) {}
+                      .With({})),
+      connected_(metrics
+                     .AddGauge("device_connected",
+                               "1 while F/T samples arrive from the Net F/T "
+                               "(netft.address).")
+                     .With({})) {
+  watch_thread_ = std::thread([this] { WatchLink(); });
+}
 
 SensorServiceImpl::~SensorServiceImpl() { Shutdown(); }
 
@@ -93,7 +100,45 @@ void SensorServiceImpl::Shutdown() {
     absl::MutexLock lock(&mu_);
     ++generation_;
   }
+  if (watch_thread_.joinable()) watch_thread_.join();
   if (client_ != nullptr) client_->Stop();
+}
+
+bool SensorServiceImpl::Connected(double now) const {
+  const std::optional<double> age = samples_.LatestAge(now);
+  return age.has_value() && *age < options_.netft().sample_timeout_s() * 10;
+}
+
+void SensorServiceImpl::WatchLink() {
+  bool was_connected = false;
+  double lost_since = -1;
+  while (!stop_) {
+    const double now = service_kit::MonotonicSeconds();
+    bool connected;
+    std::optional<double> age;
+    {
+      absl::MutexLock lock(&mu_);
+      connected = Connected(now);
+      age = samples_.LatestAge(now);
+    }
+    connected_.Set(connected ? 1 : 0);
+    if (was_connected && !connected) {
+      lost_since = now;
+      const std::string error = client_->counters().last_error;
+      spdlog::warn(
+          "F/T sensor: link lost: no sample for {:.2f} s from "
+          "netft.address {}{}{}",
+          age.value_or(0), options_.netft().address(),
+          error.empty() ? "" : "; last error: ", error);
+    } else if (!was_connected && connected && lost_since >= 0) {
+      spdlog::info("F/T sensor: link back: samples again after {:.1f} s",
+                   now - lost_since);
+    }
+    was_connected = connected;
+    for (int i = 0; i < 10 && !stop_; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
 }
 
 void SensorServiceImpl::OnSample(const drivers::netft::WrenchSample& sample) {
@@ -303,14 +348,13 @@ grpc::Status SensorServiceImpl::GetStatus(grpc::ServerContext*,
   const double now = service_kit::MonotonicSeconds();
   const auto counters = client_->counters();
   absl::MutexLock lock(&mu_);
-  const double age = samples_.LatestAge(now).value_or(1e9);
-  response->set_connected(age < options_.netft().sample_timeout_s() * 10);
+  response->set_connected(Connected(now));
   response->set_sample_rate_hz(
       static_cast<double>(samples_.CountSince(now - 1.0)));
   response->set_samples_received(counters.stream.received);
   response->set_samples_lost(counters.stream.lost);
   response->set_latched_status_word(counters.stream.latched_status);
-  response->set_last_sample_age_s(age);
+  response->set_last_sample_age_s(samples_.LatestAge(now).value_or(-1));
   response->set_counts_per_force(options_.netft().counts_per_force());
   response->set_counts_per_torque(options_.netft().counts_per_torque());
   response->set_payload_set(payload_.has_value());

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <memory>
 #include <optional>
+#include <thread>
 
 #include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
@@ -72,10 +73,17 @@ class SensorServiceImpl final : public visforce::v1::SensorService::Service {
                      double until_s = 1e300);
   v1::WrenchSample ToProto(const force::TimedWrench& s) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The sensor counts as connected while its newest sample is younger than
+  // this (GetStatus, the gauge, the loss/recovery log).
+  bool Connected(double now) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Every 100 ms: the device_connected gauge, and one line on loss and one
+  // on recovery (samples arrive on the RDT thread only while they flow).
+  void WatchLink();
 
   const SensorOptions options_;
   std::unique_ptr<drivers::netft::RdtClient> client_;
   std::atomic<bool> stop_{false};
+  std::thread watch_thread_;
 
   mutable absl::Mutex mu_;
   force::WrenchWindow samples_ ABSL_GUARDED_BY(mu_){2.0};  // last 2 s
@@ -85,6 +93,7 @@ class SensorServiceImpl final : public visforce::v1::SensorService::Service {
 
   service_kit::Counter samples_total_;
   service_kit::Gauge force_norm_;
+  service_kit::Gauge connected_;
 };
 
 // Builds the service and registers it with `host`.

@@ -3,17 +3,20 @@
 // hand-written packets in libs/drivers).
 #include "services/sensor/sensor_service.h"
 
-#include <atomic>
-#include <random>
-#include <thread>
-
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <functional>
+#include <random>
+#include <thread>
+
+#include "absl/strings/match.h"
 #include "libs/drivers/netft/rdt_codec.h"
 #include "libs/drivers/udp/udp_socket.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/service_kit/client/http_get.h"
 
 namespace visforce::sensor {
 namespace {
@@ -33,6 +36,8 @@ class FakeNetFt {
   }
   uint16_t port() const { return socket_.local().port; }
   std::atomic<bool> shaking{false};
+  // False: the box goes silent (a pulled cable).
+  std::atomic<bool> streaming{true};
   const Eigen::Vector3d force{2.0, -1.0, -294.0};
   const Eigen::Vector3d torque{0.3, 0.1, -0.05};
 
@@ -52,7 +57,7 @@ class FakeNetFt {
           client = d->from;
         }
       }
-      if (!client) continue;
+      if (!client || !streaming) continue;
       netft::Wrench w;
       w.F_sensor = force + Eigen::Vector3d(nf(rng), nf(rng), nf(rng));
       if (shaking) w.F_sensor.z() += 5.0 * ((sequence / 20) % 2 ? 1 : -1);
@@ -299,6 +304,36 @@ TEST_F(SensorServiceTest, MeaninglessRequestsAreRefusedNamingTheField) {
   }
 }
 
+// The gauge follows the device; ages are of the newest sample (-1 before).
+TEST_F(SensorServiceTest, DeviceConnectedGaugeFollowsTheSensor) {
+  FakeNetFt sensor;
+  Start(sensor.port());
+  auto gauge = [&] {
+    auto body = service_kit::client::HttpGet("127.0.0.1", host_.metrics_port(),
+                                             "/metrics");
+    return body.ok() &&
+           absl::StrContains(*body, "\nvisforce_sensor_device_connected 1\n");
+  };
+  auto wait_for = [](const std::function<bool()>& f) {
+    for (int i = 0; i < 500; ++i) {
+      if (f()) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+  };
+  EXPECT_TRUE(wait_for(gauge));
+  sensor.streaming = false;
+  EXPECT_TRUE(wait_for([&] { return !gauge(); }));
+  grpc::ClientContext context;
+  v1::SensorStatus status;
+  ASSERT_TRUE(stub_->GetStatus(&context, {}, &status).ok());
+  EXPECT_FALSE(status.connected());
+  EXPECT_GT(status.last_sample_age_s(), 0.09);
+  EXPECT_LT(status.last_sample_age_s(), 10);
+  sensor.streaming = true;  // the RDT client re-requests a stalled stream
+  EXPECT_TRUE(wait_for(gauge));
+}
+
 TEST_F(SensorServiceTest, NoSensorIsUnavailable) {
   udp::UdpSocket silent = *udp::UdpSocket::Bind("127.0.0.1", 0);
   Start(silent.local().port);
@@ -308,6 +343,10 @@ TEST_F(SensorServiceTest, NoSensorIsUnavailable) {
   const grpc::Status s = stub_->GetWrench(&context, request, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
   EXPECT_THAT(s.error_message(), HasSubstr("no F/T sample"));
+  grpc::ClientContext sc;
+  v1::SensorStatus status;
+  ASSERT_TRUE(stub_->GetStatus(&sc, {}, &status).ok());
+  EXPECT_EQ(status.last_sample_age_s(), -1);  // read 1e9 s before
 }
 
 }  // namespace
