@@ -15,6 +15,7 @@
 #include "libs/service_kit/status.h"
 #include "sim/probe_motion.h"
 #include "sim/scenario_loader.h"
+#include "spdlog/spdlog.h"
 
 namespace visforce::cellsim {
 
@@ -116,6 +117,7 @@ absl::Status CellSimServiceImpl::StartCell(const sim::Scenario& scenario) {
   if (!cell.ok()) return cell.status();
   // The new cell is valid: release the old one's ports, then bind.
   ClearAllFaults();
+  rsi_was_stopped_ = false;  // a new cell, a new controller
   std::unique_ptr<sim::RealtimeCell> old = std::move(cell_);
   if (old) old->Stop();
   sim::RealtimeCellOptions cell_options;
@@ -493,12 +495,25 @@ void CellSimServiceImpl::FillSchedule(v1::FaultSchedule* response) {
   for (const ActiveFault& f : faults_) *response->add_faults() = f.fault;
 }
 
+void CellSimServiceImpl::LogRsiTransitions() {
+  if (!cell_) return;
+  const sim::wire::KukaRsiCounters c = cell_->rsi()->counters();
+  if (c.stopped && !rsi_was_stopped_) {
+    spdlog::warn("RSI stopped after {} telegrams: {}", c.packets_sent,
+                 c.stop_message.empty() ? "no reason given" : c.stop_message);
+  } else if (!c.stopped && rsi_was_stopped_) {
+    spdlog::info("RSI restarted: a new session to {}", cell_->rsi_target());
+  }
+  rsi_was_stopped_ = c.stopped;
+}
+
 void CellSimServiceImpl::SchedulerLoop() {
   absl::MutexLock lock(&mu_);
   while (!stopping_) {
     mu_.AwaitWithTimeout(absl::Condition(&stopping_), kSchedulerTick);
     if (stopping_) break;
     const absl::Time now = absl::Now();
+    LogRsiTransitions();
     for (ActiveFault& f : faults_) {
       if (!f.active && now >= f.start && now < f.end) ApplyFault(f, true);
       if (f.active && now >= f.end) ApplyFault(f, false);

@@ -112,6 +112,8 @@ class CellSimServiceImpl final : public visforce::v1::CellSimService::Service {
   absl::Status StartCell(const sim::Scenario& scenario)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void SchedulerLoop();
+  // One line when RSI stops (with its reason) and one when it restarts.
+  void LogRsiTransitions() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void ApplyFault(ActiveFault& f, bool on) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void ClearAllFaults() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void FillSchedule(v1::FaultSchedule* response) ABSL_SHARED_LOCKS_REQUIRED(mu_);
@@ -126,6 +128,9 @@ class CellSimServiceImpl final : public visforce::v1::CellSimService::Service {
   std::string probe_hole_ ABSL_GUARDED_BY(mu_);
   std::vector<ActiveFault> faults_ ABSL_GUARDED_BY(mu_);
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
+  // RSI's state as the scheduler last saw it, for one line on a stop (with
+  // its reason) and one on the restart.
+  bool rsi_was_stopped_ ABSL_GUARDED_BY(mu_) = false;
   std::thread scheduler_;
 };
 

@@ -1,8 +1,10 @@
 #include "sim/cellsim_service.h"
 
-#include <grpcpp/grpcpp.h>
 #include <gmock/gmock.h>
+#include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+#include <spdlog/sinks/ringbuffer_sink.h>
+#include <spdlog/spdlog.h>
 
 #include <atomic>
 #include <chrono>
@@ -353,7 +355,31 @@ TEST_F(CellSimServiceTest, FaultScheduleRoundTrip) {
   EXPECT_EQ(schedule.faults_size(), 0);
 }
 
+// The lines logged (by any thread) while it lives; thread-safe.
+class CapturedLog {
+ public:
+  CapturedLog()
+      : sink_(std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(256)),
+        previous_(spdlog::default_logger()) {
+    spdlog::set_default_logger(std::make_shared<spdlog::logger>("test", sink_));
+  }
+  ~CapturedLog() { spdlog::set_default_logger(previous_); }
+  // How many lines contain `needle`.
+  int Count(const std::string& needle) const {
+    int n = 0;
+    for (const std::string& line : sink_->last_formatted()) {
+      if (line.find(needle) != std::string::npos) ++n;
+    }
+    return n;
+  }
+
+ private:
+  std::shared_ptr<spdlog::sinks::ringbuffer_sink_mt> sink_;
+  std::shared_ptr<spdlog::logger> previous_;
+};
+
 TEST_F(CellSimServiceTest, RestartRsiAfterAStop) {
+  CapturedLog log;
   v1::SimStatus status;
   {
     grpc::ClientContext c;
@@ -375,6 +401,13 @@ TEST_F(CellSimServiceTest, RestartRsiAfterAStop) {
   }
   ASSERT_TRUE(Status().rsi_stopped());
   EXPECT_THAT(Status().rsi_stop_message(), HasSubstr("ROBOT_STOP"));
+  // Logged once, with the reason (the scheduler looks every 20 ms).
+  const absl::Time logged = absl::Now() + absl::Seconds(5);
+  while (absl::Now() < logged && log.Count("RSI stopped") == 0) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(log.Count("RSI stopped"), 1);
+  EXPECT_EQ(log.Count("ROBOT_STOP"), 1);
   const uint64_t sent = Status().rsi_packets_sent();
   grpc::ClientContext c;
   ASSERT_TRUE(stub_->RestartRsi(&c, {}, &status).ok());
@@ -386,6 +419,11 @@ TEST_F(CellSimServiceTest, RestartRsiAfterAStop) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   EXPECT_GE(Status().rsi_packets_sent(), sent + 10);
+  while (absl::Now() < again && log.Count("RSI restarted") == 0) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(log.Count("RSI restarted"), 1);
+  EXPECT_EQ(log.Count("RSI stopped"), 1);
 }
 
 }  // namespace
