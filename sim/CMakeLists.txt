@@ -70,4 +70,4 @@ target_link_libraries(visforce-cellsim PRIVATE visforce_cellsim_service)
 
 visforce_test(cellsim_service_test
   SOURCES cellsim_service_test.cc
-  DEPS visforce_cellsim_service)
+  DEPS visforce_cellsim_service visforce_service_kit_client)

@@ -3,8 +3,6 @@
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
-#include <spdlog/sinks/ringbuffer_sink.h>
-#include <spdlog/spdlog.h>
 
 #include <atomic>
 #include <chrono>
@@ -18,6 +16,7 @@
 #include "libs/drivers/rsi/rsi_codec.h"
 #include "libs/drivers/udp/udp_socket.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/service_kit/client/captured_log.h"
 #include "libs/service_kit/grpc_client_env.h"
 #include "sim/devices/robot_controller.h"
 #include "sim/scenario_loader.h"
@@ -355,31 +354,8 @@ TEST_F(CellSimServiceTest, FaultScheduleRoundTrip) {
   EXPECT_EQ(schedule.faults_size(), 0);
 }
 
-// The lines logged (by any thread) while it lives; thread-safe.
-class CapturedLog {
- public:
-  CapturedLog()
-      : sink_(std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(256)),
-        previous_(spdlog::default_logger()) {
-    spdlog::set_default_logger(std::make_shared<spdlog::logger>("test", sink_));
-  }
-  ~CapturedLog() { spdlog::set_default_logger(previous_); }
-  // How many lines contain `needle`.
-  int Count(const std::string& needle) const {
-    int n = 0;
-    for (const std::string& line : sink_->last_formatted()) {
-      if (line.find(needle) != std::string::npos) ++n;
-    }
-    return n;
-  }
-
- private:
-  std::shared_ptr<spdlog::sinks::ringbuffer_sink_mt> sink_;
-  std::shared_ptr<spdlog::logger> previous_;
-};
-
 TEST_F(CellSimServiceTest, RestartRsiAfterAStop) {
-  CapturedLog log;
+  service_kit::client::CapturedLog log;
   v1::SimStatus status;
   {
     grpc::ClientContext c;

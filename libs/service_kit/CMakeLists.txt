@@ -33,9 +33,9 @@ visforce_library(visforce_sample_time
 # Test support: our own reflection client and an HTTP GET for /metrics.
 visforce_library(visforce_service_kit_client
   SOURCES client/reflection_client.cc client/http_get.cc
-  HEADERS client/reflection_client.h client/http_get.h
+  HEADERS client/reflection_client.h client/http_get.h client/captured_log.h
   DEPS visforce_testing_reflection_proto gRPC::grpc++ absl::status
-       absl::statusor absl::strings)
+       absl::statusor absl::strings spdlog::spdlog)
 
 visforce_test(service_kit_test
   SOURCES config_test.cc status_test.cc service_host_test.cc

@@ -64,9 +64,9 @@ absl::StatusOr<double> RequestSeconds(const google::protobuf::Duration& d,
 absl::Status CheckRange(absl::string_view field, double value, double min,
                         double max, absl::string_view unit) {
   if (!(std::isfinite(value) && value >= min && value <= max)) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("%s: %g %s is outside [%g, %g] %s", field, value, unit,
-                        min, max, unit));
+    const std::string u = unit.empty() ? "" : absl::StrCat(" ", unit);
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s: %g%s is outside [%g, %g]%s", field, value, u, min, max, u));
   }
   return absl::OkStatus();
 }

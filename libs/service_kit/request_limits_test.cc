@@ -63,6 +63,8 @@ TEST(CheckRange, RefusesNonFiniteAndOutside) {
   EXPECT_EQ(CheckRange("mass_kg", 1e-300, 0.01, 200, "kg").message(),
             "mass_kg: 1e-300 kg is outside [0.01, 200] kg");
   EXPECT_FALSE(CheckRange("x", std::nan(""), 0, 1, "m").ok());
+  EXPECT_EQ(CheckRange("speed_fraction", 2, 0.01, 1, "").message(),
+            "speed_fraction: 2 is outside [0.01, 1]");
   EXPECT_FALSE(CheckRange("x", 1e308, 0, 1, "m").ok());
 }
 
