@@ -11,6 +11,7 @@ target_link_libraries(visforce-motion PRIVATE visforce_motion_service)
 
 visforce_test(motion_service_test
   SOURCES motion_service_test.cc
-  DEPS visforce_motion_service visforce_sim_wire visforce_sim_scenario)
+  DEPS visforce_motion_service visforce_sim_wire visforce_sim_scenario
+       visforce_service_kit_client)
 target_compile_definitions(motion_service_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -6,16 +6,18 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "spdlog/spdlog.h"
 #include "libs/drivers/rsi/kuka_frame.h"
 #include "libs/geometry/kuka.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/geometry/transform.h"
 #include "libs/service_kit/clock.h"
-#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
+#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/status.h"
 #include "libs/service_kit/wait_for_update.h"
+#include "libs/trajectory/joint_trajectory.h"
+#include "spdlog/spdlog.h"
 
 namespace visforce::motion {
 
@@ -140,6 +142,10 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
                                        : options.rsi().cycle_s() / 2);
   rsi.reply.type = options.rsi().sen_type();
   rsi.realtime_priority = static_cast<int>(options.rsi().realtime_priority());
+  // The same test as the control's: a longer IPOC step is a new session
+  // after a stop, not missed cycles.
+  rsi.new_session_after_cycles =
+      static_cast<int>(options.rsi().controller_max_late_packets());
   MotionServiceImpl* self = service.get();
   rsi.on_reply = [self](absl::Duration turnaround) {
     self->turnaround_seconds_.Observe(absl::ToDoubleSeconds(turnaround));
@@ -174,8 +180,9 @@ MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
       moves_total_(metrics.AddCounter(
           "moves_total", "Moves ended, by result (done, failed).")),
       telegrams_total_(
-          metrics.AddCounter("rsi_telegrams_total",
-                             "RSI telegrams received from the controller.")
+          metrics
+              .AddCounter("rsi_telegrams_total",
+                          "RSI telegrams received from the controller.")
               .With({})),
       late_replies_total_(
           metrics
@@ -192,8 +199,9 @@ MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
       missed_cycles_total_(
           metrics
               .AddCounter("rsi_missed_cycles_total",
-                          "RSI cycles without a telegram (IPOC steps of more "
-                          "than one cycle).")
+                          "RSI cycles without a telegram within a session "
+                          "(IPOC steps of 2 to rsi.controller_max_late_packets "
+                          "cycles; a longer one is a new session).")
               .With({})),
       parse_errors_total_(
           metrics
@@ -208,11 +216,17 @@ MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
               .With({})),
       moves_done_total_(moves_total_.With({{"result", "done"}})),
       moves_failed_total_(moves_total_.With({{"result", "failed"}})),
-      connected_gauge_(
+      connected_gauge_(metrics
+                           .AddGauge("rsi_connected",
+                                     "1 while RSI telegrams arrive (within "
+                                     "rsi.link_timeout_s), else 0.")
+                           .With({})),
+      device_connected_gauge_(
           metrics
-              .AddGauge("rsi_connected",
-                        "1 while RSI telegrams arrive (within "
-                        "rsi.link_timeout_s), else 0.")
+              .AddGauge("device_connected",
+                        "1 while the robot controller's RSI telegrams "
+                        "arrive (as rsi_connected; the name every service's "
+                        "device gauge has).")
               .With({})),
       controller_late_gauge_(
           metrics
@@ -287,6 +301,22 @@ void MotionServiceImpl::Watchdog() {
     const double now = service_kit::MonotonicSeconds();
     const bool connected = ConnectedLocked(now);
     connected_gauge_.Set(connected ? 1 : 0);
+    device_connected_gauge_.Set(connected ? 1 : 0);
+    // Once on loss and once on recovery (the RSI thread never logs).
+    if (was_connected_ && !connected) {
+      lost_since_s_ = now;
+      spdlog::warn(
+          "RSI: link lost, no telegram for {:.0f} ms after IPOC {} from {} "
+          "(rsi.link_timeout_s {:.3f})",
+          (now - last_receive_s_) * 1e3, control_.status().ipoc,
+          c.controller.has_value() ? c.controller->ToString() : "-",
+          link_timeout_s_);
+    } else if (!was_connected_ && connected && lost_since_s_ >= 0) {
+      spdlog::info("RSI: link back after {:.1f} s: session {}, IPOC {}",
+                   now - lost_since_s_, control_.status().sessions,
+                   control_.status().ipoc);
+    }
+    was_connected_ = connected;
     if (!connected) {
       const ControlMode m = control_.status().mode;
       if (m == ControlMode::kMoving || m == ControlMode::kStopping) {
@@ -405,8 +435,14 @@ grpc::Status MotionServiceImpl::StreamState(
   const uint64_t every = std::max<uint32_t>(1, request->decimation());
   uint64_t seen = 0;
   uint64_t next = 0;  // generation (telegram count) of the next state due
-  while (service_kit::WaitForUpdate(mu_, generation_, stop_, context, &seen)) {
-    if (seen < next) continue;
+  for (;;) {
+    // Without telegrams (RSI down) a state still goes out every
+    // kIdleStateInterval_s, saying DISCONNECTED (or FAULT).
+    const bool telegram = service_kit::WaitForUpdate(
+        mu_, generation_, stop_, context, &seen,
+        service_kit::MonotonicSeconds() + kIdleStateInterval_s);
+    if (stop_ || context->IsCancelled()) break;
+    if (telegram && seen < next) continue;
     const drivers::rsi::RsiServerCounters c = server_->counters();
     v1::RobotState state;
     {
@@ -435,6 +471,12 @@ absl::Status MotionServiceImpl::DoMoveJoints(
   if (!target.ok()) return target.status();
   const double fraction =
       request.speed_fraction() == 0 ? 0.1 : request.speed_fraction();
+  // 1e-300 planned a 4.7e297 s move that held every other move (issue 13).
+  if (absl::Status s = service_kit::CheckRange(
+          "speed_fraction", fraction, trajectory::kMinSpeedFraction, 1, "");
+      !s.ok()) {
+    return s;
+  }
   uint64_t id = 0;
   {
     absl::MutexLock lock(&mu_);
@@ -489,11 +531,13 @@ absl::Status MotionServiceImpl::DoMoveJoints(
   *response->mutable_final_state() = State();
   response->set_duration_s(service_kit::MonotonicSeconds() - start);
   if (move.result == MoveResult::kDone) return absl::OkStatus();
-  return absl::AbortedError(absl::StrFormat(
+  const absl::Status aborted = absl::AbortedError(absl::StrFormat(
       "MoveJoints %d to %s did not complete: %s (after %.3f s "
       "of %.3f s planned)",
       id, JointsToString(move.target), move.message,
       static_cast<double>(move.cycles) * cycle_s_, move.planned_duration_s));
+  spdlog::warn("{}", std::string(aborted.message()));  // one caller a move
+  return aborted;
 }
 
 grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,

@@ -112,9 +112,15 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   service_kit::Counter telegrams_total_, late_replies_total_,
       off_cycle_total_, missed_cycles_total_, parse_errors_total_,
       stop_replies_total_, moves_done_total_, moves_failed_total_;
-  service_kit::Gauge connected_gauge_, controller_late_gauge_;
+  service_kit::Gauge connected_gauge_, device_connected_gauge_,
+      controller_late_gauge_;
   service_kit::Histogram turnaround_seconds_;
   drivers::rsi::RsiServerCounters exported_;  // watchdog thread only
+  // The link as the watchdog last saw it (one line on loss and recovery).
+  bool was_connected_ = false;  // watchdog thread only
+  double lost_since_s_ = -1;    // watchdog thread only
+  // StreamState sends a state at least this often while RSI is down.
+  static constexpr double kIdleStateInterval_s = 0.5;
 };
 
 // Builds the service, starts RSI and registers it with `host`; `parsed` is

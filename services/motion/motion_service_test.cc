@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "libs/service_kit/client/captured_log.h"
 #include "libs/service_kit/grpc_client_env.h"
 #include "sim/scenario_loader.h"
 #include "sim/wire/kuka_rsi_emulator.h"
@@ -189,6 +190,7 @@ TEST_F(MotionServiceTest, BadMovesAreRefusedWithTheReason) {
 }
 
 TEST_F(MotionServiceTest, ALostLinkFailsTheMoveAndSaysSo) {
+  service_kit::client::CapturedLog log;
   std::array<double, 6> target = kInitial;
   target[5] += 30 * kDeg;
   auto move = MoveAsync(Move(target, 0.2));
@@ -203,11 +205,54 @@ TEST_F(MotionServiceTest, ALostLinkFailsTheMoveAndSaysSo) {
   EXPECT_EQ(s.mode(), v1::MOTION_MODE_DISCONNECTED);
   EXPECT_FALSE(s.rsi().connected());
   EXPECT_THAT(s.last_fault(), HasSubstr("RSI link lost"));
+  // Logged once each: the aborted move and the lost link.
+  EXPECT_EQ(log.Count("did not complete"), 1);
+  EXPECT_TRUE(
+      WaitFor([&] { return log.Count("RSI: link lost, no telegram") == 1; }));
   grpc::ClientContext c;
   v1::MoveResult r;
   const grpc::Status again = stub_->MoveJoints(&c, Move(kInitial, 0.1), &r);
   EXPECT_EQ(again.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   EXPECT_THAT(again.error_message(), HasSubstr("RSI is not connected"));
+}
+
+// Issue 13: while the controller is stopped StreamState still says so
+// (DISCONNECTED, at least every second), the stop and the restart are each
+// logged once, and the stopped time is a new session, not missed cycles.
+TEST_F(MotionServiceTest, AStoppedControllerIsReportedNotCountedAsMissed) {
+  service_kit::client::CapturedLog log;
+  ASSERT_TRUE(WaitFor([&] { return State().rsi().telegrams() > 20; }));
+  const uint64_t missed = State().rsi().missed_cycles();
+  kuka_->RequestStop("operator stop");
+  ASSERT_TRUE(WaitFor([&] { return !State().rsi().connected(); }));
+  {
+    grpc::ClientContext c;
+    auto reader = stub_->StreamState(&c, {});
+    v1::RobotState s;
+    for (int i = 0; i < 3; ++i) {  // ~1.5 s of silence
+      ASSERT_TRUE(reader->Read(&s)) << i;
+      EXPECT_EQ(s.mode(), v1::MOTION_MODE_DISCONNECTED);
+    }
+    c.TryCancel();
+  }
+  ASSERT_TRUE(WaitFor([&] { return log.Count("RSI: link lost") == 1; }));
+  kuka_->RestartRsi();
+  ASSERT_TRUE(WaitFor([&] { return State().mode() == v1::MOTION_MODE_IDLE; }));
+  ASSERT_TRUE(WaitFor([&] { return log.Count("RSI: link back") == 1; }));
+  const v1::RobotState after = State();
+  EXPECT_EQ(after.rsi().sessions(), 2u);
+  // 1.5 s stopped = ~375 cycles; not one of them missed.
+  EXPECT_LE(after.rsi().missed_cycles(), missed + 2);
+  EXPECT_EQ(log.Count("RSI: link lost"), 1);
+}
+
+TEST_F(MotionServiceTest, ASpeedFractionBelowOnePercentIsRefused) {
+  grpc::ClientContext c;
+  v1::MoveResult r;
+  const grpc::Status s = stub_->MoveJoints(&c, Move(kInitial, 1e-300), &r);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(),
+              HasSubstr("speed_fraction: 1e-300 is outside [0.01, 1]"));
 }
 
 TEST_F(MotionServiceTest, StateCarriesTheTelegramAndTheLinkCounters) {

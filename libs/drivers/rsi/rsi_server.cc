@@ -134,7 +134,12 @@ void RsiServer::HandleDatagram(absl::Span<const uint8_t> data,
   if (have_ipoc_ && cycle_ms > 0 && state->ipoc > counters_.last_ipoc) {
     const uint64_t step = state->ipoc - counters_.last_ipoc;
     const uint64_t cycles = (step + cycle_ms / 2) / cycle_ms;
-    if (cycles > 1) counters_.missed_cycles += cycles - 1;
+    if (options_.new_session_after_cycles > 0 &&
+        cycles > static_cast<uint64_t>(options_.new_session_after_cycles)) {
+      ++counters_.new_sessions;  // the controller's stopped time
+    } else if (cycles > 1) {
+      counters_.missed_cycles += cycles - 1;
+    }
   }
   have_ipoc_ = true;
   counters_.last_ipoc = state->ipoc;

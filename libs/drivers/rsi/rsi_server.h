@@ -40,6 +40,10 @@ struct RsiServerOptions {
   // Not permitted (no CAP_SYS_NICE): it runs at normal priority and
   // Start's result says why in realtime_error().
   int realtime_priority = 0;
+  // An IPOC step of more than this many cycles is a new RSI session (the
+  // controller stopped and RSI was started again; its IPOC ran on
+  // meanwhile), not missed cycles; 0 = every step counts as missed.
+  int new_session_after_cycles = 0;
 };
 
 // Counts telegrams whose arrival interval is off the controller's cycle by
@@ -70,7 +74,10 @@ struct RsiServerCounters {
   uint64_t handler_errors = 0;  // answered with Stop = 1
   uint64_t send_errors = 0;
   uint64_t late_replies = 0;   // receive-to-send above the budget
-  uint64_t missed_cycles = 0;  // from IPOC steps larger than one cycle
+  // From IPOC steps larger than one cycle within a session.
+  uint64_t missed_cycles = 0;
+  // IPOC steps past new_session_after_cycles (not counted as missed).
+  uint64_t new_sessions = 0;
   // Arrival interval off the cycle by more than 0.5 ms (CycleMonitor).
   uint64_t off_cycle_telegrams = 0;
   absl::Duration max_turnaround = absl::ZeroDuration();

@@ -52,6 +52,7 @@ TEST(RsiServer, AnswersEveryTelegramWithTheHandlersCorrection) {
   options.bind_host = "127.0.0.1";
   options.port = 0;
   options.reply_budget = absl::Seconds(10);  // no late replies in this test
+  options.new_session_after_cycles = 10;
   // The handler commands A1 correction = half the measured A1.
   absl::StatusOr<std::unique_ptr<RsiServer>> server = RsiServer::Start(
       options, [](const RobotState& s) -> absl::StatusOr<SensorReply> {
@@ -64,7 +65,9 @@ TEST(RsiServer, AnswersEveryTelegramWithTheHandlersCorrection) {
   FakeController robot;
   robot.server = *udp::Endpoint::Parse("127.0.0.1", (*server)->port());
 
-  const uint64_t ipocs[] = {1000, 1004, 1008, 1016, 1020};  // 1012 missing
+  // 1012 missing; then a stop of 534 s and a new session (issue 13: it
+  // counted +133,580 missed cycles).
+  const uint64_t ipocs[] = {1000, 1004, 1008, 1016, 1020};
   for (uint64_t ipoc : ipocs) {
     absl::StatusOr<SensorReply> reply = robot.Exchange(Telegram(ipoc, 10.0));
     ASSERT_TRUE(reply.ok()) << reply.status();
@@ -79,14 +82,18 @@ TEST(RsiServer, AnswersEveryTelegramWithTheHandlersCorrection) {
   absl::StatusOr<SensorReply> last = robot.Exchange(Telegram(1024, 0));
   ASSERT_TRUE(last.ok());
   EXPECT_EQ(last->ipoc, 1024u);
+  for (uint64_t ipoc : {1024 + 534000, 1024 + 534004}) {
+    ASSERT_TRUE(robot.Exchange(Telegram(ipoc, 0)).ok());
+  }
 
-  RsiServerCounters c = SettledCounters(**server, 6);
-  EXPECT_EQ(c.telegrams, 6u);
-  EXPECT_EQ(c.replies, 6u);
+  RsiServerCounters c = SettledCounters(**server, 8);
+  EXPECT_EQ(c.telegrams, 8u);
+  EXPECT_EQ(c.replies, 8u);
   EXPECT_EQ(c.parse_errors, 1u);
-  EXPECT_EQ(c.missed_cycles, 1u);
+  EXPECT_EQ(c.missed_cycles, 1u);  // not 133,500 more
+  EXPECT_EQ(c.new_sessions, 1u);
   EXPECT_EQ(c.late_replies, 0u);
-  EXPECT_EQ(c.last_ipoc, 1024u);
+  EXPECT_EQ(c.last_ipoc, 1024u + 534004);
   EXPECT_EQ(c.controller_late_telegrams, 2);
   ASSERT_TRUE(c.controller.has_value());
   EXPECT_EQ(*c.controller, robot.socket.local());
