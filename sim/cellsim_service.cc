@@ -12,9 +12,11 @@
 #include "libs/geometry/proto_conversions.h"
 #include "libs/kinematics/kr210.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
 #include "libs/service_kit/status.h"
 #include "sim/probe_motion.h"
 #include "sim/scenario_loader.h"
+#include "spdlog/spdlog.h"
 
 namespace visforce::cellsim {
 
@@ -25,6 +27,14 @@ namespace {
 
 constexpr double kDefaultPivotAmplitudeRad = M_PI / 6;  // 30 deg
 constexpr double kDefaultPivotPeriodS = 4.0;
+// A pivot cycle an operator's hand can follow.
+constexpr double kMinPivotPeriodS = 0.5, kMaxPivotPeriodS = 600;
+// A scenario given as text (the shipped ones are a few kB).
+constexpr size_t kMaxScenarioTextBytes = 1 << 20;
+constexpr size_t kMaxPathBytes = 4096;
+// Faults scheduled at once, and how far ahead and how long.
+constexpr size_t kMaxFaults = 64;
+constexpr absl::Duration kMaxFaultTime = absl::Hours(24);
 constexpr absl::Duration kSchedulerTick = absl::Milliseconds(20);
 constexpr absl::Duration kStallSlice = absl::Milliseconds(100);
 const Eigen::Vector3d kProbeAwayWorld(100, 100, 100);
@@ -108,6 +118,7 @@ absl::Status CellSimServiceImpl::StartCell(const sim::Scenario& scenario) {
   if (!cell.ok()) return cell.status();
   // The new cell is valid: release the old one's ports, then bind.
   ClearAllFaults();
+  rsi_was_stopped_ = false;  // a new cell, a new controller
   std::unique_ptr<sim::RealtimeCell> old = std::move(cell_);
   if (old) old->Stop();
   sim::RealtimeCellOptions cell_options;
@@ -156,9 +167,19 @@ grpc::Status CellSimServiceImpl::LoadScenario(
   absl::StatusOr<sim::Scenario> scenario;
   switch (request->source_case()) {
     case v1::LoadScenarioRequest::kPath:
+      if (auto s =
+              service_kit::CheckLength("path", request->path(), kMaxPathBytes);
+          !s.ok()) {
+        return Grpc(s);
+      }
       scenario = sim::LoadScenarioFile(request->path());
       break;
     case v1::LoadScenarioRequest::kText:
+      if (auto s = service_kit::CheckLength("text", request->text(),
+                                            kMaxScenarioTextBytes);
+          !s.ok()) {
+        return Grpc(s);
+      }
       scenario = sim::ParseScenarioText(request->text(), "text");
       break;
     default:
@@ -346,7 +367,7 @@ grpc::Status CellSimServiceImpl::PlaceProbe(grpc::ServerContext*,
     workpiece = true;
   } else {
     return Grpc(absl::InvalidArgumentError(absl::StrCat(
-        "hole: \"", request->hole(),
+        "hole: \"", service_kit::Echo(request->hole()),
         "\" must be \"mount/<hole>\" or \"workpiece/<hole>\", e.g. "
         "\"mount/hole_03\"")));
   }
@@ -413,14 +434,11 @@ grpc::Status CellSimServiceImpl::PivotProbe(grpc::ServerContext*,
     return Grpc(absl::InvalidArgumentError(absl::StrCat(
         "amplitude_rad: must be in [0, pi/2) (got ", amplitude, ")")));
   }
-  const double period =
-      request->has_period()
-          ? absl::ToDoubleSeconds(FromProtoDuration(request->period()))
-          : kDefaultPivotPeriodS;
-  if (!(period > 0)) {
-    return Grpc(absl::InvalidArgumentError(
-        absl::StrCat("period: must be > 0 (got ", period, " s)")));
-  }
+  const absl::StatusOr<double> period_s = service_kit::RequestSeconds(
+      request->period(), "period", kDefaultPivotPeriodS, kMinPivotPeriodS,
+      kMaxPivotPeriodS);
+  if (!period_s.ok()) return Grpc(period_s.status());
+  const double period = *period_s;
   absl::MutexLock lock(&mu_);
   if (!cell_) {
     return Grpc(absl::FailedPreconditionError("no scenario running; load one"));
@@ -526,12 +544,25 @@ void CellSimServiceImpl::FillSchedule(v1::FaultSchedule* response) {
   for (const ActiveFault& f : faults_) *response->add_faults() = f.fault;
 }
 
+void CellSimServiceImpl::LogRsiTransitions() {
+  if (!cell_) return;
+  const sim::wire::KukaRsiCounters c = cell_->rsi()->counters();
+  if (c.stopped && !rsi_was_stopped_) {
+    spdlog::warn("RSI stopped after {} telegrams: {}", c.packets_sent,
+                 c.stop_message.empty() ? "no reason given" : c.stop_message);
+  } else if (!c.stopped && rsi_was_stopped_) {
+    spdlog::info("RSI restarted: a new session to {}", cell_->rsi_target());
+  }
+  rsi_was_stopped_ = c.stopped;
+}
+
 void CellSimServiceImpl::SchedulerLoop() {
   absl::MutexLock lock(&mu_);
   while (!stopping_) {
     mu_.AwaitWithTimeout(absl::Condition(&stopping_), kSchedulerTick);
     if (stopping_) break;
     const absl::Time now = absl::Now();
+    LogRsiTransitions();
     for (ActiveFault& f : faults_) {
       if (!f.active && now >= f.start && now < f.end) ApplyFault(f, true);
       if (f.active && now >= f.end) ApplyFault(f, false);
@@ -558,7 +589,8 @@ grpc::Status CellSimServiceImpl::ScheduleFault(
       if (!fault.target().empty() && fault.target() != "ee_body" &&
           fault.target() != "probe_body") {
         return Grpc(absl::InvalidArgumentError(absl::StrCat(
-            "fault.target: tracker dropout of \"", fault.target(),
+            "fault.target: tracker dropout of \"",
+            service_kit::Echo(fault.target()),
             "\"; use \"ee_body\", \"probe_body\" or empty (all)")));
       }
       break;
@@ -570,9 +602,10 @@ grpc::Status CellSimServiceImpl::ScheduleFault(
       }
       if (fault.target() != "netft" && fault.target() != "rsi" &&
           fault.target() != "natnet") {
-        return Grpc(absl::InvalidArgumentError(absl::StrCat(
-            "fault.target: packet loss on \"", fault.target(),
-            "\"; use \"netft\", \"rsi\" or \"natnet\"")));
+        return Grpc(absl::InvalidArgumentError(
+            absl::StrCat("fault.target: packet loss on \"",
+                         service_kit::Echo(fault.target()),
+                         "\"; use \"netft\", \"rsi\" or \"natnet\"")));
       }
       break;
     case v1::FAULT_KIND_SENSOR_STALL:
@@ -590,6 +623,11 @@ grpc::Status CellSimServiceImpl::ScheduleFault(
     return Grpc(absl::InvalidArgumentError(
         "fault.start_after must be >= 0 and fault.duration > 0 (or unset)"));
   }
+  if (start_after > kMaxFaultTime || duration > kMaxFaultTime) {
+    return Grpc(absl::InvalidArgumentError(
+        absl::StrCat("fault.start_after and fault.duration: at most ",
+                     absl::FormatDuration(kMaxFaultTime), " each")));
+  }
   if (fault.kind() == v1::FAULT_KIND_ROBOT_STOP && fault.has_duration() &&
       duration < absl::Seconds(1)) {
     // Its end restarts RSI, which on a KR C4 takes an operator: seconds.
@@ -603,6 +641,12 @@ grpc::Status CellSimServiceImpl::ScheduleFault(
   absl::MutexLock lock(&mu_);
   if (!cell_) {
     return Grpc(absl::FailedPreconditionError("no scenario running; load one"));
+  }
+  if (faults_.size() >= kMaxFaults) {
+    return Grpc(absl::ResourceExhaustedError(
+        absl::StrCat("fault: ", kMaxFaults,
+                     " faults are scheduled, the most kept; "
+                     "ClearFaults first")));
   }
   ActiveFault f;
   f.fault = fault;

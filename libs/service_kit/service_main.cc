@@ -52,6 +52,20 @@ void LogGrpcThroughSpdlog(gpr_log_func_args* args) {
   spdlog::log(level, "grpc {}:{}: {}", args->file, args->line, args->message);
 }
 
+// A refusal the operator fixes in the config or in the files it names (a
+// value only checked when building, a damaged or foreign store) is a
+// configuration error, exit 2; a busy or absent resource (a port) exits 1.
+int StartFailureCode(const absl::Status& status) {
+  switch (status.code()) {
+    case absl::StatusCode::kInvalidArgument:
+    case absl::StatusCode::kFailedPrecondition:
+    case absl::StatusCode::kDataLoss:
+      return 2;
+    default:
+      return 1;
+  }
+}
+
 }  // namespace
 
 absl::Status ValidateServerOptions(const ServerOptions& server) {
@@ -68,6 +82,12 @@ absl::Status ValidateServerOptions(const ServerOptions& server) {
     return absl::InvalidArgumentError(absl::StrCat(
         "server.log_level: \"", server.log_level(),
         "\" is not one of trace, debug, info, warn, error, critical, off"));
+  }
+  if (const uint32_t bytes = server.max_receive_message_bytes();
+      bytes != 0 && (bytes < (64u << 10) || bytes > (64u << 20))) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("server.max_receive_message_bytes: ", bytes,
+                     " is outside [65536, 67108864] (0 = 4 MiB)"));
   }
   if (server.shutdown_grace_s() < 0 || server.shutdown_grace_s() > 600) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -132,12 +152,18 @@ int RunServiceMain(int argc, char** argv, const ServiceMainSpec& spec) {
   gpr_set_log_function(LogGrpcThroughSpdlog);
 
   auto host = std::make_unique<ServiceHost>(spec.name);
+  if (server.max_receive_message_bytes() != 0) {
+    host->SetMaxReceiveMessageBytes(
+        static_cast<int>(server.max_receive_message_bytes()));
+  }
   absl::StatusOr<std::unique_ptr<ServiceInstance>> instance =
       spec.create(*host);
-  if (!instance.ok()) return Fail(binary, 1, instance.status());
+  if (!instance.ok()) {
+    return Fail(binary, StartFailureCode(instance.status()), instance.status());
+  }
   if (auto status = host->Start(server.listen(), server.metrics_listen());
       !status.ok()) {
-    return Fail(binary, 1, status);
+    return Fail(binary, StartFailureCode(status), status);
   }
   const auto grpc_hp = *ParseHostPort(server.listen(), "server.listen");
   const auto metrics_hp =

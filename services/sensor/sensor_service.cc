@@ -1,18 +1,19 @@
 #include "services/sensor/sensor_service.h"
 
-#include <optional>
-#include <string>
-
 #include <algorithm>
 #include <chrono>
+#include <optional>
+#include <string>
 
 #include "absl/strings/str_cat.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/clock.h"
-#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
+#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/status.h"
 #include "libs/service_kit/wait_for_update.h"
+#include "spdlog/spdlog.h"
 
 namespace visforce::sensor {
 
@@ -52,6 +53,10 @@ absl::Status ValidateOptions(const SensorOptions& options) {
 
 namespace {
 
+// Averaging windows of GetWrench and Tare: a few samples at least, and not
+// so long that a call holds a stream for ever.
+constexpr double kMinWindowS = 0.01, kMaxWindowS = 2.0;
+
 v1::PayloadModel PayloadToProto(const force::Payload& p, double force_rms,
                                 double torque_rms) {
   v1::PayloadModel out;
@@ -71,15 +76,21 @@ SensorServiceImpl::SensorServiceImpl(
     service_kit::Metrics& metrics)
     : options_(options),
       client_(std::move(client)),
-      samples_total_(metrics
-                         .AddCounter("samples_total",
-                                     "F/T samples received over RDT.")
-                         .With({})),
+      samples_total_(
+          metrics.AddCounter("samples_total", "F/T samples received over RDT.")
+              .With({})),
       force_norm_(metrics
                       .AddGauge("force_newtons",
                                 "|F| of the latest bias-removed reading, in "
                                 "the sensor frame.")
-                      .With({})) {}
+                      .With({})),
+      connected_(metrics
+                     .AddGauge("device_connected",
+                               "1 while F/T samples arrive from the Net F/T "
+                               "(netft.address).")
+                     .With({})) {
+  watch_thread_ = std::thread([this] { WatchLink(); });
+}
 
 SensorServiceImpl::~SensorServiceImpl() { Shutdown(); }
 
@@ -89,7 +100,45 @@ void SensorServiceImpl::Shutdown() {
     absl::MutexLock lock(&mu_);
     ++generation_;
   }
+  if (watch_thread_.joinable()) watch_thread_.join();
   if (client_ != nullptr) client_->Stop();
+}
+
+bool SensorServiceImpl::Connected(double now) const {
+  const std::optional<double> age = samples_.LatestAge(now);
+  return age.has_value() && *age < options_.netft().sample_timeout_s() * 10;
+}
+
+void SensorServiceImpl::WatchLink() {
+  bool was_connected = false;
+  double lost_since = -1;
+  while (!stop_) {
+    const double now = service_kit::MonotonicSeconds();
+    bool connected;
+    std::optional<double> age;
+    {
+      absl::MutexLock lock(&mu_);
+      connected = Connected(now);
+      age = samples_.LatestAge(now);
+    }
+    connected_.Set(connected ? 1 : 0);
+    if (was_connected && !connected) {
+      lost_since = now;
+      const std::string error = client_->counters().last_error;
+      spdlog::warn(
+          "F/T sensor: link lost: no sample for {:.2f} s from "
+          "netft.address {}{}{}",
+          age.value_or(0), options_.netft().address(),
+          error.empty() ? "" : "; last error: ", error);
+    } else if (!was_connected && connected && lost_since >= 0) {
+      spdlog::info("F/T sensor: link back: samples again after {:.1f} s",
+                   now - lost_since);
+    }
+    was_connected = connected;
+    for (int i = 0; i < 10 && !stop_; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
 }
 
 void SensorServiceImpl::OnSample(const drivers::netft::WrenchSample& sample) {
@@ -169,11 +218,10 @@ grpc::Status SensorServiceImpl::StreamWrench(
 grpc::Status SensorServiceImpl::GetWrench(grpc::ServerContext* context,
                                           const v1::GetWrenchRequest* request,
                                           v1::GetWrenchResponse* response) {
-  const double window = service_kit::DurationSeconds(request->window(), 0.1);
-  if (window > 2.0) {
-    return service_kit::ToGrpcStatus(
-        absl::InvalidArgumentError("window: at most 2 s"));
-  }
+  const absl::StatusOr<double> window_s = service_kit::RequestSeconds(
+      request->window(), "window", 0.1, kMinWindowS, kMaxWindowS);
+  if (!window_s.ok()) return service_kit::ToGrpcStatus(window_s.status());
+  const double window = *window_s;
   auto stats = Collect(context, window);
   if (!stats.ok()) return service_kit::ToGrpcStatus(stats.status());
   absl::MutexLock lock(&mu_);
@@ -191,11 +239,10 @@ grpc::Status SensorServiceImpl::GetWrench(grpc::ServerContext* context,
 grpc::Status SensorServiceImpl::Tare(grpc::ServerContext* context,
                                      const v1::TareRequest* request,
                                      v1::TareResponse* response) {
-  const double window = service_kit::DurationSeconds(request->window(), 0.5);
-  if (window > 2.0) {
-    return service_kit::ToGrpcStatus(
-        absl::InvalidArgumentError("window: at most 2 s"));
-  }
+  const absl::StatusOr<double> window_s = service_kit::RequestSeconds(
+      request->window(), "window", 0.5, kMinWindowS, kMaxWindowS);
+  if (!window_s.ok()) return service_kit::ToGrpcStatus(window_s.status());
+  const double window = *window_s;
   {
     absl::MutexLock lock(&mu_);
     if (payload_.has_value()) {
@@ -229,6 +276,11 @@ grpc::Status SensorServiceImpl::Tare(grpc::ServerContext* context,
 grpc::Status SensorServiceImpl::IdentifyPayload(
     grpc::ServerContext*, const v1::IdentifyPayloadRequest* request,
     v1::IdentifyPayloadResponse* response) {
+  if (auto s = service_kit::CheckCount("samples", request->samples_size(),
+                                       force::kMaxPayloadSamples);
+      !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
+  }
   std::vector<force::StaticSample> samples;
   for (int i = 0; i < request->samples_size(); ++i) {
     const auto& in = request->samples(i);
@@ -263,16 +315,16 @@ grpc::Status SensorServiceImpl::SetPayload(grpc::ServerContext*,
                                            const v1::SetPayloadRequest* request,
                                            v1::PayloadModel* response) {
   const auto& p = request->payload();
-  if (!(p.mass_kg() > 0) || p.mass_kg() > 500) {
-    return service_kit::ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat(
-        "payload.mass_kg: ", p.mass_kg(), " kg is outside (0, 500]")));
-  }
   auto com = geometry::FromProto(p.p_sensor_com(), "payload.p_sensor_com");
   if (!com.ok()) return service_kit::ToGrpcStatus(com.status());
   auto bias = geometry::FromProto(p.bias(), "payload.bias", "sensor");
   if (!bias.ok()) return service_kit::ToGrpcStatus(bias.status());
+  const force::Payload payload{p.mass_kg(), *com, *bias};
+  if (auto s = force::CheckPayload(payload, "payload"); !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
+  }
   absl::MutexLock lock(&mu_);
-  payload_ = force::Payload{p.mass_kg(), *com, *bias};
+  payload_ = payload;
   *response = PayloadToProto(*payload_, p.force_rms_n(), p.torque_rms_nm());
   return grpc::Status::OK;
 }
@@ -296,14 +348,13 @@ grpc::Status SensorServiceImpl::GetStatus(grpc::ServerContext*,
   const double now = service_kit::MonotonicSeconds();
   const auto counters = client_->counters();
   absl::MutexLock lock(&mu_);
-  const double age = samples_.LatestAge(now).value_or(1e9);
-  response->set_connected(age < options_.netft().sample_timeout_s() * 10);
+  response->set_connected(Connected(now));
   response->set_sample_rate_hz(
       static_cast<double>(samples_.CountSince(now - 1.0)));
   response->set_samples_received(counters.stream.received);
   response->set_samples_lost(counters.stream.lost);
   response->set_latched_status_word(counters.stream.latched_status);
-  response->set_last_sample_age_s(age);
+  response->set_last_sample_age_s(samples_.LatestAge(now).value_or(-1));
   response->set_counts_per_force(options_.netft().counts_per_force());
   response->set_counts_per_torque(options_.netft().counts_per_torque());
   response->set_payload_set(payload_.has_value());

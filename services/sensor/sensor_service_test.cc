@@ -3,17 +3,20 @@
 // hand-written packets in libs/drivers).
 #include "services/sensor/sensor_service.h"
 
-#include <atomic>
-#include <random>
-#include <thread>
-
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <functional>
+#include <random>
+#include <thread>
+
+#include "absl/strings/match.h"
 #include "libs/drivers/netft/rdt_codec.h"
 #include "libs/drivers/udp/udp_socket.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/service_kit/client/http_get.h"
 
 namespace visforce::sensor {
 namespace {
@@ -33,6 +36,8 @@ class FakeNetFt {
   }
   uint16_t port() const { return socket_.local().port; }
   std::atomic<bool> shaking{false};
+  // False: the box goes silent (a pulled cable).
+  std::atomic<bool> streaming{true};
   const Eigen::Vector3d force{2.0, -1.0, -294.0};
   const Eigen::Vector3d torque{0.3, 0.1, -0.05};
 
@@ -52,7 +57,7 @@ class FakeNetFt {
           client = d->from;
         }
       }
-      if (!client) continue;
+      if (!client || !streaming) continue;
       netft::Wrench w;
       w.F_sensor = force + Eigen::Vector3d(nf(rng), nf(rng), nf(rng));
       if (shaking) w.F_sensor.z() += 5.0 * ((sequence / 20) % 2 ? 1 : -1);
@@ -212,6 +217,123 @@ TEST_F(SensorServiceTest, TareRefusesAMovingSensorAndPayloadNeedsOrientations) {
   EXPECT_THAT(s.error_message(), HasSubstr("payload.mass_kg"));
 }
 
+// Physical ranges of a payload, window bounds and the sample limit: each
+// refusal names the field (and the bound).
+TEST_F(SensorServiceTest, MeaninglessRequestsAreRefusedNamingTheField) {
+  udp::UdpSocket silent = *udp::UdpSocket::Bind("127.0.0.1", 0);
+  Start(silent.local().port);
+  auto set_payload = [&](double mass, const Eigen::Vector3d& com) {
+    grpc::ClientContext context;
+    v1::SetPayloadRequest request;
+    request.mutable_payload()->set_mass_kg(mass);
+    *request.mutable_payload()->mutable_p_sensor_com() = geometry::ToProto(com);
+    v1::PayloadModel out;
+    return stub_->SetPayload(&context, request, &out);
+  };
+  {
+    const grpc::Status s = set_payload(1e-300, Eigen::Vector3d(0, 0, 0.1));
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(),
+                HasSubstr("payload.mass_kg: 1e-300 kg is outside [0.01, 180]"));
+  }
+  {
+    const grpc::Status s = set_payload(30, Eigen::Vector3d(0, 0, 1e308));
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(), HasSubstr("payload.p_sensor_com: 1e+308 m"));
+  }
+  EXPECT_TRUE(set_payload(30, Eigen::Vector3d(0, 0, 0.1)).ok());
+  {
+    grpc::ClientContext context;
+    v1::GetWrenchRequest request;
+    request.mutable_window()->set_seconds(-1);
+    v1::GetWrenchResponse response;
+    const grpc::Status s = stub_->GetWrench(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(),
+                HasSubstr("window: -1 s is outside [0.01, 2]"));
+  }
+  {
+    grpc::ClientContext context;
+    v1::TareRequest request;
+    request.mutable_window()->set_seconds(3);
+    v1::TareResponse response;
+    const grpc::Status s = stub_->Tare(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(), HasSubstr("window: 3 s is outside"));
+  }
+  {
+    grpc::ClientContext context;
+    v1::IdentifyPayloadRequest request;
+    for (int i = 0; i < 1001; ++i) request.add_samples();
+    v1::IdentifyPayloadResponse response;
+    const grpc::Status s = stub_->IdentifyPayload(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_EQ(s.error_message(),
+              "samples: 1001 given, at most 1000 are accepted");
+  }
+  // Readings of a 300 kg load (beyond the sensor's rating) and of 1e299
+  // kg: a "fit" that is no payload on this sensor, refused, not applied.
+  for (const double mass : {300.0, 1e299}) {
+    grpc::ClientContext context;
+    v1::IdentifyPayloadRequest request;
+    request.set_apply(true);
+    for (const auto& R : {Eigen::Quaterniond::Identity(),
+                          Eigen::Quaterniond(Eigen::AngleAxisd(
+                              M_PI / 2, Eigen::Vector3d::UnitX())),
+                          Eigen::Quaterniond(Eigen::AngleAxisd(
+                              M_PI / 2, Eigen::Vector3d::UnitY()))}) {
+      const Eigen::Vector3d weight =
+          mass * (R.conjugate() * Eigen::Vector3d(0, 0, -9.80665));
+      const Eigen::Vector3d com(0, 0, 0.1);
+      auto* sample = request.add_samples();
+      *sample->mutable_r_gravity_sensor() = geometry::ToProto(R);
+      *sample->mutable_f_sensor() = geometry::ToProto(
+          geometry::Wrench{weight, com.cross(weight)}, "sensor");
+    }
+    v1::IdentifyPayloadResponse response;
+    const grpc::Status s = stub_->IdentifyPayload(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << mass;
+    if (mass == 300.0) {
+      EXPECT_THAT(s.error_message(),
+                  HasSubstr("fitted payload.mass_kg: 300 kg is outside"));
+    }
+    grpc::ClientContext get;
+    v1::PayloadModel kept;
+    ASSERT_TRUE(stub_->GetPayload(&get, {}, &kept).ok());
+    EXPECT_EQ(kept.mass_kg(), 30);  // the one set above, untouched
+  }
+}
+
+// The gauge follows the device; ages are of the newest sample (-1 before).
+TEST_F(SensorServiceTest, DeviceConnectedGaugeFollowsTheSensor) {
+  FakeNetFt sensor;
+  Start(sensor.port());
+  auto gauge = [&] {
+    auto body = service_kit::client::HttpGet("127.0.0.1", host_.metrics_port(),
+                                             "/metrics");
+    return body.ok() &&
+           absl::StrContains(*body, "\nvisforce_sensor_device_connected 1\n");
+  };
+  auto wait_for = [](const std::function<bool()>& f) {
+    for (int i = 0; i < 500; ++i) {
+      if (f()) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+  };
+  EXPECT_TRUE(wait_for(gauge));
+  sensor.streaming = false;
+  EXPECT_TRUE(wait_for([&] { return !gauge(); }));
+  grpc::ClientContext context;
+  v1::SensorStatus status;
+  ASSERT_TRUE(stub_->GetStatus(&context, {}, &status).ok());
+  EXPECT_FALSE(status.connected());
+  EXPECT_GT(status.last_sample_age_s(), 0.09);
+  EXPECT_LT(status.last_sample_age_s(), 10);
+  sensor.streaming = true;  // the RDT client re-requests a stalled stream
+  EXPECT_TRUE(wait_for(gauge));
+}
+
 TEST_F(SensorServiceTest, NoSensorIsUnavailable) {
   udp::UdpSocket silent = *udp::UdpSocket::Bind("127.0.0.1", 0);
   Start(silent.local().port);
@@ -221,6 +343,10 @@ TEST_F(SensorServiceTest, NoSensorIsUnavailable) {
   const grpc::Status s = stub_->GetWrench(&context, request, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
   EXPECT_THAT(s.error_message(), HasSubstr("no F/T sample"));
+  grpc::ClientContext sc;
+  v1::SensorStatus status;
+  ASSERT_TRUE(stub_->GetStatus(&sc, {}, &status).ok());
+  EXPECT_EQ(status.last_sample_age_s(), -1);  // read 1e9 s before
 }
 
 }  // namespace

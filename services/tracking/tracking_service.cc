@@ -2,20 +2,21 @@
 
 #include <arpa/inet.h>
 
-#include <optional>
-#include <set>
-#include <vector>
-#include <string>
-
 #include <algorithm>
 #include <chrono>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/geometry/transform.h"
 #include "libs/service_kit/clock.h"
-#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
+#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/status.h"
 #include "libs/service_kit/wait_for_update.h"
 #include "spdlog/spdlog.h"
@@ -44,25 +45,56 @@ absl::Status CheckPort(uint32_t port, const char* field) {
 
 // Inter-marker distances closer than this are ambiguous for labelling.
 constexpr double kMinDistanceDifference_m = 0.005;
+// A rigid body's markers: enough to fix a pose, few enough that checking
+// the layout (all pairwise distances) stays well under a millisecond.
+constexpr size_t kMinMarkers = 3, kMaxMarkers = 64;
+// Markers sit within this distance of the body's origin (a hand-held probe
+// or an end-effector body is a few decimetres across).
+constexpr double kMaxMarkerRadius_m = 0.5;
+// Above this mean marker error no tracker frame is worth using.
+constexpr double kMaxMeanMarkerError_m = 0.01;
+// Rigid bodies defined at once (a cell has a handful).
+constexpr size_t kMaxBodies = 64;
 
-// A definition the tracker can use: name, marker error limit, layout.
+// A definition the tracker can use: name, streaming id, marker error limit,
+// layout. Pure: called before any shared state is touched.
 absl::Status CheckRigidBody(const v1::RigidBodyDefinition& definition) {
   const std::string& name = definition.name();
   if (name.empty() || name.size() > 64 ||
       name.find_first_not_of("abcdefghijklmnopqrstuvwxyz0123456789_") !=
           std::string::npos) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "body.name: \"", name, "\" must be 1-64 of [a-z0-9_]"));
-  }
-  if (!(definition.max_mean_marker_error_m() >= 0)) {
     return absl::InvalidArgumentError(
-        "body.max_mean_marker_error_m: must be >= 0 metres");
+        absl::StrCat("body.name: \"", service_kit::Echo(name),
+                     "\" must be 1-64 of [a-z0-9_]"));
+  }
+  if (definition.streaming_id() < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("body.streaming_id: ", definition.streaming_id(),
+                     " is not a Motive streaming id (>= 1)"));
+  }
+  if (definition.max_mean_marker_error_m() != 0) {
+    if (auto s = service_kit::CheckRange("body.max_mean_marker_error_m",
+                                         definition.max_mean_marker_error_m(),
+                                         0, kMaxMeanMarkerError_m, "m");
+        !s.ok()) {
+      return s;
+    }
+  }
+  if (auto s = service_kit::CheckCount(
+          "body.markers", definition.markers_size(), kMaxMarkers, kMinMarkers);
+      !s.ok()) {
+    return s;
   }
   std::vector<Eigen::Vector3d> markers;
   for (int i = 0; i < definition.markers_size(); ++i) {
-    auto m = geometry::FromProto(definition.markers(i),
-                                 absl::StrCat("body.markers[", i, "]"));
+    const std::string field = absl::StrCat("body.markers[", i, "]");
+    auto m = geometry::FromProto(definition.markers(i), field);
     if (!m.ok()) return m.status();
+    if (m->norm() > kMaxMarkerRadius_m) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s: %.4g m from the body origin; markers are within %g m", field,
+          m->norm(), kMaxMarkerRadius_m));
+    }
     markers.push_back(*m);
   }
   if (auto s = CheckMarkerLayout(markers, kMinDistanceDifference_m); !s.ok()) {
@@ -122,16 +154,21 @@ absl::Status ValidateOptions(const TrackingOptions& options) {
         "frame_timeout_s: ", options.frame_timeout_s(),
         " is outside (0, 10] seconds"));
   }
+  if (auto s = service_kit::CheckCount("rigid_bodies",
+                                       options.rigid_bodies_size(), kMaxBodies);
+      !s.ok()) {
+    return s;
+  }
   std::set<std::string> names;
   for (int i = 0; i < options.rigid_bodies_size(); ++i) {
     const auto& body = options.rigid_bodies(i);
     const std::string field = absl::StrCat("rigid_bodies[", i, "]");
+    if (auto s = CheckRigidBody(body); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ": ", s.message()));
+    }
     if (!names.insert(body.name()).second) {
       return absl::InvalidArgumentError(absl::StrCat(
           field, ".name: \"", body.name(), "\" is used twice"));
-    }
-    if (auto s = CheckRigidBody(body); !s.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat(field, ": ", s.message()));
     }
   }
   std::set<int> ids;
@@ -172,8 +209,9 @@ TrackingServiceImpl::TrackingServiceImpl(const TrackingOptions& options,
                           "Gaps in the tracker's frame numbers.")
               .With({})),
       connected_(metrics
-                     .AddGauge("connected",
-                               "1 while the NatNet link delivers frames.")
+                     .AddGauge("device_connected",
+                               "1 while the NatNet link delivers frames "
+                               "(the tracker is connected).")
                      .With({})),
       latency_(metrics
                    .AddHistogram("latency_seconds",
@@ -223,7 +261,21 @@ void TrackingServiceImpl::LinkLoop() {
         stale = std::move(client_);
         connected = false;
       }
-      connected_.Set(connected && link_.Live(now) ? 1 : 0);
+      const bool live = connected && link_.Live(now);
+      connected_.Set(live ? 1 : 0);
+      // Once on loss and once on recovery, with the reason.
+      if (was_live_ && !live) {
+        lost_since_s_ = now;
+        spdlog::warn("tracker: link lost: {} from natnet.server_address {}:{}",
+                     connected ? absl::StrFormat("no frame for %.2f s",
+                                                 link_.last_frame_age_s(now))
+                               : std::string("disconnected"),
+                     n.server_address(), n.command_port());
+      } else if (!was_live_ && live && lost_since_s_ >= 0) {
+        spdlog::info("tracker: link back: frames again after {:.1f} s",
+                     now - lost_since_s_);
+      }
+      was_live_ = live;
     }
     // Outside the lock (see Shutdown).
     if (stale != nullptr) stale->Stop();
@@ -290,6 +342,7 @@ void TrackingServiceImpl::OnFrame(const FrameOfData& frame) {
                           body.definition.max_mean_marker_error_m());
     s.X_world_body = geometry::MakeTransform(rb.q_world_body, rb.p_world);
     s.mean_marker_error_m = rb.mean_marker_error;
+    if (s.valid) body.last_valid_time_s = now;
     body.window.Add(s);
   }
   last_frame_ = std::move(copy);
@@ -298,7 +351,6 @@ void TrackingServiceImpl::OnFrame(const FrameOfData& frame) {
 
 absl::Status TrackingServiceImpl::AddBody(
     const v1::RigidBodyDefinition& definition) {
-  if (auto s = CheckRigidBody(definition); !s.ok()) return s;
   const std::string& name = definition.name();
   const auto other = by_streaming_id_.find(definition.streaming_id());
   if (other != by_streaming_id_.end() && other->second != name) {
@@ -307,6 +359,12 @@ absl::Status TrackingServiceImpl::AddBody(
         other->second, "\""));
   }
   const auto old = bodies_.find(name);
+  if (old == bodies_.end() && bodies_.size() >= kMaxBodies) {
+    return absl::ResourceExhaustedError(absl::StrCat(
+        "body: ", kMaxBodies,
+        " rigid bodies are defined, the most the "
+        "service keeps; redefine one of them (ListRigidBodies) instead"));
+  }
   if (old != bodies_.end()) {
     by_streaming_id_.erase(old->second.definition.streaming_id());
   }
@@ -318,6 +376,10 @@ absl::Status TrackingServiceImpl::AddBody(
 grpc::Status TrackingServiceImpl::DefineRigidBody(
     grpc::ServerContext*, const v1::DefineRigidBodyRequest* request,
     v1::RigidBodyDefinition* response) {
+  // Checked before the lock: OnFrame (the NatNet data thread) needs it.
+  if (auto s = CheckRigidBody(request->body()); !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
+  }
   absl::MutexLock lock(&mu_);
   if (auto s = AddBody(request->body()); !s.ok()) {
     return service_kit::ToGrpcStatus(s);
@@ -335,11 +397,10 @@ grpc::Status TrackingServiceImpl::ListRigidBodies(
     auto* state = response->add_bodies();
     *state->mutable_definition() = body.definition;
     const PoseSample* last = body.window.Latest();
-    double last_valid = -1e9;
-    if (last != nullptr && last->valid) last_valid = last->receive_time_s;
     state->set_tracked(last != nullptr && last->valid &&
                        now - last->receive_time_s < options_.frame_timeout_s());
-    state->set_last_valid_age_s(now - last_valid);
+    state->set_last_valid_age_s(
+        body.last_valid_time_s < 0 ? -1 : now - body.last_valid_time_s);
   }
   return grpc::Status::OK;
 }
@@ -515,9 +576,9 @@ grpc::Status TrackingServiceImpl::GetStatus(
     response->set_packets_rejected(client_->counters().parse_errors);
   }
   response->set_frame_rate_hz(link_.frame_rate_hz());
-  response->set_frames_received(link_.frames_received());
+  response->set_frames_received(link_.frames_received_total());
   response->set_frames_missing(link_.frames_missing());
-  response->set_last_frame_age_s(link_.last_frame_age_s(now));
+  response->set_last_frame_age_s(link_.newest_frame_age_s(now).value_or(-1));
   response->set_latency_s(link_.latency_s());
   return grpc::Status::OK;
 }
