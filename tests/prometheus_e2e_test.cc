@@ -20,7 +20,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_replace.h"
+#include "absl/strings/str_split.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/http_get.h"
 #include "tests/twin_processes.h"
@@ -211,6 +213,25 @@ TEST(PrometheusE2E, ScrapesTheSuiteOnTheTwinAndAnswersTheDashboard) {
     }
   }
   EXPECT_EQ(alert_rules, 8);
+  // Every series an alert reads exists (a renamed metric would leave its
+  // alert silent for ever; promtool's unit tests cannot see that).
+  const std::string alerts = ReadFile(source + "alerts.yml");
+  std::vector<std::string> names;
+  for (absl::string_view line : absl::StrSplit(alerts, '\n')) {
+    if (!absl::StrContains(line, "expr:")) continue;
+    for (size_t at = line.find("visforce_"); at != absl::string_view::npos;
+         at = line.find("visforce_", at + 1)) {
+      size_t end = at;
+      while (end < line.size() && (isalnum(line[end]) || line[end] == '_')) ++end;
+      names.emplace_back(line.substr(at, end - at));
+    }
+  }
+  EXPECT_GE(names.size(), 8u);
+  for (const std::string& name : names) {
+    EXPECT_TRUE(WaitFor(
+        [&] { return !prometheus.Query("count(" + name + ")").empty(); }, 10))
+        << "alerts.yml reads " << name << ", which no target exports";
+  }
 
   // RSI, tracking and sensor series with live values (rates need two
   // scrapes).

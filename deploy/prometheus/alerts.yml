@@ -43,7 +43,7 @@ groups:
           description: "visforce-sensor receives fewer than 100 Net F/T samples per second (the box streams at its RDT rate, 1000/s and more): force control has no live wrench."
 
       - alert: TrackingStale
-        expr: visforce_tracking_connected == 0 or rate(visforce_tracking_frames_total[30s]) == 0
+        expr: visforce_tracking_device_connected == 0 or rate(visforce_tracking_frames_total[30s]) == 0
         for: 10s
         labels: {severity: critical}
         annotations:

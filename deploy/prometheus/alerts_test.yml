@@ -91,7 +91,7 @@ tests:
   - name: tracking stale, slow and losing frames
     interval: 5s
     input_series:
-      - series: 'visforce_tracking_connected{job="visforce-tracking"}'
+      - series: 'visforce_tracking_device_connected{job="visforce-tracking"}'
         values: '1x30 0x10'
       # 240 Hz for 1 min, then 60 Hz, with 10 frames lost per 5 s.
       - series: 'visforce_tracking_frames_total{job="visforce-tracking"}'
