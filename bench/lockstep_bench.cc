@@ -1,6 +1,6 @@
 // Lockstep speed of the whole twin (sim/lockstep.h: MuJoCo physics, the
 // KR C4 model answering RSI every 4 ms, the F/T sensor sampled at its rate,
-// the tracker solving its frames) with visforce-motion's RsiJointControl as
+// the tracker solving its frames) with visforce-motion's RsiControl as
 // the caller's RSI controller: simulated seconds per wall second with the
 // workpiece moved onto the pins and 10 um into the mount face by MoveJoints
 // (contact), and standing free for comparison. Median of 3 runs.
@@ -14,7 +14,8 @@
 #include <vector>
 
 #include "libs/kinematics/kr210.h"
-#include "libs/motion/rsi_joint_control.h"
+#include "libs/motion/moves.h"
+#include "libs/motion/rsi_control.h"
 #include "sim/lockstep.h"
 #include "sim/scenario_loader.h"
 
@@ -31,21 +32,24 @@ struct Result {
 
 // Moves and waits; false if the move failed.
 bool MoveAndWait(visforce::sim::LockstepCell& cell,
-                 visforce::motion::RsiJointControl& control, const Joints& q,
+                 visforce::motion::RsiControl& control, const Joints& q,
                  double fraction) {
-  if (!control.MoveJoints(q, fraction).ok()) return false;
+  auto law = visforce::motion::PrepareMoveJoints(
+      control.cell(), control.snapshot(), q, fraction);
+  std::unique_ptr<visforce::motion::MotionLaw> retired;
+  if (!law.ok() || control.Start(*std::move(law), &retired) == 0) return false;
   for (int i = 0; i < 20000; ++i) {
     cell.StepFor(0.004);
-    const auto mode = control.status().mode;
+    const auto mode = control.snapshot().mode;
     if (mode != visforce::motion::ControlMode::kMoving &&
         mode != visforce::motion::ControlMode::kStopping) {
       break;
     }
   }
-  const auto& move = control.status().move;
-  if (move->result != visforce::motion::MoveResult::kDone) {
+  const auto& move = control.snapshot().move;
+  if (move.result != visforce::motion::MoveResult::kDone) {
     std::fprintf(stderr, "move failed: %s (twin's controller: %s)\n",
-                 move->message.c_str(),
+                 visforce::motion::FormatStop(move.stop).c_str(),
                  cell.robot().status().stop_message.c_str());
     return false;
   }
@@ -92,7 +96,7 @@ int main(int argc, char** argv) {
     Result last;
     for (int run = 0; run < 3; ++run) {
       auto cell = visforce::sim::LockstepCell::Create(*scenario);
-      auto control = visforce::motion::RsiJointControl::Create({});
+      auto control = visforce::motion::RsiControl::Create({});
       if (!cell.ok() || !control.ok()) {
         std::fprintf(stderr, "cannot create the cell\n");
         return 1;
@@ -100,18 +104,18 @@ int main(int argc, char** argv) {
       (*cell)->SetRsiController(
           [&control](const visforce::drivers::rsi::RobotState& t)
               -> std::optional<visforce::drivers::rsi::SensorReply> {
-            auto reply = control->OnTelegram(t);
+            auto reply = (*control)->OnTelegram(t, {});
             if (!reply.ok()) return std::nullopt;
             reply->ipoc = t.ipoc;  // what RsiServer does on the wire
             return *reply;
           });
       (*cell)->StepFor(0.02);  // the first telegrams start the session
       if (contact) {
-        const Joints now = control->status().commanded;
+        const Joints now = (*control)->snapshot().commanded;
         auto above = joints_at(0.002, now);
         auto pressed = above.ok() ? joints_at(-10e-6, *above) : above;
-        if (!pressed.ok() || !MoveAndWait(**cell, *control, *above, 0.1) ||
-            !MoveAndWait(**cell, *control, *pressed, 0.01)) {
+        if (!pressed.ok() || !MoveAndWait(**cell, **control, *above, 0.1) ||
+            !MoveAndWait(**cell, **control, *pressed, 0.01)) {
           std::fprintf(stderr, "could not reach the seat\n");
           return 1;
         }

@@ -104,28 +104,16 @@ v1::MotionMode ToProto(ControlMode mode, bool connected) {
   return v1::MOTION_MODE_UNSPECIFIED;
 }
 
-const char* ResultName(MoveResult r) {
-  switch (r) {
-    case MoveResult::kRunning:
-      return "running";
-    case MoveResult::kDone:
-      return "done";
-    case MoveResult::kFailed:
-      return "failed";
-  }
-  return "?";
-}
-
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
     const MotionOptions& options, service_kit::Metrics& metrics) {
-  RsiJointControlOptions control_options;
+  RsiControlOptions control_options;
   control_options.cycle_s = options.rsi().cycle_s();
   control_options.controller_max_late_packets =
       static_cast<int>(options.rsi().controller_max_late_packets());
-  absl::StatusOr<RsiJointControl> control =
-      RsiJointControl::Create(control_options);
+  absl::StatusOr<std::unique_ptr<RsiControl>> control =
+      RsiControl::Create(control_options);
   if (!control.ok()) return control.status();
   std::unique_ptr<MotionServiceImpl> service(
       new MotionServiceImpl(options, *std::move(control), metrics));
@@ -164,7 +152,7 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
 }
 
 MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
-                                     RsiJointControl control,
+                                     std::unique_ptr<RsiControl> control,
                                      service_kit::Metrics& metrics)
     : options_(options),
       cycle_s_(options.rsi().cycle_s()),
@@ -231,11 +219,27 @@ MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
 
 MotionServiceImpl::~MotionServiceImpl() { Shutdown(); }
 
+void MotionServiceImpl::StopLocked(std::string note) {
+  const ControlMode m = control_->snapshot().mode;
+  if (m != ControlMode::kMoving) return;
+  stop_note_ = std::move(note);
+  control_->Stop(StopReason::kRequested);
+}
+
+std::string MotionServiceImpl::MoveMessageLocked(
+    const MoveSnapshot& move) const {
+  if (move.result != MoveResult::kFailed) return "";
+  if (move.stop.reason == StopReason::kRequested) {
+    return absl::StrCat("stopped: ", stop_note_);
+  }
+  return FormatStop(move.stop);
+}
+
 void MotionServiceImpl::Shutdown() {
   if (stop_.exchange(true)) return;
   {
     absl::MutexLock lock(&mu_);
-    control_.Stop("visforce-motion is shutting down");
+    StopLocked("visforce-motion is shutting down");
     ++generation_;
   }
   // Keep answering the controller while a move brakes (under 1 s at full
@@ -244,7 +248,7 @@ void MotionServiceImpl::Shutdown() {
   while (service_kit::MonotonicSeconds() < until) {
     {
       absl::MutexLock lock(&mu_);
-      if (control_.status().mode != ControlMode::kStopping ||
+      if (control_->snapshot().mode != ControlMode::kStopping ||
           !ConnectedLocked(service_kit::MonotonicSeconds())) {
         break;
       }
@@ -260,7 +264,7 @@ absl::StatusOr<drivers::rsi::SensorReply> MotionServiceImpl::OnTelegram(
   const double now = service_kit::MonotonicSeconds();
   absl::MutexLock lock(&mu_);
   absl::StatusOr<drivers::rsi::SensorReply> reply =
-      control_.OnTelegram(telegram);
+      control_->OnTelegram(telegram, {});
   ++generation_;
   last_receive_s_ = now;
   if (!reply.ok()) {
@@ -289,12 +293,9 @@ void MotionServiceImpl::Watchdog() {
     const bool connected = ConnectedLocked(now);
     connected_gauge_.Set(connected ? 1 : 0);
     if (!connected) {
-      const ControlMode m = control_.status().mode;
+      const ControlMode m = control_->snapshot().mode;
       if (m == ControlMode::kMoving || m == ControlMode::kStopping) {
-        control_.LinkLost(absl::StrFormat(
-            "no telegram for %.0f ms after IPOC %d (rsi.link_timeout_s %.3f)",
-            (now - last_receive_s_) * 1e3, control_.status().ipoc,
-            link_timeout_s_));
+        control_->LinkLost(now - last_receive_s_);
         ++generation_;  // wake the waiters
       }
     }
@@ -321,19 +322,14 @@ v1::RobotState MotionServiceImpl::StateLocked(
     const drivers::rsi::RsiServerCounters& c) const {
   const double now = service_kit::MonotonicSeconds();
   const bool connected = ConnectedLocked(now);
-  const ControlStatus& s = control_.status();
+  const ControlSnapshot& s = control_->snapshot();
   v1::RobotState out;
   out.set_mode(ToProto(s.mode, connected));
-  if (s.last_telegram.has_value()) {
-    const drivers::rsi::RobotState& t = *s.last_telegram;
-    if (t.actual_axes.has_value()) {
-      *out.mutable_joints() = geometry::ToProto(*t.actual_axes);
-    }
-    if (t.setpoint_axes.has_value()) {
-      *out.mutable_setpoint_joints() = geometry::ToProto(*t.setpoint_axes);
-    }
+  if (s.has_telegram) {
+    *out.mutable_joints() = geometry::ToProto(s.measured);
+    *out.mutable_setpoint_joints() = geometry::ToProto(s.setpoint);
     *out.mutable_commanded_joints() = geometry::ToProto(s.commanded);
-    *out.mutable_time() = service_kit::ToSampleTime(last_receive_s_, t.ipoc);
+    *out.mutable_time() = service_kit::ToSampleTime(last_receive_s_, s.ipoc);
   }
   if (pose_.has_value()) {
     const geometry::KukaFrame k = ToKukaFrame(*pose_);
@@ -374,15 +370,17 @@ v1::RobotState MotionServiceImpl::StateLocked(
   rsi.set_last_telegram_age_s(s.telegrams > 0 ? now - last_receive_s_ : -1);
   rsi.set_last_error(c.last_error.empty() ? last_telegram_error_
                                           : c.last_error);
-  out.set_last_fault(s.last_fault);
-  if (s.move.has_value()) {
+  if (s.last_fault.reason != StopReason::kNone) {
+    out.set_last_fault(FormatStop(s.last_fault));
+  }
+  if (s.has_move) {
     v1::MoveSummary& m = *out.mutable_move();
-    m.set_id(s.move->id);
-    m.set_result(ResultName(s.move->result));
-    m.set_message(s.move->message);
-    *m.mutable_target() = geometry::ToProto(s.move->target);
-    m.set_planned_duration_s(s.move->planned_duration_s);
-    m.set_elapsed_s(static_cast<double>(s.move->cycles) * cycle_s_);
+    m.set_id(s.move.id);
+    m.set_result(MoveResultName(s.move.result));
+    m.set_message(MoveMessageLocked(s.move));
+    *m.mutable_target() = geometry::ToProto(s.move.target);
+    m.set_planned_duration_s(s.move.planned_duration_s);
+    m.set_elapsed_s(static_cast<double>(s.move.cycles) * cycle_s_);
   }
   return out;
 }
@@ -441,7 +439,7 @@ grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
     if (!ConnectedLocked(now)) {
       return grpc::Status(
           grpc::StatusCode::FAILED_PRECONDITION,
-          control_.status().telegrams == 0
+          control_->snapshot().telegrams == 0
               ? absl::StrCat("RSI is not connected: no telegram from the "
                              "controller yet on rsi.listen ",
                              options_.rsi().listen(),
@@ -450,37 +448,48 @@ grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
               : absl::StrFormat("RSI is not connected: the last telegram "
                                 "(IPOC %d) came %.1f s ago; restart the RSI "
                                 "program on the controller",
-                                control_.status().ipoc,
+                                control_->snapshot().ipoc,
                                 now - last_receive_s_));
     }
-    absl::StatusOr<uint64_t> started = control_.MoveJoints(*target, fraction);
-    if (!started.ok()) return service_kit::ToGrpcStatus(started.status());
-    id = *started;
+    absl::StatusOr<std::unique_ptr<MotionLaw>> law = PrepareMoveJoints(
+        control_->cell(), control_->snapshot(), *target, fraction);
+    if (!law.ok()) return service_kit::ToGrpcStatus(law.status());
+    std::unique_ptr<MotionLaw> retired;
+    id = control_->Start(*std::move(law), &retired);
+    if (id == 0) {
+      return grpc::Status(
+          grpc::StatusCode::FAILED_PRECONDITION,
+          absl::StrCat("the move was refused at start: ",
+                       StartRefusalName(
+                           control_->snapshot().last_command.refusal)));
+    }
   }
   const double start = service_kit::MonotonicSeconds();
-  MoveRecord move;
+  MoveSnapshot move;
+  std::string message;
   {
     bool cancelled = false;
     absl::MutexLock lock(&mu_);
     auto ended = [this, id]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-      const std::optional<MoveRecord> m = control_.FindMove(id);
+      const std::optional<MoveSnapshot> m = control_->FindMove(id);
       return !m.has_value() || m->result != MoveResult::kRunning;
     };
     while (!mu_.AwaitWithTimeout(absl::Condition(&ended),
                                  absl::Milliseconds(50))) {
       if (!cancelled && (context->IsCancelled() || stop_)) {
         cancelled = true;
-        control_.Stop(stop_ ? "visforce-motion is shutting down"
-                            : "the MoveJoints caller went away");
+        StopLocked(stop_ ? "visforce-motion is shutting down"
+                         : "the MoveJoints caller went away");
       }
       // The watchdog ends with the service; do its job for this move.
       if (stop_ && !ConnectedLocked(service_kit::MonotonicSeconds())) {
-        control_.LinkLost("visforce-motion shut down during the move");
+        control_->LinkLost(service_kit::MonotonicSeconds() - last_receive_s_);
       }
     }
     // Ended, and among the last 16 (a later move cannot have started and
     // ended 16 times before this thread woke).
-    move = control_.FindMove(id).value_or(MoveRecord{});
+    move = control_->FindMove(id).value_or(MoveSnapshot{});
+    message = MoveMessageLocked(move);
   }
   (move.result == MoveResult::kDone ? moves_done_total_ : moves_failed_total_)
       .Increment();
@@ -493,7 +502,7 @@ grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
       grpc::StatusCode::ABORTED,
       absl::StrFormat("MoveJoints %d to %s did not complete: %s (after %.3f s "
                       "of %.3f s planned)",
-                      id, JointsToString(move.target), move.message,
+                      id, JointsToString(move.target), message,
                       static_cast<double>(move.cycles) * cycle_s_,
                       move.planned_duration_s));
 }
@@ -503,13 +512,13 @@ grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,
                                      v1::StopResponse* response) {
   {
     absl::MutexLock lock(&mu_);
-    control_.Stop(request->reason().empty()
-                      ? "Stop requested"
-                      : absl::StrCat("Stop requested: ", request->reason()));
+    StopLocked(request->reason().empty()
+                   ? "Stop requested"
+                   : absl::StrCat("Stop requested: ", request->reason()));
     // Wait for the brake to end (or the link to drop) so the caller sees
     // the setpoint at rest.
     auto braked = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-      return control_.status().mode != ControlMode::kStopping ||
+      return control_->snapshot().mode != ControlMode::kStopping ||
              !ConnectedLocked(service_kit::MonotonicSeconds());
     };
     const double until = service_kit::MonotonicSeconds() + 3.0;

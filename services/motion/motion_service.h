@@ -1,7 +1,7 @@
 // visforce-motion: options, their checks, and the gRPC service.
 //
 // The service is the PC end of KUKA RSI (libs/drivers/rsi RsiServer): every
-// controller telegram goes through libs/motion RsiJointControl, whose reply
+// controller telegram goes through libs/motion RsiControl, whose reply
 // (the AK axis correction) goes straight back. The handlers read the state
 // it keeps and queue commands into it; a watchdog thread fails a running
 // move when the telegrams stop and copies the RSI link counters into the
@@ -21,7 +21,8 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "libs/drivers/rsi/rsi_server.h"
-#include "libs/motion/rsi_joint_control.h"
+#include "libs/motion/moves.h"
+#include "libs/motion/rsi_control.h"
 #include "libs/service_kit/metrics.h"
 #include "libs/service_kit/service_host.h"
 #include "libs/service_kit/service_main.h"
@@ -63,7 +64,8 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
                     v1::StopResponse* response) override;
 
  private:
-  MotionServiceImpl(const MotionOptions& options, RsiJointControl control,
+  MotionServiceImpl(const MotionOptions& options,
+                    std::unique_ptr<RsiControl> control,
                     service_kit::Metrics& metrics);
   absl::StatusOr<drivers::rsi::SensorReply> OnTelegram(
       const drivers::rsi::RobotState& telegram);
@@ -84,7 +86,13 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   std::thread watchdog_;
 
   mutable absl::Mutex mu_;
-  RsiJointControl control_ ABSL_GUARDED_BY(mu_);
+  std::unique_ptr<RsiControl> control_ ABSL_GUARDED_BY(mu_);
+  // Why the last Stop() was asked for (StopReason carries no text).
+  std::string stop_note_ ABSL_GUARDED_BY(mu_);
+  // The message of a move that ended.
+  std::string MoveMessageLocked(const MoveSnapshot& move) const
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StopLocked(std::string note) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   uint64_t generation_ ABSL_GUARDED_BY(mu_) = 0;  // telegrams handled
   double last_receive_s_ ABSL_GUARDED_BY(mu_) = -1e9;  // monotonic
   // The two last RIst poses and their IPOCs, for V_tool.

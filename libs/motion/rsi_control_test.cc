@@ -1,23 +1,24 @@
-// RsiJointControl against the twin's KR C4 model (sim/devices
+// RsiControl with its path laws against the twin's KR C4 model (sim/devices
 // RobotController: absolute AXISCORR, servo lag, speed clamp, joint noise),
 // cycle by cycle. The controller's true axes are the truth the moves are
 // judged by; the control only sees the telegrams.
-#include "libs/motion/rsi_joint_control.h"
+#include "libs/motion/rsi_control.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 
+#include "libs/motion/moves.h"
 #include "sim/devices/robot_controller.h"
 #include "sim/scenario_loader.h"
 
 namespace visforce::motion {
 namespace {
 
-using ::testing::HasSubstr;
 using kinematics::Joints;
 using kinematics::kDegToRad;
+using ::testing::HasSubstr;
 
 // The scenario's robot.initial_joints.
 constexpr Joints kInitial = {-0.2256025, -1.2373490, 2.0653887,
@@ -33,11 +34,32 @@ sim::RobotModel Model() {
   return scenario.ok() ? scenario->robot() : sim::RobotModel();
 }
 
+// MoveJoints as the service does it: prepared against the snapshot, then
+// started; the id, or the refusal as a status.
+absl::StatusOr<uint64_t> MoveJoints(RsiControl& control, const Joints& target,
+                                    double speed_fraction) {
+  absl::StatusOr<std::unique_ptr<MotionLaw>> law = PrepareMoveJoints(
+      control.cell(), control.snapshot(), target, speed_fraction);
+  if (!law.ok()) return law.status();
+  std::unique_ptr<MotionLaw> retired;
+  const uint64_t id = control.Start(*std::move(law), &retired);
+  if (id == 0) {
+    return absl::FailedPreconditionError(
+        StartRefusalName(control.snapshot().last_command.refusal));
+  }
+  return id;
+}
+
+std::string LastFault(const RsiControl& control) {
+  return FormatStop(control.snapshot().last_fault);
+}
+
 class Cell {
  public:
   Cell()
       : robot_(*sim::devices::RobotController::Create(Model(), 7)),
-        control_(*RsiJointControl::Create({})) {}
+        owner_(*RsiControl::Create({})),
+        control_(*owner_) {}
 
   // One RSI cycle; `answer` false = the telegram is lost on the wire.
   absl::Status Cycle(bool answer = true) {
@@ -46,7 +68,8 @@ class Cell {
       robot_.EndCycle(nullptr);
       return absl::OkStatus();
     }
-    absl::StatusOr<drivers::rsi::SensorReply> reply = control_.OnTelegram(t);
+    absl::StatusOr<drivers::rsi::SensorReply> reply =
+        control_.OnTelegram(t, {});
     if (!reply.ok()) {
       drivers::rsi::SensorReply stop;
       stop.stop = true;
@@ -61,8 +84,8 @@ class Cell {
   // Cycles until the move ends (or `max` cycles); returns the cycles run.
   int RunMove(int max = 5000) {
     int n = 0;
-    while (n < max && (control_.status().mode == ControlMode::kMoving ||
-                       control_.status().mode == ControlMode::kStopping)) {
+    while (n < max && (control_.snapshot().mode == ControlMode::kMoving ||
+                       control_.snapshot().mode == ControlMode::kStopping)) {
       EXPECT_TRUE(Cycle().ok());
       ++n;
     }
@@ -70,7 +93,8 @@ class Cell {
   }
 
   sim::devices::RobotController robot_;
-  RsiJointControl control_;
+  std::unique_ptr<RsiControl> owner_;
+  RsiControl& control_;
 };
 
 double MaxAbsDiff(const Joints& a, const Joints& b) {
@@ -84,41 +108,43 @@ Joints Offset(Joints q, int axis, double rad) {
   return q;
 }
 
-TEST(RsiJointControl, HoldsStillWithoutACommand) {
+TEST(RsiControl, HoldsStillWithoutACommand) {
   Cell cell;
   for (int i = 0; i < 250; ++i) ASSERT_TRUE(cell.Cycle().ok());
-  EXPECT_EQ(cell.control_.status().mode, ControlMode::kIdle);
-  EXPECT_EQ(cell.control_.status().sessions, 1u);
-  EXPECT_EQ(cell.control_.status().telegrams, 250u);
+  EXPECT_EQ(cell.control_.snapshot().mode, ControlMode::kIdle);
+  EXPECT_EQ(cell.control_.snapshot().sessions, 1u);
+  EXPECT_EQ(cell.control_.snapshot().telegrams, 250u);
   // ASPos is the exact start: nothing moves, not even by the AIPos noise.
   EXPECT_LT(MaxAbsDiff(cell.robot_.actual(), kInitial), 1e-12);
   EXPECT_EQ(cell.robot_.status().late_replies, 0u);
   EXPECT_TRUE(cell.robot_.running());
 }
 
-TEST(RsiJointControl, MoveJointsArrivesWithinTheSpeedLimitAndHolds) {
+TEST(RsiControl, MoveJointsArrivesWithinTheSpeedLimitAndHolds) {
   Cell cell;
   ASSERT_TRUE(cell.Cycle().ok());
-  Joints target = Offset(Offset(kInitial, 0, 15 * kDegToRad), 2, -3 * kDegToRad);
+  Joints target =
+      Offset(Offset(kInitial, 0, 15 * kDegToRad), 2, -3 * kDegToRad);
   const double fraction = 0.2;
-  absl::StatusOr<uint64_t> id = cell.control_.MoveJoints(target, fraction);
+  absl::StatusOr<uint64_t> id = MoveJoints(cell.control_, target, fraction);
   ASSERT_TRUE(id.ok()) << id.status();
-  const double planned = cell.control_.status().move->planned_duration_s;
+  const double planned = cell.control_.snapshot().move.planned_duration_s;
   // A1 limits the move: 15 deg at 24.6 deg/s (20% of 123) with 0.4 s ramps,
   // T = 15 / 24.6 + 0.4 = 1.01 s.
   EXPECT_NEAR(planned, 15.0 / (0.2 * 123) + 0.4, 1e-6);
   double max_speed_a1 = 0;
   Joints last = cell.robot_.actual();
   int cycles = 0;
-  while (cell.control_.status().mode == ControlMode::kMoving && cycles < 2000) {
+  while (cell.control_.snapshot().mode == ControlMode::kMoving &&
+         cycles < 2000) {
     ASSERT_TRUE(cell.Cycle().ok());
     ++cycles;
-    max_speed_a1 =
-        std::max(max_speed_a1, std::abs(cell.robot_.actual()[0] - last[0]) / 0.004);
+    max_speed_a1 = std::max(
+        max_speed_a1, std::abs(cell.robot_.actual()[0] - last[0]) / 0.004);
     last = cell.robot_.actual();
   }
-  const auto& move = *cell.control_.status().move;
-  ASSERT_EQ(move.result, MoveResult::kDone) << move.message;
+  const auto& move = cell.control_.snapshot().move;
+  ASSERT_EQ(move.result, MoveResult::kDone) << FormatStop(move.stop);
   EXPECT_EQ(move.id, *id);
   // Ends within 0.1 s of the planned time (servo lag settles in ~5 tau).
   EXPECT_GE(cycles * 0.004, planned);
@@ -131,41 +157,42 @@ TEST(RsiJointControl, MoveJointsArrivesWithinTheSpeedLimitAndHolds) {
   // And it holds there.
   for (int i = 0; i < 100; ++i) ASSERT_TRUE(cell.Cycle().ok());
   EXPECT_LT(MaxAbsDiff(cell.robot_.actual(), target), 1e-6);
-  EXPECT_EQ(cell.control_.status().mode, ControlMode::kIdle);
+  EXPECT_EQ(cell.control_.snapshot().mode, ControlMode::kIdle);
   EXPECT_EQ(cell.robot_.status().late_replies, 0u);
   // A later move does not hide how this one ended.
-  absl::StatusOr<uint64_t> back = cell.control_.MoveJoints(kInitial, fraction);
+  absl::StatusOr<uint64_t> back = MoveJoints(cell.control_, kInitial, fraction);
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(cell.control_.FindMove(*back)->result, MoveResult::kRunning);
   EXPECT_EQ(cell.control_.FindMove(*id)->result, MoveResult::kDone);
   EXPECT_FALSE(cell.control_.FindMove(*back + 1).has_value());
 }
 
-TEST(RsiJointControl, StopBrakesOnTheLineWithinTheAccelerationLimit) {
+TEST(RsiControl, StopBrakesOnTheLineWithinTheAccelerationLimit) {
   Cell cell;
   ASSERT_TRUE(cell.Cycle().ok());
   const Joints target = Offset(kInitial, 0, 20 * kDegToRad);
-  ASSERT_TRUE(cell.control_.MoveJoints(target, 0.5).ok());
+  ASSERT_TRUE(MoveJoints(cell.control_, target, 0.5).ok());
   for (int i = 0; i < 100; ++i) ASSERT_TRUE(cell.Cycle().ok());  // 0.4 s
   const Joints at_stop = cell.robot_.actual();
-  cell.control_.Stop("operator");
-  EXPECT_EQ(cell.control_.status().mode, ControlMode::kStopping);
+  cell.control_.Stop(StopReason::kRequested);
+  EXPECT_EQ(cell.control_.snapshot().mode, ControlMode::kStopping);
   // Full A1 acceleration: 2.5 / s x 123 deg/s.
   const double a_max = 2.5 * 123 * kDegToRad;
   Joints last = cell.robot_.actual();
   std::vector<double> speeds;
   int cycles = 0;
-  while (cell.control_.status().mode == ControlMode::kStopping &&
+  while (cell.control_.snapshot().mode == ControlMode::kStopping &&
          cycles < 1000) {
     ASSERT_TRUE(cell.Cycle().ok());
     ++cycles;
     speeds.push_back((cell.robot_.actual()[0] - last[0]) / 0.004);
     last = cell.robot_.actual();
   }
-  const auto& move = *cell.control_.status().move;
+  const auto& move = cell.control_.snapshot().move;
   EXPECT_EQ(move.result, MoveResult::kFailed);
-  EXPECT_THAT(move.message, HasSubstr("stopped: operator"));
-  EXPECT_EQ(cell.control_.status().mode, ControlMode::kIdle);
+  EXPECT_EQ(move.stop.reason, StopReason::kRequested);
+  EXPECT_EQ(move.phase, MotionPhase::kBraking);
+  EXPECT_EQ(cell.control_.snapshot().mode, ControlMode::kIdle);
   // It stopped short of the target, past where Stop was called, and only A1
   // moved (the line is A1 only).
   for (int i = 0; i < 50; ++i) ASSERT_TRUE(cell.Cycle().ok());
@@ -184,37 +211,37 @@ TEST(RsiJointControl, StopBrakesOnTheLineWithinTheAccelerationLimit) {
   EXPECT_LT(MaxAbsDiff(cell.robot_.actual(), rest), 1e-9);
 }
 
-TEST(RsiJointControl, MissedCyclesDuringAMoveFaultAndFreezeTheSetpoint) {
+TEST(RsiControl, MissedCyclesDuringAMoveFaultAndFreezeTheSetpoint) {
   Cell cell;
   ASSERT_TRUE(cell.Cycle().ok());
   ASSERT_TRUE(
-      cell.control_.MoveJoints(Offset(kInitial, 1, 10 * kDegToRad), 0.3).ok());
+      MoveJoints(cell.control_, Offset(kInitial, 1, 10 * kDegToRad), 0.3).ok());
   for (int i = 0; i < 50; ++i) ASSERT_TRUE(cell.Cycle().ok());
-  const Joints frozen = cell.control_.status().commanded;
+  const Joints frozen = cell.control_.snapshot().commanded;
   for (int i = 0; i < 4; ++i) ASSERT_TRUE(cell.Cycle(/*answer=*/false).ok());
   ASSERT_TRUE(cell.Cycle().ok());
-  EXPECT_EQ(cell.control_.status().mode, ControlMode::kFault);
-  EXPECT_THAT(cell.control_.status().last_fault, HasSubstr("missed 4 cycles"));
-  EXPECT_EQ(cell.control_.status().move->result, MoveResult::kFailed);
-  EXPECT_EQ(cell.control_.status().commanded, frozen);
+  EXPECT_EQ(cell.control_.snapshot().mode, ControlMode::kFault);
+  EXPECT_THAT(LastFault(cell.control_), HasSubstr("missed 4 cycles"));
+  EXPECT_EQ(cell.control_.snapshot().move.result, MoveResult::kFailed);
+  EXPECT_EQ(cell.control_.snapshot().commanded, frozen);
   for (int i = 0; i < 100; ++i) ASSERT_TRUE(cell.Cycle().ok());
   EXPECT_LT(MaxAbsDiff(cell.robot_.actual(), frozen), 1e-9);
   EXPECT_TRUE(cell.robot_.running());
   // The fault needs an explicit new command, which clears it.
-  ASSERT_TRUE(cell.control_.MoveJoints(kInitial, 0.3).ok());
+  ASSERT_TRUE(MoveJoints(cell.control_, kInitial, 0.3).ok());
   cell.RunMove();
-  EXPECT_EQ(cell.control_.status().move->result, MoveResult::kDone);
+  EXPECT_EQ(cell.control_.snapshot().move.result, MoveResult::kDone);
   EXPECT_LT(MaxAbsDiff(cell.robot_.actual(), kInitial), 2.5e-4);
 }
 
-TEST(RsiJointControl, ARestartedRsiSessionReBasesTheCorrection) {
+TEST(RsiControl, ARestartedRsiSessionReBasesTheCorrection) {
   Cell cell;
   ASSERT_TRUE(cell.Cycle().ok());
   const Joints target = Offset(kInitial, 4, 4 * kDegToRad);
-  ASSERT_TRUE(cell.control_.MoveJoints(target, 0.3).ok());
+  ASSERT_TRUE(MoveJoints(cell.control_, target, 0.3).ok());
   cell.RunMove();
-  ASSERT_EQ(cell.control_.status().move->result, MoveResult::kDone);
-  EXPECT_NEAR(cell.control_.status().correction[4], 4 * kDegToRad, 1e-12);
+  ASSERT_EQ(cell.control_.snapshot().move.result, MoveResult::kDone);
+  EXPECT_NEAR(cell.control_.snapshot().correction[4], 4 * kDegToRad, 1e-12);
   // The link drops, the controller stops RSI after 10 late replies, and the
   // operator restarts it 0.2 s later.
   for (int i = 0; i < 20; ++i) ASSERT_TRUE(cell.Cycle(false).ok());
@@ -223,8 +250,8 @@ TEST(RsiJointControl, ARestartedRsiSessionReBasesTheCorrection) {
   cell.robot_.Restart();
   const Joints rest = cell.robot_.actual();
   for (int i = 0; i < 100; ++i) ASSERT_TRUE(cell.Cycle().ok());
-  EXPECT_EQ(cell.control_.status().sessions, 2u);
-  EXPECT_NEAR(cell.control_.status().correction[4], 0, 1e-12);
+  EXPECT_EQ(cell.control_.snapshot().sessions, 2u);
+  EXPECT_NEAR(cell.control_.snapshot().correction[4], 0, 1e-12);
   // No jump: the robot stays where it was.
   EXPECT_LT(MaxAbsDiff(cell.robot_.actual(), rest), 1e-9);
   // A stop on the controller (no late replies at all) and a restart 44 ms
@@ -232,89 +259,89 @@ TEST(RsiJointControl, ARestartedRsiSessionReBasesTheCorrection) {
   cell.robot_.RequestStop("pause");
   for (int i = 0; i < 11; ++i) ASSERT_TRUE(cell.Cycle().ok());
   cell.robot_.Restart();
-  ASSERT_TRUE(cell.control_.MoveJoints(kInitial, 0.3).ok());  // before resume
+  ASSERT_TRUE(MoveJoints(cell.control_, kInitial, 0.3).ok());  // before resume
   for (int i = 0; i < 5; ++i) ASSERT_TRUE(cell.Cycle().ok());
-  EXPECT_EQ(cell.control_.status().sessions, 3u);
-  EXPECT_EQ(cell.control_.status().mode, ControlMode::kFault);
-  EXPECT_THAT(cell.control_.status().last_fault, HasSubstr("RSI restarted"));
+  EXPECT_EQ(cell.control_.snapshot().sessions, 3u);
+  EXPECT_EQ(cell.control_.snapshot().mode, ControlMode::kFault);
+  EXPECT_THAT(LastFault(cell.control_), HasSubstr("rsi_restart"));
   EXPECT_LT(MaxAbsDiff(cell.robot_.actual(), rest), 1e-9);
 }
 
-TEST(RsiJointControl, FollowingErrorFaults) {
+TEST(RsiControl, FollowingErrorFaults) {
   Cell cell;
   ASSERT_TRUE(cell.Cycle().ok());
   ASSERT_TRUE(
-      cell.control_.MoveJoints(Offset(kInitial, 0, 30 * kDegToRad), 1.0).ok());
+      MoveJoints(cell.control_, Offset(kInitial, 0, 30 * kDegToRad), 1.0).ok());
   for (int i = 0; i < 60; ++i) ASSERT_TRUE(cell.Cycle().ok());
   // The robot stops following (brakes engaged, an E-stop the PC cannot see):
   // the controller holds while the setpoint runs on.
   cell.robot_.RequestStop("brakes");
   int n = 0;
-  while (cell.control_.status().mode == ControlMode::kMoving && n < 200) {
+  while (cell.control_.snapshot().mode == ControlMode::kMoving && n < 200) {
     // A stopped KR C4 sends nothing; feed telegrams of the held robot.
     drivers::rsi::RobotState t;
     t.actual_axes = cell.robot_.actual();
-    t.ipoc = cell.control_.status().ipoc + 4;
-    ASSERT_TRUE(cell.control_.OnTelegram(t).ok());
+    t.ipoc = cell.control_.snapshot().ipoc + 4;
+    ASSERT_TRUE(cell.control_.OnTelegram(t, {}).ok());
     ++n;
   }
-  EXPECT_EQ(cell.control_.status().mode, ControlMode::kFault);
-  EXPECT_THAT(cell.control_.status().last_fault,
-              HasSubstr("following error: A1"));
+  EXPECT_EQ(cell.control_.snapshot().mode, ControlMode::kFault);
+  EXPECT_THAT(LastFault(cell.control_), HasSubstr("following error: A1"));
   EXPECT_LT(n, 200);
   // The setpoint froze ahead of the held robot: a new move is refused
   // until they agree again.
-  const absl::StatusOr<uint64_t> again = cell.control_.MoveJoints(kInitial, 0.1);
+  const absl::StatusOr<uint64_t> again =
+      MoveJoints(cell.control_, kInitial, 0.1);
   EXPECT_EQ(again.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(again.status().message(),
               HasSubstr("the robot is not where motion holds it: A1"));
 }
 
-TEST(RsiJointControl, RefusesCommandsAndTelegramsItCannotTrust) {
-  absl::StatusOr<RsiJointControl> control = RsiJointControl::Create({});
-  ASSERT_TRUE(control.ok());
-  absl::StatusOr<uint64_t> early = control->MoveJoints(kInitial, 0.1);
+TEST(RsiControl, RefusesCommandsAndTelegramsItCannotTrust) {
+  absl::StatusOr<std::unique_ptr<RsiControl>> created = RsiControl::Create({});
+  ASSERT_TRUE(created.ok());
+  RsiControl* control = created->get();
+  absl::StatusOr<uint64_t> early = MoveJoints(*control, kInitial, 0.1);
   EXPECT_EQ(early.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(early.status().message(), HasSubstr("no RSI session"));
 
   drivers::rsi::RobotState t;
   t.ipoc = 1000;
-  absl::StatusOr<drivers::rsi::SensorReply> r = control->OnTelegram(t);
+  absl::StatusOr<drivers::rsi::SensorReply> r = control->OnTelegram(t, {});
   EXPECT_THAT(r.status().message(), HasSubstr("carries no AIPos"));
   t.actual_axes = kInitial;
   (*t.actual_axes)[1] = 10 * kDegToRad;  // A2 range is [-140, -5] deg
-  r = control->OnTelegram(t);
+  r = control->OnTelegram(t, {});
   EXPECT_THAT(r.status().message(), HasSubstr("AIPos A2: 10.000 deg"));
   t.actual_axes = kInitial;
   (*t.actual_axes)[3] = std::nan("");
-  EXPECT_FALSE(control->OnTelegram(t).ok());
+  EXPECT_FALSE(control->OnTelegram(t, {}).ok());
   t.actual_axes = kInitial;
-  r = control->OnTelegram(t);
+  r = control->OnTelegram(t, {});
   ASSERT_TRUE(r.ok()) << r.status();
   ASSERT_TRUE(r->axis_correction.has_value());
   EXPECT_EQ(*r->axis_correction, (drivers::rsi::AxisVector{}));
 
-  EXPECT_THAT(control->MoveJoints(Offset(kInitial, 2, 3.0), 0.1)
-                  .status()
-                  .message(),
-              HasSubstr("target A3"));
-  EXPECT_THAT(control->MoveJoints(kInitial, 0).status().message(),
+  EXPECT_THAT(
+      MoveJoints(*control, Offset(kInitial, 2, 3.0), 0.1).status().message(),
+      HasSubstr("target A3"));
+  EXPECT_THAT(MoveJoints(*control, kInitial, 0).status().message(),
               HasSubstr("speed_fraction: 0 is outside (0, 1]"));
-  EXPECT_THAT(control->MoveJoints(kInitial, 1.5).status().message(),
+  EXPECT_THAT(MoveJoints(*control, kInitial, 1.5).status().message(),
               HasSubstr("speed_fraction"));
-  ASSERT_TRUE(control->MoveJoints(Offset(kInitial, 0, 0.1), 0.1).ok());
-  EXPECT_THAT(control->MoveJoints(kInitial, 0.1).status().message(),
+  ASSERT_TRUE(MoveJoints(*control, Offset(kInitial, 0, 0.1), 0.1).ok());
+  EXPECT_THAT(MoveJoints(*control, kInitial, 0.1).status().message(),
               HasSubstr("still moving"));
   // A bad telegram during a move fails it.
   drivers::rsi::RobotState bad;
   bad.ipoc = 1004;
-  EXPECT_FALSE(control->OnTelegram(bad).ok());
-  EXPECT_EQ(control->status().mode, ControlMode::kFault);
-  EXPECT_EQ(control->status().move->result, MoveResult::kFailed);
+  EXPECT_FALSE(control->OnTelegram(bad, {}).ok());
+  EXPECT_EQ(control->snapshot().mode, ControlMode::kFault);
+  EXPECT_EQ(control->snapshot().move.result, MoveResult::kFailed);
 
-  RsiJointControlOptions options;
+  RsiControlOptions options;
   options.cycle_s = 0;
-  EXPECT_THAT(RsiJointControl::Create(options).status().message(),
+  EXPECT_THAT(RsiControl::Create(options).status().message(),
               HasSubstr("cycle_s"));
 }
 
