@@ -30,6 +30,11 @@ const PoseSample* PoseWindow::Latest() const {
   return samples_.empty() ? nullptr : &samples_.back();
 }
 
+void PoseWindow::ForEach(
+    absl::FunctionRef<void(const PoseSample&)> f) const {
+  for (const PoseSample& s : samples_) f(s);
+}
+
 absl::StatusOr<AveragedPose> PoseWindow::Average(
     const std::string& body, double now_s,
     const AverageCriteria& criteria) const {

@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "absl/functional/function_ref.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 
@@ -62,6 +63,8 @@ class PoseWindow {
 
   // Newest sample, or nullptr.
   const PoseSample* Latest() const;
+  // Calls `f` on each kept sample, oldest first.
+  void ForEach(absl::FunctionRef<void(const PoseSample&)> f) const;
 
   // Average of the valid samples received in (now - window, now].
   // FailedPrecondition, naming `body`, if there are fewer than min_samples

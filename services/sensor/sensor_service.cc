@@ -145,8 +145,15 @@ grpc::Status SensorServiceImpl::StreamWrench(
     grpc::ServerWriter<v1::WrenchSample>* writer) {
   const uint32_t every = std::max<uint32_t>(1, request->decimation());
   uint64_t seen = 0;
-  uint64_t last_sent = 0;
+  uint64_t last_sent = 0;  // ForEachAfter index: 0 = from the oldest kept
   uint64_t count = 0;
+  if (!request->include_history()) {
+    // Live: from the next sample on (the kept ones are up to 2 s old).
+    absl::MutexLock lock(&mu_);
+    if (const force::TimedWrench* latest = samples_.Latest()) {
+      last_sent = latest->index;
+    }
+  }
   while (WaitForSample(context, &seen)) {
     std::vector<v1::WrenchSample> out;
     {

@@ -14,6 +14,7 @@
 #include "libs/drivers/netft/rdt_codec.h"
 #include "libs/drivers/udp/udp_socket.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/service_kit/clock.h"
 
 namespace visforce::sensor {
 namespace {
@@ -119,19 +120,35 @@ TEST_F(SensorServiceTest, GetWrenchAveragesTareRemovesBiasStreamDelivers) {
     EXPECT_NEAR(response.bias().force().z(), -294.0, 0.1);
   }
   {
+    // Starts live: the service holds samples of the last 2 s (GetWrench
+    // and Tare above took 0.4 s of them), none of which may come first.
     grpc::ClientContext context;
     v1::StreamWrenchRequest request;
+    const double called_s = service_kit::MonotonicSeconds();
     auto reader = stub_->StreamWrench(&context, request);
     v1::WrenchSample sample;
     uint64_t last = 0;
     for (int i = 0; i < 50; ++i) {
       ASSERT_TRUE(reader->Read(&sample));
+      if (i == 0) EXPECT_GE(sample.time().receive_monotonic_s(), called_s);
       EXPECT_GT(sample.time().source_sequence(), last);
       last = sample.time().source_sequence();
       // Tared: only noise is left (5 sigma).
       EXPECT_LT(std::abs(sample.f_sensor().force().z()), 0.5);
       EXPECT_EQ(sample.f_sensor().frame(), "sensor");
     }
+    context.TryCancel();
+  }
+  {
+    // With history: the kept samples first, oldest more than 0.3 s old.
+    grpc::ClientContext context;
+    v1::StreamWrenchRequest request;
+    request.set_include_history(true);
+    const double called_s = service_kit::MonotonicSeconds();
+    auto reader = stub_->StreamWrench(&context, request);
+    v1::WrenchSample sample;
+    ASSERT_TRUE(reader->Read(&sample));
+    EXPECT_LT(sample.time().receive_monotonic_s(), called_s - 0.3);
     context.TryCancel();
   }
   grpc::ClientContext context;

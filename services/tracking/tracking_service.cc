@@ -428,6 +428,17 @@ v1::PoseSample TrackingServiceImpl::ToSample(const Body& body,
   return out;
 }
 
+namespace {
+
+// A body StreamPoses was asked for (no names = every body).
+bool Requested(const v1::StreamPosesRequest& request, const std::string& name) {
+  return request.bodies_size() == 0 ||
+         std::find(request.bodies().begin(), request.bodies().end(), name) !=
+             request.bodies().end();
+}
+
+}  // namespace
+
 grpc::Status TrackingServiceImpl::StreamPoses(
     grpc::ServerContext* context, const v1::StreamPosesRequest* request,
     grpc::ServerWriter<v1::PoseSample>* writer) {
@@ -441,6 +452,23 @@ grpc::Status TrackingServiceImpl::StreamPoses(
     }
   }
   const uint32_t every = std::max<uint32_t>(1, request->decimation());
+  if (request->include_history()) {
+    std::vector<v1::PoseSample> history;
+    {
+      absl::MutexLock lock(&mu_);
+      for (const auto& [name, body] : bodies_) {
+        if (!Requested(*request, name)) continue;
+        body.window.ForEach([&](const PoseSample& s) {
+          history.push_back(ToSample(body, s));
+        });
+      }
+    }
+    for (const auto& sample : history) {
+      if (!writer->Write(sample)) return grpc::Status::OK;
+    }
+  }
+  // Live: WaitForFrame(seen = 0) waits for the next frame, so the frame
+  // current at the call is not sent.
   uint64_t seen = 0, count = 0;
   while (WaitForFrame(context, &seen)) {
     if (count++ % every != 0) continue;
@@ -448,11 +476,7 @@ grpc::Status TrackingServiceImpl::StreamPoses(
     {
       absl::MutexLock lock(&mu_);
       for (const auto& [name, body] : bodies_) {
-        if (request->bodies_size() > 0 &&
-            std::find(request->bodies().begin(), request->bodies().end(),
-                      name) == request->bodies().end()) {
-          continue;
-        }
+        if (!Requested(*request, name)) continue;
         const PoseSample* last = body.window.Latest();
         if (last == nullptr ||
             last->frame_number != link_.last_frame_number()) {

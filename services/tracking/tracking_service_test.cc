@@ -14,6 +14,7 @@
 #include "libs/drivers/natnet/natnet_codec.h"
 #include "libs/drivers/udp/udp_socket.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/service_kit/clock.h"
 
 namespace visforce::tracking {
 namespace {
@@ -207,11 +208,14 @@ TEST_F(TrackingServiceTest, StreamPosesDeliversFramesAndHiddenBodyIsRefused) {
     grpc::ClientContext context;
     v1::StreamPosesRequest request;
     request.add_bodies("ee_body");
+    const double called_s = service_kit::MonotonicSeconds();
     auto reader = stub_->StreamPoses(&context, request);
     v1::PoseSample sample;
     int64_t last = -1;
     for (int i = 0; i < 10; ++i) {
       ASSERT_TRUE(reader->Read(&sample));
+      // Live from the first: no frame from before the call.
+      if (i == 0) EXPECT_GE(sample.time().receive_monotonic_s(), called_s);
       EXPECT_EQ(sample.body(), "ee_body");
       EXPECT_TRUE(sample.tracking_valid());
       EXPECT_GT(static_cast<int64_t>(sample.time().source_sequence()), last);
@@ -220,6 +224,19 @@ TEST_F(TrackingServiceTest, StreamPosesDeliversFramesAndHiddenBodyIsRefused) {
       ASSERT_TRUE(p.ok());
       EXPECT_LT((*p - kTruePosition).norm(), 2e-3);
     }
+    context.TryCancel();
+  }
+  {
+    // With history: the kept frames first (WaitConnected saw some).
+    grpc::ClientContext context;
+    v1::StreamPosesRequest request;
+    request.add_bodies("ee_body");
+    request.set_include_history(true);
+    const double called_s = service_kit::MonotonicSeconds();
+    auto reader = stub_->StreamPoses(&context, request);
+    v1::PoseSample sample;
+    ASSERT_TRUE(reader->Read(&sample));
+    EXPECT_LT(sample.time().receive_monotonic_s(), called_s);
     context.TryCancel();
   }
   motive.visible = false;
