@@ -1,6 +1,6 @@
 visforce_library(visforce_motion_service
-  SOURCES motion_service.cc
-  HEADERS motion_service.h
+  SOURCES device_streams.cc motion_service.cc
+  HEADERS device_streams.h motion_service.h
   DEPS visforce_service_options_proto visforce_api_proto visforce_service_kit
        visforce_motion visforce_drivers_rsi visforce_drivers_rsi_kuka_frame
        visforce_geometry_proto visforce_sample_time)

@@ -6,16 +6,16 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "spdlog/spdlog.h"
 #include "libs/drivers/rsi/kuka_frame.h"
 #include "libs/geometry/kuka.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/geometry/transform.h"
 #include "libs/service_kit/clock.h"
-#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/status.h"
 #include "libs/service_kit/wait_for_update.h"
+#include "spdlog/spdlog.h"
 
 namespace visforce::motion {
 
@@ -34,6 +34,7 @@ MotionOptions DefaultOptions() {
   options.set_tracking_address("127.0.0.1:50051");
   options.set_sensor_address("127.0.0.1:50052");
   options.set_calibration_address("127.0.0.1:50053");
+  options.set_guidance_body("ee_body");
   return options;
 }
 
@@ -61,26 +62,54 @@ absl::StatusOr<ParsedOptions> ValidateOptions(const MotionOptions& options) {
         "configuration)");
   }
   if (rsi.reply_budget_s() < 0 || rsi.reply_budget_s() >= rsi.cycle_s()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "rsi.reply_budget_s: ", rsi.reply_budget_s(),
-        " s; must be in [0, rsi.cycle_s) (0 = half the cycle)"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("rsi.reply_budget_s: ", rsi.reply_budget_s(),
+                     " s; must be in [0, rsi.cycle_s) (0 = half the cycle)"));
   }
   if (rsi.realtime_priority() > 99) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "rsi.realtime_priority: ", rsi.realtime_priority(),
-        "; SCHED_FIFO priorities are 1-99 (0 = normal priority)"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("rsi.realtime_priority: ", rsi.realtime_priority(),
+                     "; SCHED_FIFO priorities are 1-99 (0 = normal priority)"));
   }
   if (!(rsi.link_timeout_s() >= 2 * rsi.cycle_s() &&
         rsi.link_timeout_s() <= 1.0)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "rsi.link_timeout_s: ", rsi.link_timeout_s(),
-        " s; must be between two cycles and 1 s"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("rsi.link_timeout_s: ", rsi.link_timeout_s(),
+                     " s; must be between two cycles and 1 s"));
   }
   for (const auto& [value, field] :
        {std::pair{options.tracking_address(), "tracking_address"},
         std::pair{options.sensor_address(), "sensor_address"},
         std::pair{options.calibration_address(), "calibration_address"}}) {
     if (auto s = service_kit::CheckAddress(value, field); !s.ok()) return s;
+  }
+  if (options.guidance_body().empty()) {
+    return absl::InvalidArgumentError(
+        "guidance_body: empty; the tracked rigid body on the tool that "
+        "Approach closes its loop on (tracking's body name, e.g. ee_body)");
+  }
+  // Unset = identity; set = a rigid transform with the frame names.
+  const auto mount = [](bool has, const v1::Pose& pose, absl::string_view field,
+                        absl::string_view child,
+                        Eigen::Isometry3d* out) -> absl::Status {
+    if (!has) return absl::OkStatus();
+    absl::StatusOr<Eigen::Isometry3d> X =
+        geometry::FromProto(pose, field, "flange", child);
+    if (!X.ok()) return X.status();
+    *out = *X;
+    return absl::OkStatus();
+  };
+  if (absl::Status s =
+          mount(options.has_x_flange_tool(), options.x_flange_tool(),
+                "X_flange_tool", "tool", &parsed.X_flange_tool);
+      !s.ok()) {
+    return s;
+  }
+  if (absl::Status s =
+          mount(options.has_x_flange_sensor(), options.x_flange_sensor(),
+                "X_flange_sensor", "sensor", &parsed.X_flange_sensor);
+      !s.ok()) {
+    return s;
   }
   return parsed;
 }
@@ -112,12 +141,18 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   control_options.cycle_s = options.rsi().cycle_s();
   control_options.controller_max_late_packets =
       static_cast<int>(options.rsi().controller_max_late_packets());
+  control_options.cell.X_flange_tool = parsed.X_flange_tool;
+  control_options.cell.X_flange_sensor = parsed.X_flange_sensor;
   absl::StatusOr<std::unique_ptr<RsiControl>> control =
       RsiControl::Create(control_options);
   if (!control.ok()) return control.status();
   std::unique_ptr<MotionServiceImpl> service(
       new MotionServiceImpl(options, *std::move(control), metrics));
-
+  DeviceStreamsOptions streams;
+  streams.sensor_address = options.sensor_address();
+  streams.tracking_address = options.tracking_address();
+  streams.guidance_body = options.guidance_body();
+  service->streams_ = std::make_unique<DeviceStreams>(streams, metrics);
   const service_kit::HostPort& listen = parsed.rsi_listen;
   drivers::rsi::RsiServerOptions rsi;
   rsi.bind_host = listen.host;
@@ -130,15 +165,17 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   rsi.realtime_priority = static_cast<int>(options.rsi().realtime_priority());
   MotionServiceImpl* self = service.get();
   rsi.on_reply = [self](absl::Duration turnaround) {
-    self->turnaround_seconds_.Observe(absl::ToDoubleSeconds(turnaround));
+    self->OnReply(turnaround);
   };
   auto server = drivers::rsi::RsiServer::Start(
       rsi, [self](const drivers::rsi::RobotState& t) {
         return self->OnTelegram(t);
       });
   if (!server.ok()) {
-    return absl::UnavailableError(absl::StrCat(
-        "rsi.listen ", options.rsi().listen(), ": ", server.status().message()));
+    service->Shutdown();
+    return absl::UnavailableError(absl::StrCat("rsi.listen ",
+                                               options.rsi().listen(), ": ",
+                                               server.status().message()));
   }
   service->server_ = *std::move(server);
   service->rsi_listen_address_ =
@@ -146,7 +183,7 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   if (!service->server_->realtime_error().empty()) {
     spdlog::warn("RSI: {}", service->server_->realtime_error());
   }
-  service->watchdog_ = std::thread([self] { self->Watchdog(); });
+  service->publisher_ = std::thread([self] { self->Publisher(); });
   return service;
 }
 
@@ -161,9 +198,14 @@ MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
       control_(std::move(control)),
       moves_total_(metrics.AddCounter(
           "moves_total", "Moves ended, by result (done, failed).")),
+      stops_total_(metrics.AddCounter(
+          "stops_total",
+          "Motions stopped, by reason (the safety monitors' and the laws' "
+          "stop reasons; requested = Stop).")),
       telegrams_total_(
-          metrics.AddCounter("rsi_telegrams_total",
-                             "RSI telegrams received from the controller.")
+          metrics
+              .AddCounter("rsi_telegrams_total",
+                          "RSI telegrams received from the controller.")
               .With({})),
       late_replies_total_(
           metrics
@@ -196,12 +238,11 @@ MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
               .With({})),
       moves_done_total_(moves_total_.With({{"result", "done"}})),
       moves_failed_total_(moves_total_.With({{"result", "failed"}})),
-      connected_gauge_(
-          metrics
-              .AddGauge("rsi_connected",
-                        "1 while RSI telegrams arrive (within "
-                        "rsi.link_timeout_s), else 0.")
-              .With({})),
+      connected_gauge_(metrics
+                           .AddGauge("rsi_connected",
+                                     "1 while RSI telegrams arrive (within "
+                                     "rsi.link_timeout_s), else 0.")
+                           .With({})),
       controller_late_gauge_(
           metrics
               .AddGauge("rsi_controller_late_telegrams",
@@ -214,16 +255,33 @@ MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
                             "Receive-to-send time of RSI replies.",
                             {25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2e-3,
                              4e-3, 8e-3})
-              .With({})) {}
+              .With({})),
+      wrench_age_seconds_(
+          metrics
+              .AddHistogram("wrench_age_seconds",
+                            "Age of the latest F/T sample at each RSI "
+                            "telegram (arrival here to the telegram).",
+                            {250e-6, 500e-6, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3,
+                             50e-3, 0.1, 1.0})
+              .With({})),
+      pose_age_seconds_(
+          metrics
+              .AddHistogram("pose_age_seconds",
+                            "Age of the latest guidance-body frame at each "
+                            "RSI telegram (arrival here to the telegram).",
+                            {250e-6, 500e-6, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3,
+                             50e-3, 0.1, 1.0})
+              .With({})) {
+  rt_.control = control_->snapshot();
+  published_rt_.Write(rt_);
+  published_ = rt_;
+  // Pre-create every label so a scrape shows zeros, not absence.
+  for (int r = 1; r < kStopReasonCount; ++r) {
+    stops_total_.With({{"reason", StopReasonName(static_cast<StopReason>(r))}});
+  }
+}
 
 MotionServiceImpl::~MotionServiceImpl() { Shutdown(); }
-
-void MotionServiceImpl::StopLocked(std::string note) {
-  const ControlMode m = control_->snapshot().mode;
-  if (m != ControlMode::kMoving) return;
-  stop_note_ = std::move(note);
-  control_->Stop(StopReason::kRequested);
-}
 
 std::string MotionServiceImpl::MoveMessageLocked(
     const MoveSnapshot& move) const {
@@ -234,71 +292,210 @@ std::string MotionServiceImpl::MoveMessageLocked(
   return FormatStop(move.stop);
 }
 
-void MotionServiceImpl::Shutdown() {
-  if (stop_.exchange(true)) return;
+void MotionServiceImpl::RequestStop(std::string note) {
   {
     absl::MutexLock lock(&mu_);
-    StopLocked("visforce-motion is shutting down");
-    ++generation_;
+    const ControlMode m = published_.control.mode;
+    if (m != ControlMode::kMoving) return;
+    stop_note_ = std::move(note);
   }
+  stop_request_.store(1 + static_cast<int>(StopReason::kRequested));
+}
+
+void MotionServiceImpl::Shutdown() {
+  if (stop_.exchange(true)) return;
+  RequestStop("visforce-motion is shutting down");
   // Keep answering the controller while a move brakes (under 1 s at full
   // speed), so the robot comes to rest instead of holding a moving setpoint.
-  const double until = service_kit::MonotonicSeconds() + 2.0;
-  while (service_kit::MonotonicSeconds() < until) {
-    {
-      absl::MutexLock lock(&mu_);
-      if (control_->snapshot().mode != ControlMode::kStopping ||
-          !ConnectedLocked(service_kit::MonotonicSeconds())) {
-        break;
-      }
+  if (server_ != nullptr) {
+    const double until = service_kit::MonotonicSeconds() + 2.0;
+    absl::MutexLock lock(&mu_);
+    auto braked = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+      const ControlMode m = published_.control.mode;
+      return (m != ControlMode::kStopping && m != ControlMode::kMoving) ||
+             !ConnectedLocked(service_kit::MonotonicSeconds());
+    };
+    while (!braked() && service_kit::MonotonicSeconds() < until) {
+      mu_.AwaitWithTimeout(absl::Condition(&braked), absl::Milliseconds(10));
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  if (watchdog_.joinable()) watchdog_.join();
   if (server_ != nullptr) server_->Stop();
+  {
+    absl::MutexLock lock(&mu_);
+    ++generation_;  // wake the waiters
+  }
+  wakeup_.Notify();
+  if (publisher_.joinable()) publisher_.join();
+  if (streams_ != nullptr) streams_->Shutdown();
+  Drain();  // free what the RSI thread retired last
 }
+
+// ---------------------------------------------------------------------------
+// RSI thread: no lock, no allocation, no logging in a steady cycle.
 
 absl::StatusOr<drivers::rsi::SensorReply> MotionServiceImpl::OnTelegram(
     const drivers::rsi::RobotState& telegram) {
   const double now = service_kit::MonotonicSeconds();
-  absl::MutexLock lock(&mu_);
+  int expected = kFree;
+  if (!owner_.compare_exchange_strong(expected, kRsi,
+                                      std::memory_order_acquire)) {
+    // The watchdog is failing the motion after a silence (microseconds):
+    // hold still, the same AK as before.
+    drivers::rsi::SensorReply hold = last_reply_;
+    return hold;
+  }
+  if (std::unique_ptr<RtCommand> command = commands_.Take()) {
+    std::unique_ptr<MotionLaw> retired;
+    rt_.command_move_id = control_->Start(std::move(command->law), &retired);
+    rt_.command_seq = command->seq;
+    command->law = std::move(retired);
+    retired_.Push(std::move(command));  // full: freed here (not expected)
+  }
+  if (const int stop = stop_request_.exchange(0); stop != 0) {
+    control_->Stop(static_cast<StopReason>(stop - 1));
+  }
+  CycleInputs inputs;
+  cycle_stat_ = CycleStat{};
+  if (streams_ != nullptr) {
+    const WrenchSlot w = streams_->wrench().Read();
+    if (w.has) {
+      WrenchInput in;
+      in.F_sensor.force = ToVector3d(w.force_n);
+      in.F_sensor.torque = ToVector3d(w.torque_nm);
+      in.age_s = now - w.arrival_s;
+      in.sequence = w.sequence;
+      inputs.wrench = in;
+      cycle_stat_.wrench_age_s = in.age_s;
+    }
+    const PoseSlot p = streams_->pose().Read();
+    if (p.has) {
+      PoseInput in;
+      in.X_world_body = ToIsometry(p.X_world_body);
+      in.valid = p.valid;
+      in.age_s = now - p.arrival_s;
+      in.frame = p.frame;
+      inputs.guidance = in;
+      cycle_stat_.pose_age_s = in.age_s;
+    }
+  }
   absl::StatusOr<drivers::rsi::SensorReply> reply =
-      control_->OnTelegram(telegram, {});
-  ++generation_;
-  last_receive_s_ = now;
-  if (!reply.ok()) {
-    last_telegram_error_ = std::string(reply.status().message());
-  }
+      control_->OnTelegram(telegram, inputs);
+  if (reply.ok()) last_reply_ = *reply;
+  rt_.receive_s = now;
+  ++rt_.generation;
   if (telegram.actual_pose.has_value()) {
-    previous_pose_ = pose_;
-    previous_pose_ipoc_ = pose_ipoc_;
-    pose_ = telegram.actual_pose;
-    pose_ipoc_ = telegram.ipoc;
+    rt_.previous_pose = rt_.pose;
+    rt_.previous_pose_ipoc = rt_.pose_ipoc;
+    rt_.has_previous_pose = rt_.has_pose;
+    rt_.pose = *telegram.actual_pose;
+    rt_.pose_ipoc = telegram.ipoc;
+    rt_.has_pose = true;
   }
+  PublishRt();
+  owner_.store(kFree, std::memory_order_release);
   return reply;
 }
 
-bool MotionServiceImpl::ConnectedLocked(double now_s) const {
-  return now_s - last_receive_s_ <= link_timeout_s_;
+void MotionServiceImpl::OnReply(absl::Duration turnaround) {
+  cycle_stat_.turnaround_s = absl::ToDoubleSeconds(turnaround);
+  cycle_stats_.Push(cycle_stat_);  // full: dropped (the publisher is late)
+  wakeup_.Notify();
 }
 
-void MotionServiceImpl::Watchdog() {
+void MotionServiceImpl::PublishRt() {
+  rt_.control = control_->snapshot();
+  published_rt_.Write(rt_);
+}
+
+// ---------------------------------------------------------------------------
+// Publisher thread.
+
+void MotionServiceImpl::Publisher() {
+  uint64_t version = 0;
   while (!stop_.load()) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    const drivers::rsi::RsiServerCounters c = server_->counters();
-    ExportCounters(c);
-    absl::MutexLock lock(&mu_);
+    wakeup_.WaitFor(absl::Milliseconds(10));
+    uint64_t v = 0;
+    const RtPublished p = published_rt_.Read(&v);
+    if (v != version) {
+      version = v;
+      absl::MutexLock lock(&mu_);
+      published_ = p;
+      generation_ = p.generation;
+      const MoveSnapshot& m = p.control.move;
+      if (p.control.has_move && m.result != MoveResult::kRunning &&
+          (ended_.empty() || ended_.back().id != m.id)) {
+        ended_.push_back(m);
+        if (ended_.size() > RsiControl::kHistory) ended_.pop_front();
+      }
+      for (int r = 1; r < kStopReasonCount; ++r) {
+        const uint64_t n = p.control.stop_counts[r];
+        if (n > exported_stops_[r]) {
+          stops_total_
+              .With({{"reason", StopReasonName(static_cast<StopReason>(r))}})
+              .Increment(static_cast<double>(n - exported_stops_[r]));
+          exported_stops_[r] = n;
+        }
+      }
+    }
+    Drain();
+    ExportCounters(server_->counters());
     const double now = service_kit::MonotonicSeconds();
-    const bool connected = ConnectedLocked(now);
+    const double silent_s = now - p.receive_s;
+    const bool connected = silent_s <= link_timeout_s_;
     connected_gauge_.Set(connected ? 1 : 0);
-    if (!connected) {
-      const ControlMode m = control_->snapshot().mode;
-      if (m == ControlMode::kMoving || m == ControlMode::kStopping) {
-        control_->LinkLost(now - last_receive_s_);
-        ++generation_;  // wake the waiters
+    const ControlMode mode = p.control.mode;
+    if (!connected &&
+        (mode == ControlMode::kMoving || mode == ControlMode::kStopping)) {
+      int expected = kFree;
+      if (owner_.compare_exchange_strong(expected, kWatchdog,
+                                         std::memory_order_acquire)) {
+        control_->LinkLost(silent_s);
+        PublishRt();
+        owner_.store(kFree, std::memory_order_release);
+        wakeup_.Notify();  // publish it now
       }
     }
   }
+}
+
+void MotionServiceImpl::Drain() {
+  while (std::optional<std::unique_ptr<RtCommand>> c = retired_.Pop()) {
+  }  // freed here, off the RSI thread
+  while (std::optional<CycleStat> s = cycle_stats_.Pop()) {
+    if (s->wrench_age_s >= 0) wrench_age_seconds_.Observe(s->wrench_age_s);
+    if (s->pose_age_s >= 0) pose_age_seconds_.Observe(s->pose_age_s);
+    if (s->turnaround_s >= 0) turnaround_seconds_.Observe(s->turnaround_s);
+  }
+  std::optional<MotionRecord> r = control_->records().Pop();
+  if (!r.has_value()) return;
+  absl::MutexLock lock(&mu_);
+  constexpr size_t kMaxRecords = 1 << 16;  // 4.4 min at 4 ms
+  for (; r.has_value(); r = control_->records().Pop()) {
+    records_.push_back(*r);
+    if (records_.size() > kMaxRecords) {
+      records_.pop_front();
+      ++records_base_;
+    }
+  }
+}
+
+bool MotionServiceImpl::ConnectedLocked(double now_s) const {
+  return now_s - published_.receive_s <= link_timeout_s_;
+}
+
+absl::Status MotionServiceImpl::NotConnectedLocked(double now_s) const {
+  return absl::FailedPreconditionError(
+      published_.control.telegrams == 0
+          ? absl::StrCat("RSI is not connected: no telegram from the "
+                         "controller yet on rsi.listen ",
+                         options_.rsi().listen(),
+                         "; start the RSI program on the controller (or "
+                         "the cell twin) with that address as target")
+          : absl::StrFormat("RSI is not connected: the last telegram "
+                            "(IPOC %d) came %.1f s ago; restart the RSI "
+                            "program on the controller",
+                            published_.control.ipoc,
+                            now_s - published_.receive_s));
 }
 
 void MotionServiceImpl::ExportCounters(
@@ -321,25 +518,29 @@ v1::RobotState MotionServiceImpl::StateLocked(
     const drivers::rsi::RsiServerCounters& c) const {
   const double now = service_kit::MonotonicSeconds();
   const bool connected = ConnectedLocked(now);
-  const ControlSnapshot& s = control_->snapshot();
+  const ControlSnapshot& s = published_.control;
   v1::RobotState out;
   out.set_mode(ToProto(s.mode, connected));
   if (s.has_telegram) {
     *out.mutable_joints() = geometry::ToProto(s.measured);
     *out.mutable_setpoint_joints() = geometry::ToProto(s.setpoint);
     *out.mutable_commanded_joints() = geometry::ToProto(s.commanded);
-    *out.mutable_time() = service_kit::ToSampleTime(last_receive_s_, s.ipoc);
+    *out.mutable_time() =
+        service_kit::ToSampleTime(published_.receive_s, s.ipoc);
   }
-  if (pose_.has_value()) {
-    const geometry::KukaFrame k = drivers::rsi::ToKukaFrame(*pose_);
+  if (published_.has_pose) {
+    const geometry::KukaFrame k = drivers::rsi::ToKukaFrame(published_.pose);
     const Eigen::Isometry3d X_base_tool = geometry::TransformFromKuka(k);
     *out.mutable_x_base_tool() = geometry::ToProto(X_base_tool, "base", "tool");
     *out.mutable_kuka() = geometry::ToProto(k);
-    if (previous_pose_.has_value() && pose_ipoc_ > previous_pose_ipoc_) {
+    if (published_.has_previous_pose &&
+        published_.pose_ipoc > published_.previous_pose_ipoc) {
       // Body twist over the last IPOC step (IPOC counts milliseconds).
-      const double dt = static_cast<double>(pose_ipoc_ - previous_pose_ipoc_) * 1e-3;
+      const double dt = static_cast<double>(published_.pose_ipoc -
+                                            published_.previous_pose_ipoc) *
+                        1e-3;
       const Eigen::Isometry3d X_prev = geometry::TransformFromKuka(
-          drivers::rsi::ToKukaFrame(*previous_pose_));
+          drivers::rsi::ToKukaFrame(published_.previous_pose));
       const Eigen::Matrix<double, 6, 1> xi =
           geometry::LogSE3(X_prev.inverse() * X_base_tool) / dt;
       geometry::Twist V;
@@ -366,9 +567,30 @@ v1::RobotState MotionServiceImpl::StateLocked(
   rsi.set_sessions(s.sessions);
   rsi.set_max_turnaround_s(absl::ToDoubleSeconds(c.max_turnaround));
   rsi.set_realtime(server_ != nullptr && server_->realtime());
-  rsi.set_last_telegram_age_s(s.telegrams > 0 ? now - last_receive_s_ : -1);
-  rsi.set_last_error(c.last_error.empty() ? last_telegram_error_
-                                          : c.last_error);
+  rsi.set_last_telegram_age_s(s.telegrams > 0 ? now - published_.receive_s
+                                              : -1);
+  rsi.set_last_error(c.last_error);
+  *out.mutable_x_flange_tool() =
+      geometry::ToProto(control_->cell().X_flange_tool, "flange", "tool");
+  *out.mutable_x_flange_sensor() =
+      geometry::ToProto(control_->cell().X_flange_sensor, "flange", "sensor");
+  v1::ToolCheck& tool = *out.mutable_tool_check();
+  tool.set_checked(s.tool.checked);
+  tool.set_ok(s.tool.ok);
+  tool.set_position_error_m(s.tool.position_error_m);
+  tool.set_angle_error_rad(s.tool.angle_error_rad);
+  if (s.tool.checked) {
+    *tool.mutable_x_base_tool_fk() =
+        geometry::ToProto(ToIsometry(s.tool.X_base_tool_fk), "base", "tool");
+  }
+  if (streams_ != nullptr) {
+    out.set_wrench_stream_connected(streams_->wrench_connected());
+    out.set_pose_stream_connected(streams_->pose_connected());
+    const WrenchSlot w = streams_->wrench().Read();
+    const PoseSlot p = streams_->pose().Read();
+    out.set_wrench_age_s(w.has ? now - w.arrival_s : -1);
+    out.set_pose_age_s(p.has ? now - p.arrival_s : -1);
+  }
   if (s.last_fault.reason != StopReason::kNone) {
     out.set_last_fault(FormatStop(s.last_fault));
   }
@@ -425,6 +647,125 @@ grpc::Status MotionServiceImpl::MoveJoints(grpc::ServerContext* context,
   return service_kit::ToGrpcStatus(DoMoveJoints(*request, context, response));
 }
 
+grpc::Status MotionServiceImpl::MoveLinear(grpc::ServerContext* context,
+                                           const v1::MoveLinearRequest* request,
+                                           v1::MoveResult* response) {
+  return service_kit::ToGrpcStatus(DoMoveLinear(*request, context, response));
+}
+
+grpc::Status MotionServiceImpl::ExecuteTrajectory(
+    grpc::ServerContext* context, const v1::ExecuteTrajectoryRequest* request,
+    v1::MoveResult* response) {
+  return service_kit::ToGrpcStatus(
+      DoExecuteTrajectory(*request, context, response));
+}
+
+absl::StatusOr<uint64_t> MotionServiceImpl::StartLaw(
+    absl::FunctionRef<
+        absl::StatusOr<std::unique_ptr<MotionLaw>>(const ControlSnapshot&)>
+        prepare) {
+  absl::MutexLock command_lock(&command_mu_);
+  auto command = std::make_unique<RtCommand>();
+  {
+    absl::MutexLock lock(&mu_);
+    if (stop_) {
+      return absl::UnavailableError("visforce-motion is shutting down");
+    }
+    const double now = service_kit::MonotonicSeconds();
+    if (!ConnectedLocked(now)) return NotConnectedLocked(now);
+    // Prepared from the state every handler sees (the publisher's copy).
+    const ControlSnapshot snapshot = published_.control;
+    absl::StatusOr<std::unique_ptr<MotionLaw>> law = prepare(snapshot);
+    if (!law.ok()) return law.status();
+    command->law = *std::move(law);
+  }
+  command->seq = next_command_seq_++;
+  const uint64_t seq = command->seq;
+  if (!commands_.Post(command)) {
+    // Only handlers post, one at a time, and each takes its command back
+    // or sees it taken: the slot cannot be full.
+    return absl::InternalError("the RSI command slot is full");
+  }
+  absl::MutexLock lock(&mu_);
+  auto taken = [this, seq]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    return published_.command_seq >= seq || stop_.load();
+  };
+  // Normally taken within a cycle; give the link its timeout.
+  const absl::Duration wait = absl::Seconds(link_timeout_s_ + 4 * cycle_s_);
+  if (!mu_.AwaitWithTimeout(absl::Condition(&taken), wait) ||
+      published_.command_seq < seq) {
+    if (std::unique_ptr<RtCommand> back = commands_.Take()) {
+      const double now = service_kit::MonotonicSeconds();
+      if (!ConnectedLocked(now)) return NotConnectedLocked(now);
+      return absl::UnavailableError(
+          "the RSI thread did not take the command in time");
+    }
+    // Taken meanwhile: its answer is being published.
+    mu_.Await(absl::Condition(&taken));
+  }
+  if (published_.command_seq != seq || published_.command_move_id == 0) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "the move was refused at start: ",
+        StartRefusalName(published_.control.last_command.refusal)));
+  }
+  return published_.command_move_id;
+}
+
+std::optional<MoveSnapshot> MotionServiceImpl::FindMoveLocked(
+    uint64_t id) const {
+  if (published_.control.has_move && published_.control.move.id == id) {
+    return published_.control.move;
+  }
+  for (const MoveSnapshot& m : ended_) {
+    if (m.id == id) return m;
+  }
+  return std::nullopt;
+}
+
+absl::Status MotionServiceImpl::WaitForMove(absl::string_view what,
+                                            absl::string_view detail,
+                                            uint64_t id,
+                                            grpc::ServerContext* context,
+                                            v1::MoveResult* response) {
+  const double start = service_kit::MonotonicSeconds();
+  MoveSnapshot move;
+  std::string message;
+  bool cancelled = false;
+  while (true) {
+    std::string stop_note;
+    {
+      absl::MutexLock lock(&mu_);
+      auto ended = [this, id]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+        const std::optional<MoveSnapshot> m = FindMoveLocked(id);
+        return !m.has_value() || m->result != MoveResult::kRunning;
+      };
+      if (mu_.AwaitWithTimeout(absl::Condition(&ended),
+                               absl::Milliseconds(50))) {
+        // Ended, and among the last kHistory (a later move cannot have
+        // started and ended that often before this thread woke).
+        move = FindMoveLocked(id).value_or(MoveSnapshot{});
+        message = MoveMessageLocked(move);
+        break;
+      }
+      if (!cancelled && (context->IsCancelled() || stop_)) {
+        cancelled = true;
+        stop_note = stop_ ? "visforce-motion is shutting down"
+                          : absl::StrCat("the ", what, " caller went away");
+      }
+    }
+    if (!stop_note.empty()) RequestStop(std::move(stop_note));
+  }
+  (move.result == MoveResult::kDone ? moves_done_total_ : moves_failed_total_)
+      .Increment();
+  *response->mutable_final_state() = State();
+  response->set_duration_s(service_kit::MonotonicSeconds() - start);
+  if (move.result == MoveResult::kDone) return absl::OkStatus();
+  return absl::AbortedError(absl::StrFormat(
+      "%s %d%s did not complete: %s (after %.3f s of %.3f s planned)", what, id,
+      detail, message, static_cast<double>(move.cycles) * cycle_s_,
+      move.planned_duration_s));
+}
+
 absl::Status MotionServiceImpl::DoMoveJoints(
     const v1::MoveJointsRequest& request, grpc::ServerContext* context,
     v1::MoveResult* response) {
@@ -433,90 +774,77 @@ absl::Status MotionServiceImpl::DoMoveJoints(
   if (!target.ok()) return target.status();
   const double fraction =
       request.speed_fraction() == 0 ? 0.1 : request.speed_fraction();
-  uint64_t id = 0;
-  {
-    absl::MutexLock lock(&mu_);
-    if (stop_) {
-      return absl::UnavailableError("visforce-motion is shutting down");
-    }
-    const double now = service_kit::MonotonicSeconds();
-    if (!ConnectedLocked(now)) {
-      return absl::FailedPreconditionError(
-          control_->snapshot().telegrams == 0
-              ? absl::StrCat("RSI is not connected: no telegram from the "
-                             "controller yet on rsi.listen ",
-                             options_.rsi().listen(),
-                             "; start the RSI program on the controller (or "
-                             "the cell twin) with that address as target")
-              : absl::StrFormat("RSI is not connected: the last telegram "
-                                "(IPOC %d) came %.1f s ago; restart the RSI "
-                                "program on the controller",
-                                control_->snapshot().ipoc,
-                                now - last_receive_s_));
-    }
-    absl::StatusOr<std::unique_ptr<MotionLaw>> law = PrepareMoveJoints(
-        control_->cell(), control_->snapshot(), *target, fraction);
-    if (!law.ok()) return law.status();
-    std::unique_ptr<MotionLaw> retired;
-    id = control_->Start(*std::move(law), &retired);
-    if (id == 0) {
-      return absl::FailedPreconditionError(
-          absl::StrCat("the move was refused at start: ",
-                       StartRefusalName(
-                           control_->snapshot().last_command.refusal)));
-    }
+  absl::StatusOr<uint64_t> id = StartLaw([&](const ControlSnapshot& s) {
+    return PrepareMoveJoints(control_->cell(), s, *target, fraction);
+  });
+  if (!id.ok()) return id.status();
+  return WaitForMove("MoveJoints",
+                     absl::StrCat(" to ", JointsToString(*target)), *id,
+                     context, response);
+}
+
+absl::Status MotionServiceImpl::DoMoveLinear(
+    const v1::MoveLinearRequest& request, grpc::ServerContext* context,
+    v1::MoveResult* response) {
+  if (!request.has_x_base_tool_target()) {
+    return absl::InvalidArgumentError(
+        "X_base_tool_target: required (the tool pose in base to move to)");
   }
-  const double start = service_kit::MonotonicSeconds();
-  MoveSnapshot move;
-  std::string message;
-  {
-    bool cancelled = false;
-    absl::MutexLock lock(&mu_);
-    auto ended = [this, id]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-      const std::optional<MoveSnapshot> m = control_->FindMove(id);
-      return !m.has_value() || m->result != MoveResult::kRunning;
-    };
-    while (!mu_.AwaitWithTimeout(absl::Condition(&ended),
-                                 absl::Milliseconds(50))) {
-      if (!cancelled && (context->IsCancelled() || stop_)) {
-        cancelled = true;
-        StopLocked(stop_ ? "visforce-motion is shutting down"
-                         : "the MoveJoints caller went away");
-      }
-      // The watchdog ends with the service; do its job for this move.
-      if (stop_ && !ConnectedLocked(service_kit::MonotonicSeconds())) {
-        control_->LinkLost(service_kit::MonotonicSeconds() - last_receive_s_);
-      }
-    }
-    // Ended, and among the last 16 (a later move cannot have started and
-    // ended 16 times before this thread woke).
-    move = control_->FindMove(id).value_or(MoveSnapshot{});
-    message = MoveMessageLocked(move);
+  absl::StatusOr<Eigen::Isometry3d> target = geometry::FromProto(
+      request.x_base_tool_target(), "X_base_tool_target", "base", "tool");
+  if (!target.ok()) return target.status();
+  const double v = request.max_linear_speed_mps() == 0
+                       ? kDefaultLinearSpeedMps
+                       : request.max_linear_speed_mps();
+  const double w = request.max_angular_speed_radps() == 0
+                       ? kDefaultAngularSpeedRadS
+                       : request.max_angular_speed_radps();
+  absl::StatusOr<uint64_t> id = StartLaw([&](const ControlSnapshot& s) {
+    return PrepareMoveLinear(control_->cell(), s, *target, v, w);
+  });
+  if (!id.ok()) return id.status();
+  return WaitForMove("MoveLinear", "", *id, context, response);
+}
+
+absl::Status MotionServiceImpl::DoExecuteTrajectory(
+    const v1::ExecuteTrajectoryRequest& request, grpc::ServerContext* context,
+    v1::MoveResult* response) {
+  const auto& points = request.trajectory().points();
+  if (points.size() < 2) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "trajectory.points: ", points.size(),
+        " given; a trajectory needs at least 2 (planning.PlanApproach)"));
   }
-  (move.result == MoveResult::kDone ? moves_done_total_ : moves_failed_total_)
-      .Increment();
-  *response->mutable_final_state() = State();
-  response->set_duration_s(service_kit::MonotonicSeconds() - start);
-  if (move.result == MoveResult::kDone) return absl::OkStatus();
-  return absl::AbortedError(absl::StrFormat(
-      "MoveJoints %d to %s did not complete: %s (after %.3f s "
-      "of %.3f s planned)",
-      id, JointsToString(move.target), message,
-      static_cast<double>(move.cycles) * cycle_s_, move.planned_duration_s));
+  std::vector<TimedJoints> samples;
+  samples.reserve(points.size());
+  for (int i = 0; i < points.size(); ++i) {
+    v1::JointPositions q;
+    *q.mutable_positions() = points[i].positions();
+    absl::StatusOr<geometry::Joints> joints = geometry::FromProto(
+        q, absl::StrCat("trajectory.points[", i, "].positions"));
+    if (!joints.ok()) return joints.status();
+    samples.push_back({points[i].time_from_start_s(), *joints});
+  }
+  absl::StatusOr<uint64_t> id = StartLaw([&](const ControlSnapshot& s) {
+    return PrepareTrajectory(control_->cell(), s, samples);
+  });
+  if (!id.ok()) return id.status();
+  return WaitForMove("ExecuteTrajectory", "", *id, context, response);
 }
 
 grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,
                                      const v1::StopRequest* request,
                                      v1::StopResponse* response) {
+  RequestStop(request->reason().empty()
+                  ? "Stop requested"
+                  : absl::StrCat("Stop requested: ", request->reason()));
   {
-    absl::MutexLock lock(&mu_);
-    StopLocked(request->reason().empty()
-                   ? "Stop requested"
-                   : absl::StrCat("Stop requested: ", request->reason()));
     // Wait for the brake to end (or the link to drop) so the caller sees
     // the setpoint at rest.
+    absl::MutexLock lock(&mu_);
     auto braked = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-      return control_->snapshot().mode != ControlMode::kStopping ||
+      const ControlMode m = published_.control.mode;
+      return (m != ControlMode::kStopping && m != ControlMode::kMoving) ||
              !ConnectedLocked(service_kit::MonotonicSeconds());
     };
     const double until = service_kit::MonotonicSeconds() + 3.0;
@@ -540,12 +868,7 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
   const std::string name = visforce::v1::MotionService::service_full_name();
   std::map<std::string, std::string> unimplemented;
   for (const auto& [method, why] :
-       {std::pair{"MoveLinear",
-                  "it needs the Cartesian interpolation over RSI (MoveJoints "
-                  "works)"},
-        std::pair{"ExecuteTrajectory",
-                  "it needs the trajectory follower (MoveJoints works)"},
-        std::pair{"Approach",
+       {std::pair{"Approach",
                   "it needs the visual-guidance loop on tracking's poses"},
         std::pair{"Insert",
                   "it needs the hybrid force/position loop on sensor's "
@@ -555,10 +878,11 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
   }
   host.AddService(instance->service.get(), name, unimplemented);
   host.OnShutdown([s = instance->service.get()] { s->Shutdown(); });
-  spdlog::info("RSI: answering the controller on {} (cycle {} ms, Sen Type "
-               "\"{}\")",
-               instance->service->rsi_listen_address(),
-               options.rsi().cycle_s() * 1e3, options.rsi().sen_type());
+  spdlog::info(
+      "RSI: answering the controller on {} (cycle {} ms, Sen Type "
+      "\"{}\")",
+      instance->service->rsi_listen_address(), options.rsi().cycle_s() * 1e3,
+      options.rsi().sen_type());
   return instance;
 }
 
