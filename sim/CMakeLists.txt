@@ -60,3 +60,11 @@ target_link_libraries(visforce-cellsim PRIVATE visforce_cellsim_service)
 visforce_test(cellsim_service_test
   SOURCES cellsim_service_test.cc
   DEPS visforce_cellsim_service)
+
+# The lockstep cell driven by libs/motion's RsiControl with the service's
+# inputs (latest F/T record and tracker frame, with their ages).
+visforce_library(visforce_sim_lockstep_motion
+  SOURCES lockstep_motion.cc
+  HEADERS lockstep_motion.h
+  DEPS visforce_sim_lockstep visforce_sim_scenario visforce_motion
+       visforce_force absl::status absl::statusor)

@@ -3,9 +3,9 @@
 # guided approach, pin-guided insertion) with stops, faults, RSI session
 # handling and the safety monitors.
 visforce_library(visforce_motion
-  SOURCES approach.cc cell_model.cc insert.cc motion_types.cc moves.cc
+  SOURCES approach.cc cartesian.cc cell_model.cc insert.cc motion_types.cc moves.cc
           path_law.cc rsi_control.cc
-  HEADERS approach.h cell_model.h insert.h motion_law.h motion_types.h
+  HEADERS approach.h cartesian.h cell_model.h insert.h motion_law.h motion_types.h
           moves.h path_law.h rsi_control.h
   DEPS visforce_trajectory visforce_kinematics visforce_drivers_rsi
        visforce_force visforce_geometry visforce_realtime

@@ -1,0 +1,206 @@
+#include "sim/lockstep_motion.h"
+
+#include <cmath>
+#include <utility>
+
+#include "libs/geometry/proto_conversions.h"
+#include "sim/scenario_loader.h"
+
+namespace visforce::sim {
+namespace {
+
+// motion's RSI watchdog (rsi.link_timeout_s default).
+constexpr double kLinkTimeoutS = 0.05;
+
+}  // namespace
+
+motion::CellModel LockstepMotion::CellModelFromScenario(
+    const Scenario& scenario) {
+  motion::CellModel cell;
+  const absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario);
+  if (!frames.ok()) return cell;
+  cell.X_flange_tool = frames->X_flange_tool;
+  cell.X_flange_sensor = frames->X_flange_sensor;
+  cell.gravity_base = frames->X_world_base.linear().transpose() *
+                      GravityWorld(scenario);
+  return cell;
+}
+
+force::Payload LockstepMotion::PayloadFromScenario(const Scenario& scenario) {
+  force::Payload payload;
+  const absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario);
+  if (!frames.ok()) return payload;
+  payload.mass_kg = scenario.workpiece().mass_kg();
+  const Eigen::Vector3d p_workpiece_com(
+      scenario.workpiece().p_workpiece_com().x(),
+      scenario.workpiece().p_workpiece_com().y(),
+      scenario.workpiece().p_workpiece_com().z());
+  payload.p_sensor_com = frames->X_flange_sensor.inverse() *
+                         frames->X_flange_tool * frames->X_tool_workpiece *
+                         p_workpiece_com;
+  const auto& b = scenario.sensor().bias();
+  payload.bias.force = Eigen::Vector3d(b.force().x(), b.force().y(),
+                                       b.force().z());
+  payload.bias.torque = Eigen::Vector3d(b.torque().x(), b.torque().y(),
+                                        b.torque().z());
+  return payload;
+}
+
+absl::StatusOr<std::unique_ptr<LockstepMotion>> LockstepMotion::Create(
+    const Scenario& scenario, const motion::RsiControlOptions& control,
+    const LockstepMotionOptions& options) {
+  absl::StatusOr<std::unique_ptr<LockstepCell>> cell =
+      LockstepCell::Create(scenario);
+  if (!cell.ok()) return cell.status();
+  motion::RsiControlOptions control_options = control;
+  control_options.cycle_s = (*cell)->robot().cycle_s();
+  absl::StatusOr<std::unique_ptr<motion::RsiControl>> rsi =
+      motion::RsiControl::Create(control_options);
+  if (!rsi.ok()) return rsi.status();
+  auto out = std::unique_ptr<LockstepMotion>(new LockstepMotion(
+      scenario, *std::move(cell), *std::move(rsi), options));
+  LockstepMotion* self = out.get();
+  self->cell_->SetRsiController(
+      [self](const drivers::rsi::RobotState& telegram) {
+        return self->OnTelegram(telegram);
+      });
+  return out;
+}
+
+LockstepMotion::LockstepMotion(const Scenario& scenario,
+                               std::unique_ptr<LockstepCell> cell,
+                               std::unique_ptr<motion::RsiControl> control,
+                               const LockstepMotionOptions& options)
+    : scenario_(scenario),
+      cell_(std::move(cell)),
+      control_(std::move(control)),
+      options_(options),
+      conversion_(cell_->ft_sensor().conversion()),
+      ft_period_s_(cell_->ft_sensor().period_s()),
+      tracker_latency_s_(cell_->tracker().latency_s()) {
+  records_.reserve(1 << 16);
+}
+
+void LockstepMotion::GatherInputs(double t_s) {
+  for (drivers::netft::RdtRecord& r : cell_->TakeFtRecords()) {
+    // The lockstep cell samples record n (from 0) at (n + 1) periods.
+    wrenches_.push_back(
+        {(static_cast<double>(r.ft_sequence) + 1) * ft_period_s_, r});
+  }
+  constexpr double kSlack = 1e-9;
+  while (!wrenches_.empty() &&
+         wrenches_.front().sample_s + options_.wrench_transport_s <=
+             t_s + kSlack) {
+    if (!wrench_stalled_) {
+      const absl::StatusOr<drivers::netft::Wrench> w =
+          drivers::netft::ToWrench(wrenches_.front().record, conversion_);
+      if (w.ok()) {
+        motion::WrenchInput in;
+        in.F_sensor.force = w->F_sensor;
+        in.F_sensor.torque = w->T_sensor;
+        in.sequence = wrenches_.front().record.ft_sequence;
+        in.age_s = wrenches_.front().sample_s;  // sample time until below
+        inputs_.wrench = in;
+      }
+    }
+    wrenches_.pop_front();
+  }
+  for (devices::TrackerFrame& f : cell_->TakeTrackerFrames()) {
+    const double arrival = f.transmit_s + options_.pose_transport_s;
+    frames_.push_back({arrival, std::move(f)});
+  }
+  while (!frames_.empty() && frames_.front().arrival_s <= t_s + kSlack) {
+    const devices::TrackerFrame& f = frames_.front().frame;
+    for (const devices::TrackedBody& b : f.bodies) {
+      if (b.id != devices::kEeBodyId) continue;
+      motion::PoseInput in;
+      in.X_world_body = b.X_world_body;
+      in.valid = b.tracking_valid;
+      in.frame = static_cast<uint64_t>(f.frame_number);
+      in.age_s = f.mid_exposure_s;  // exposure time until below
+      inputs_.guidance = in;
+    }
+    frames_.pop_front();
+  }
+}
+
+std::optional<drivers::rsi::SensorReply> LockstepMotion::OnTelegram(
+    const drivers::rsi::RobotState& telegram) {
+  const double t = cell_->time_s();
+  GatherInputs(t);
+  if (rsi_down_) {
+    // Nothing reaches motion; its watchdog notices the silence.
+    const double silent = t - last_telegram_s_;
+    if (silent > kLinkTimeoutS) control_->LinkLost(silent);
+    return std::nullopt;
+  }
+  last_telegram_s_ = t;
+  motion::CycleInputs inputs = inputs_;
+  if (inputs.wrench.has_value()) inputs.wrench->age_s = t - inputs.wrench->age_s;
+  if (inputs.guidance.has_value()) {
+    inputs.guidance->age_s = t - inputs.guidance->age_s;
+  }
+  last_inputs_ = inputs;
+  absl::StatusOr<drivers::rsi::SensorReply> reply =
+      control_->OnTelegram(telegram, inputs);
+  while (std::optional<motion::MotionRecord> r = control_->records().Pop()) {
+    records_.push_back(*r);
+  }
+  if (!reply.ok()) {
+    ++untrusted_;
+    drivers::rsi::SensorReply stop;
+    stop.stop = true;
+    stop.ipoc = telegram.ipoc;
+    return stop;
+  }
+  reply->ipoc = telegram.ipoc;  // what RsiServer does on the wire
+  return *reply;
+}
+
+void LockstepMotion::Cycle() {
+  const long steps = std::lround(cell_->robot().cycle_s() / physics().step_s());
+  contact_mean_ = geometry::Wrench{};
+  contact_max_ = geometry::Wrench{};
+  for (long i = 0; i < steps; ++i) {
+    cell_->Step();
+    const geometry::Wrench w = physics().F_contact_tool();
+    contact_mean_.force += w.force / static_cast<double>(steps);
+    contact_mean_.torque += w.torque / static_cast<double>(steps);
+    if (w.force.norm() > contact_max_.force.norm()) contact_max_ = w;
+  }
+}
+
+void LockstepMotion::StepFor(double seconds) {
+  const int cycles =
+      static_cast<int>(std::lround(seconds / cell_->robot().cycle_s()));
+  for (int i = 0; i < cycles; ++i) {
+    Cycle();
+    if (observer_) observer_(*this);
+  }
+}
+
+uint64_t LockstepMotion::Start(std::unique_ptr<motion::MotionLaw> law) {
+  std::unique_ptr<motion::MotionLaw> retired;
+  const uint64_t id = control_->Start(std::move(law), &retired);
+  if (retired != nullptr) retired_.push_back(std::move(retired));
+  return id;
+}
+
+bool LockstepMotion::RunUntilEnded(double max_s) {
+  const int cycles =
+      static_cast<int>(std::lround(max_s / cell_->robot().cycle_s()));
+  for (int i = 0; i < cycles; ++i) {
+    const motion::ControlMode m = control_->snapshot().mode;
+    if (m != motion::ControlMode::kMoving &&
+        m != motion::ControlMode::kStopping) {
+      return true;
+    }
+    Cycle();
+    if (observer_) observer_(*this);
+  }
+  const motion::ControlMode m = control_->snapshot().mode;
+  return m != motion::ControlMode::kMoving &&
+         m != motion::ControlMode::kStopping;
+}
+
+}  // namespace visforce::sim
