@@ -8,7 +8,7 @@ visforce_proto_library(visforce_scenario_proto
 
 add_library(visforce_cell_truth INTERFACE)
 target_include_directories(visforce_cell_truth INTERFACE ${PROJECT_SOURCE_DIR})
-target_link_libraries(visforce_cell_truth INTERFACE visforce_geometry_proto
+target_link_libraries(visforce_cell_truth INTERFACE visforce_geometry
   absl::statusor Eigen3::Eigen)
 
 add_subdirectory(physics)
@@ -22,6 +22,16 @@ visforce_library(visforce_sim_realtime_cell
   DEPS visforce_sim_physics visforce_sim_wire visforce_sim_devices
        visforce_service_kit_core absl::synchronization absl::strings
        Threads::Threads)
+
+# The operator's hand with the probe (PlaceProbe, PivotProbe), pure.
+visforce_library(visforce_sim_probe_motion
+  SOURCES probe_motion.cc
+  HEADERS probe_motion.h
+  DEPS Eigen3::Eigen)
+
+visforce_test(probe_motion_test
+  SOURCES probe_motion_test.cc
+  DEPS visforce_sim_probe_motion)
 
 # Lockstep cell: physics + device models, no sockets, no threads.
 visforce_library(visforce_sim_lockstep
@@ -37,6 +47,18 @@ target_compile_definitions(lockstep_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Options of the cellsim binary (--config=FILE).
+visforce_test(twin_errors_test
+  SOURCES twin_errors_test.cc
+  DEPS visforce_sim_lockstep visforce_sim_scenario)
+target_compile_definitions(twin_errors_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+visforce_test(hand_eye_twin_test
+  SOURCES hand_eye_twin_test.cc
+  DEPS visforce_sim_lockstep visforce_sim_scenario visforce_calibration)
+target_compile_definitions(hand_eye_twin_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 visforce_proto_library(visforce_cellsim_options_proto
   PROTOS sim/cellsim_options.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR}
@@ -47,7 +69,8 @@ visforce_library(visforce_cellsim_service
   HEADERS cellsim_service.h
   DEPS visforce_cellsim_options_proto visforce_api_proto visforce_service_kit
        visforce_sim_realtime_cell visforce_sim_scenario visforce_geometry_proto
-       absl::synchronization absl::time absl::strings)
+       visforce_sim_probe_motion absl::synchronization absl::time
+       absl::strings)
 # The built-in default scenario (kDefaultScenarioPath) lives in the source
 # tree.
 target_compile_definitions(visforce_cellsim_service PRIVATE

@@ -10,8 +10,10 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/kinematics/kr210.h"
 #include "libs/service_kit/config.h"
 #include "libs/service_kit/status.h"
+#include "sim/probe_motion.h"
 #include "sim/scenario_loader.h"
 
 namespace visforce::cellsim {
@@ -33,21 +35,6 @@ grpc::Status Grpc(const absl::Status& s) {
 
 absl::Duration FromProtoDuration(const google::protobuf::Duration& d) {
   return absl::Seconds(d.seconds()) + absl::Nanoseconds(d.nanos());
-}
-
-// Probe body pose with the tip at p_world_tip and the shaft (tip -> body
-// origin) along `shaft_world`.
-Eigen::Isometry3d ProbePose(const Eigen::Vector3d& p_probebody_tip,
-                            const Eigen::Vector3d& p_world_tip,
-                            const Eigen::Vector3d& shaft_world) {
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  const Eigen::Vector3d shaft_body = -p_probebody_tip;
-  if (shaft_body.norm() > 1e-9 && shaft_world.norm() > 1e-9) {
-    X.linear() = Eigen::Quaterniond::FromTwoVectors(shaft_body, shaft_world)
-                     .toRotationMatrix();
-  }
-  X.translation() = p_world_tip - X.linear() * p_probebody_tip;
-  return X;
 }
 
 }  // namespace
@@ -235,6 +222,36 @@ grpc::Status CellSimServiceImpl::RestartRsi(grpc::ServerContext* context,
   return GetSimStatus(context, nullptr, response);
 }
 
+namespace {
+
+// The truth of the twin's errors (sim/twin_errors.h) and the true tool pose.
+void FillErrorTruth(const sim::CellPhysics& p, v1::GroundTruth* response) {
+  const sim::TwinErrors& e = p.errors();
+  auto X_world_base = p.X_world("base");
+  auto X_world_tool = p.X_world("tool");
+  if (X_world_base.ok() && X_world_tool.ok()) {
+    *response->mutable_x_base_tool() = geometry::ToProto(
+        X_world_base->inverse() * *X_world_tool, "base", "tool");
+  }
+  *response->mutable_x_tool_workpiece() =
+      geometry::ToProto(e.X_tool_workpiece, "tool", "workpiece");
+  *response->mutable_grasp_offset() =
+      geometry::ToProto(e.grasp_offset, "workpiece_nominal", "workpiece");
+  const sim::MarkerLayout& layout = p.scenario().ee_body_markers();
+  auto X_world_eebody = p.X_world("ee_body");
+  if (X_world_eebody.ok() && layout.markers_size() > 0) {
+    Eigen::Vector3d bias = Eigen::Vector3d::Zero();
+    for (const v1::Vector3& m : layout.markers()) {
+      bias += e.tracker_bias.At(*X_world_eebody *
+                                Eigen::Vector3d(m.x(), m.y(), m.z()));
+    }
+    *response->mutable_tracker_bias_eebody() =
+        geometry::ToProto(Eigen::Vector3d(bias / layout.markers_size()));
+  }
+}
+
+}  // namespace
+
 grpc::Status CellSimServiceImpl::GetGroundTruth(
     grpc::ServerContext*, const v1::GetGroundTruthRequest*,
     v1::GroundTruth* response) {
@@ -276,8 +293,26 @@ grpc::Status CellSimServiceImpl::GetGroundTruth(
       out->set_frame("world");
       *out->mutable_position() = geometry::ToProto(h.p_world);
     }
+    FillErrorTruth(p, response);
   });
-  *response->mutable_joints() = geometry::ToProto(cell_->rsi()->robot().actual);
+  const geometry::Joints q = cell_->rsi()->robot().actual;
+  *response->mutable_joints() = geometry::ToProto(q);
+  // What the KR C4 reports for these axes: its nominal model.
+  const absl::StatusOr<sim::ScenarioFrames> frames = sim::GetFrames(s);
+  const absl::StatusOr<Eigen::Isometry3d> X_reported =
+      frames.ok() ? kinematics::Kr210Kinematics::Create()->Forward(
+                        q, frames->X_flange_tool)
+                  : absl::StatusOr<Eigen::Isometry3d>(frames.status());
+  auto X_true = geometry::FromProto(response->x_base_tool(), "X_base_tool");
+  if (X_reported.ok() && X_true.ok()) {
+    *response->mutable_x_base_tool_reported() =
+        geometry::ToProto(*X_reported, "base", "tool");
+    response->set_robot_position_error_m(
+        (X_true->translation() - X_reported->translation()).norm());
+    response->set_robot_rotation_error_rad(
+        Eigen::AngleAxisd(X_reported->linear().transpose() * X_true->linear())
+            .angle());
+  }
   return grpc::Status::OK;
 }
 
@@ -319,37 +354,45 @@ grpc::Status CellSimServiceImpl::PlaceProbe(grpc::ServerContext*,
   if (!cell_) {
     return Grpc(absl::FailedPreconditionError("no scenario running; load one"));
   }
-  bool found = false;
+  std::optional<Eigen::Vector3d> hole_axis_world;
   std::string names;
   cell_->WithPhysics([&](sim::CellPhysics& p) {
     for (const auto& h :
          workpiece ? p.WorkpieceHolesWorld() : p.MountHolesWorld()) {
-      if (h.name == name) found = true;
+      if (h.name == name) hole_axis_world = h.axis_world;
       absl::StrAppend(&names, names.empty() ? "" : ", ", h.name);
     }
   });
-  if (!found) {
+  if (!hole_axis_world.has_value()) {
     return Grpc(absl::NotFoundError(
         absl::StrCat("hole: no ", workpiece ? "workpiece" : "mount",
                      " hole \"", name, "\" in this scenario (", names, ")")));
   }
+  const sim::Scenario& scenario = cell_->scenario();
   const Eigen::Vector3d p_tip = *geometry::FromProto(
-      cell_->scenario().probe().p_probebody_tip(), "probe.p_probebody_tip");
-  auto rng = std::make_shared<std::mt19937>(
-      static_cast<uint32_t>(cell_->scenario().seed() * 2654435761u + 17));
-  const double tremor = request->tremor_m();
+      scenario.probe().p_probebody_tip(), "probe.p_probebody_tip");
+  std::vector<Eigen::Vector3d> markers;
+  for (const auto& m : scenario.probe().markers().markers()) {
+    markers.push_back(*geometry::FromProto(m, "probe.markers"));
+  }
+  const Eigen::Vector3d depth = *geometry::FromProto(
+      scenario.tracker().depth_axis_world(), "tracker.depth_axis_world");
+  // Each hole held its own way (seeded by the scenario and the hole), the
+  // orientation taken in world when the probe is put in.
+  const uint32_t seed = sim::HoldSeed(scenario.seed(), request->hole());
+  std::mt19937 hold_rng(seed);
+  const Eigen::Matrix3d R =
+      sim::HoldOrientation(markers, p_tip, *hole_axis_world, depth, hold_rng);
+  auto hand = std::make_shared<sim::HandTremor>(request->tremor_m(), seed + 1);
   cell_->SetProbeMotion(
-      [=](const sim::CellPhysics& p,
-          double) -> std::optional<Eigen::Isometry3d> {
+      [=](const sim::CellPhysics& p, double t) -> std::optional<Eigen::Isometry3d> {
         for (const auto& h :
              workpiece ? p.WorkpieceHolesWorld() : p.MountHolesWorld()) {
           if (h.name != name) continue;
-          Eigen::Vector3d noise = Eigen::Vector3d::Zero();
-          if (tremor > 0) {
-            std::normal_distribution<double> n(0, tremor);
-            noise = Eigen::Vector3d(n(*rng), n(*rng), n(*rng));
-          }
-          return ProbePose(p_tip, h.p_world + noise, h.axis_world);
+          Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+          X.linear() = R;
+          X.translation() = h.p_world + hand->At(t) - R * p_tip;
+          return X;
         }
         return std::nullopt;
       });
@@ -403,20 +446,10 @@ grpc::Status CellSimServiceImpl::PivotProbe(grpc::ServerContext*,
   // Cone about the probe's current shaft direction (or +z world when away).
   Eigen::Vector3d axis = X_now.linear() * (-p_tip);
   if (probe_state_ == "away" || axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitZ();
-  axis.normalize();
-  const Eigen::Matrix3d R0 =
-      ProbePose(p_tip, pivot, axis).linear();
-  Eigen::Vector3d e1 = axis.unitOrthogonal();
-  Eigen::Vector3d e2 = axis.cross(e1);
+  const sim::PivotCone cone(p_tip, pivot, axis, amplitude, period, t0);
   cell_->SetProbeMotion(
-      [=](const sim::CellPhysics&, double t) -> std::optional<Eigen::Isometry3d> {
-        const double phi = 2 * M_PI * (t - t0) / period;
-        const Eigen::Vector3d tilt_axis = std::cos(phi) * e1 + std::sin(phi) * e2;
-        Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-        X.linear() = Eigen::AngleAxisd(amplitude, tilt_axis).toRotationMatrix() * R0;
-        X.translation() = pivot - X.linear() * p_tip;
-        return X;
-      });
+      [cone](const sim::CellPhysics&,
+             double t) -> std::optional<Eigen::Isometry3d> { return cone.At(t); });
   cell_->motive()->SetBodyHidden("probe_body", false).IgnoreError();
   probe_state_ = "pivoting";
   FillProbeState(response);
@@ -590,19 +623,11 @@ grpc::Status CellSimServiceImpl::ClearFaults(grpc::ServerContext*,
   return grpc::Status::OK;
 }
 
-namespace {
-
-class Instance : public service_kit::ServiceInstance {
- public:
-  explicit Instance(const CellSimOptions& options) : service(options) {}
-  CellSimServiceImpl service;
-};
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
     const CellSimOptions& options, service_kit::ServiceHost& host) {
-  auto instance = std::make_unique<Instance>(options);
+  auto instance =
+      std::make_unique<service_kit::OwningInstance<CellSimServiceImpl>>(
+          options);
   if (auto s = instance->service.Start(); !s.ok()) return s;
   host.AddService(&instance->service,
                   visforce::v1::CellSimService::service_full_name());

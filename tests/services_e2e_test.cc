@@ -25,7 +25,8 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/http_get.h"
 #include "libs/service_kit/client/reflection_client.h"
-#include "libs/service_kit/rpc_interceptor.h"
+#include "libs/service_kit/grpc_client_env.h"
+#include "libs/service_kit/status.h"
 #include "tests/subprocess.h"
 
 namespace visforce::testing {
@@ -87,8 +88,10 @@ TEST_P(ServiceBinaryTest, ServesHealthReflectionMetricsAndStopsOnSigterm) {
   std::string config = absl::StrCat(
       VISFORCE_SOURCE_DIR, "/deploy/config/local/", binary.name, ".textproto");
   // Motion's RSI port too, so a demo or another test keeps 49152, and the
-  // calibration store in the test's temporary directory, not the cwd.
-  if (binary.name == "motion" || binary.name == "calibration") {
+  // calibration and point-set stores in the test's temporary directory, not
+  // the cwd.
+  if (binary.name == "motion" || binary.name == "calibration" ||
+      binary.name == "metrology") {
     std::stringstream text;
     text << std::ifstream(config).rdbuf();
     config = WriteTemp(
@@ -98,7 +101,10 @@ TEST_P(ServiceBinaryTest, ServesHealthReflectionMetricsAndStopsOnSigterm) {
             {{"127.0.0.1:49152", "127.0.0.1:0"},
              {"\"visforce-calibration.db\"",
               absl::StrCat("\"", ::testing::TempDir(), "/", getpid(),
-                           "_calibration.db\"")}}));
+                           "_calibration.db\"")},
+             {"\"visforce-metrology.db\"",
+              absl::StrCat("\"", ::testing::TempDir(), "/", getpid(),
+                           "_metrology.db\"")}}));
   }
   auto process = Subprocess::Start(
       {BinaryPath(binary.name), "--config=" + config,
@@ -108,8 +114,7 @@ TEST_P(ServiceBinaryTest, ServesHealthReflectionMetricsAndStopsOnSigterm) {
   ASSERT_TRUE(line.ok()) << line.status();
   EXPECT_THAT(*line, HasSubstr("visforce-" + binary.name + " serving"));
   const ServingEndpoints endpoints = ParseServingLine(*line);
-  auto channel =
-      grpc::CreateChannel(endpoints.grpc, grpc::InsecureChannelCredentials());
+  auto channel = service_kit::CreateClientChannel(endpoints.grpc);
 
   // Health, for the server and for its service.
   for (const std::string& name : {std::string(), binary.service}) {
@@ -295,7 +300,14 @@ class HeldPort {
 
 TEST(ServiceStartup, GrpcPortInUseExitsWithOneLine) {
   HeldPort held;
+  // (Its point-set store in the temporary directory: the store opens
+  // before the port is bound.)
+  const std::string config = WriteTemp(
+      "metrology_port.textproto",
+      absl::StrCat("database_path: \"", ::testing::TempDir(), "/", getpid(),
+                   "_port_metrology.db\""));
   const auto [code, err] = RunRefused({BinaryPath("metrology"),
+                                       "--config=" + config,
                                        "--listen=" + held.address(),
                                        "--metrics_listen=127.0.0.1:0"});
   EXPECT_EQ(code, 1);

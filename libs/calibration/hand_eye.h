@@ -210,11 +210,13 @@ struct HandEyeResult {
 };
 
 // Errors: InvalidArgument for fewer than 3 or more than kMaxHandEyeSamples
-// samples, non-finite or non-orthonormal rotations, translations that are
-// not finite or beyond kMaxHandEyeTranslationM, bad noise or options (each
-// names the sample or field); FailedPrecondition for pure translations,
-// (nearly) parallel rotation axes, too many outliers, or a result that is
-// not finite (CheckHandEyeResult); whatever check_interrupt returned.
+// samples, a pose that fails geometry::CheckTransform (non-finite or
+// non-orthonormal rotation, non-finite translation, last row not
+// [0 0 0 1]), translations beyond kMaxHandEyeTranslationM, bad noise or
+// options (each names the sample or field); FailedPrecondition for pure
+// translations, (nearly) parallel rotation axes, too many outliers, or a
+// result that is not finite (CheckHandEyeResult); whatever check_interrupt
+// returned.
 absl::StatusOr<HandEyeResult> SolveHandEye(
     const std::vector<HandEyeSample>& samples,
     const HandEyeOptions& options = {});

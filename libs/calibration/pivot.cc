@@ -11,9 +11,12 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_format.h"
 #include "libs/geometry/rotation.h"
+#include "libs/geometry/statistics.h"
 
 namespace visforce::calibration {
 namespace {
+
+using geometry::Median;
 
 constexpr double kRadToDeg = 180.0 / M_PI;
 
@@ -188,16 +191,6 @@ Solution SolveLeastSquares(const TransformVector& X,
   return {x.head<3>(), x.tail<3>()};
 }
 
-double Median(std::vector<double> v) {
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  double m = v[mid];
-  if (v.size() % 2 == 0) {
-    m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
-  }
-  return m;
-}
-
 // m_i = sqrt(e_i^T S^-1 e_i), S regularised by (1 nm)^2 for noise-free data.
 std::vector<double> NoiseDistances(const std::vector<Eigen::Vector3d>& e,
                                    const std::vector<int>& kept,
@@ -286,7 +279,7 @@ absl::StatusOr<PivotResult> Solve(const TransformVector& X,
         NoiseDistances(e, kept, ResidualCovariance(e, kept));
     std::vector<double> kept_m;
     for (int i : kept) kept_m.push_back(m[i]);
-    const double threshold = options.trim_median_factor * Median(kept_m);
+    const double threshold = options.trim_median_factor * geometry::Median(kept_m);
     std::vector<int> next;
     for (int i : kept) {
       const double d = e[i].norm();

@@ -11,7 +11,7 @@
 
 #include "absl/functional/function_ref.h"
 #include "absl/status/status.h"
-#include "libs/geometry/proto_conversions.h"
+#include "libs/geometry/spatial.h"
 
 namespace visforce::force {
 

@@ -65,7 +65,7 @@ bool SolveNear(const kinematics::Kr210Kinematics& kinematics,
     const Eigen::PartialPivLU<Eigen::Matrix<double, 6, 6>> lu(Jm);
     if (!(std::abs(lu.determinant()) > 1e-12)) return false;
     const Vector6d dq = lu.solve(e);
-    for (int i = 0; i < kinematics::kNumJoints; ++i) x[i] += dq[i];
+    for (int i = 0; i < geometry::kNumJoints; ++i) x[i] += dq[i];
   }
   const absl::StatusOr<Eigen::Isometry3d> fk =
       kinematics.Forward(x, cell.X_flange_tool);

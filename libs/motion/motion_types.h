@@ -21,12 +21,12 @@
 #include <string>
 #include <type_traits>
 
-#include "libs/geometry/proto_conversions.h"
+#include "libs/geometry/spatial.h"
 #include "libs/kinematics/kr210.h"
 
 namespace visforce::motion {
 
-using Joints = kinematics::Joints;
+using Joints = geometry::Joints;
 using Vec3 = std::array<double, 3>;
 
 // ---------------------------------------------------------------------------

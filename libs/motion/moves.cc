@@ -13,7 +13,7 @@
 namespace visforce::motion {
 namespace {
 
-using kinematics::kNumJoints;
+using geometry::kNumJoints;
 constexpr double kRadToDeg = 180.0 / kinematics::kPi;
 
 Eigen::VectorXd ToVector(const Joints& q) {

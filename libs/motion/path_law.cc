@@ -25,7 +25,7 @@ LawStep PathLaw::Step(const CycleState& state) {
   out.setpoint = path_.back();
   double off = 0;
   int axis = 0;
-  for (int i = 0; i < kinematics::kNumJoints; ++i) {
+  for (int i = 0; i < geometry::kNumJoints; ++i) {
     const double d = std::abs(state.measured[i] - path_.back()[i]);
     if (d > off) {
       off = d;

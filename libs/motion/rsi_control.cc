@@ -12,7 +12,7 @@
 namespace visforce::motion {
 namespace {
 
-using kinematics::kNumJoints;
+using geometry::kNumJoints;
 constexpr double kRadToDeg = 180.0 / kinematics::kPi;
 
 // Largest |a - b| over the axes, and which axis.

@@ -16,7 +16,7 @@
 namespace visforce::motion {
 namespace {
 
-using kinematics::Joints;
+using geometry::Joints;
 using kinematics::kDegToRad;
 using ::testing::HasSubstr;
 

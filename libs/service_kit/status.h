@@ -25,6 +25,10 @@ absl::Status FromGrpcStatus(const grpc::Status& status);
 std::function<absl::Status()> InterruptOf(const grpc::ServerContext& context,
                                           std::string_view what);
 
+// "OK", "INVALID_ARGUMENT", ... as in the gRPC status code names (metrics
+// labels, the CLI's error line); "UNKNOWN" for a value outside the codes.
+const char* StatusCodeName(grpc::StatusCode code);
+
 }  // namespace visforce::service_kit
 
 #endif  // VISFORCE_LIBS_SERVICE_KIT_STATUS_H_
