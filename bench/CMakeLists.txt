@@ -39,5 +39,3 @@ visforce_bench(solver_limits_bench
   SOURCES solver_limits_bench.cc
   DEPS visforce_calibration visforce_registration visforce_geometry
        Eigen3::Eigen absl::status absl::statusor)
-visforce_bench(scratch_explore SOURCES ../scratch/explore.cc DEPS visforce_sim_lockstep_motion visforce_sim_scenario)
-visforce_bench(scratch_mc SOURCES ../scratch/mc.cc DEPS visforce_sim_lockstep_motion visforce_sim_scenario)
