@@ -3,7 +3,9 @@
 #include <cmath>
 #include <utility>
 
+#include "absl/strings/str_cat.h"
 #include "libs/geometry/proto_conversions.h"
+#include "libs/motion/moves.h"
 #include "sim/scenario_loader.h"
 
 namespace visforce::sim {
@@ -184,6 +186,40 @@ uint64_t LockstepMotion::Start(std::unique_ptr<motion::MotionLaw> law) {
   const uint64_t id = control_->Start(std::move(law), &retired);
   if (retired != nullptr) retired_.push_back(std::move(retired));
   return id;
+}
+
+absl::Status LockstepMotion::MoveTrueWorkpieceTo(
+    const Eigen::Isometry3d& X_mount_workpiece, double speed_fraction,
+    double max_s) {
+  absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario_);
+  if (!frames.ok()) return frames.status();
+  const TwinErrors& errors = cell_->errors();
+  const Eigen::Isometry3d X_base_tool =
+      frames->X_world_base.inverse() * frames->X_world_mount *
+      X_mount_workpiece * errors.X_tool_workpiece.inverse();
+  absl::StatusOr<geometry::Joints> q = errors.robot.EncoderJointsFor(
+      X_base_tool, frames->X_flange_tool, control_->snapshot().commanded,
+      physics().travel());
+  if (!q.ok()) return q.status();
+  absl::StatusOr<std::unique_ptr<motion::MotionLaw>> law =
+      motion::PrepareMoveJoints(control_->cell(), control_->snapshot(), *q,
+                                speed_fraction);
+  if (!law.ok()) return law.status();
+  if (Start(*std::move(law)) == 0) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "MoveJoints refused at start: ",
+        motion::StartRefusalName(control_->snapshot().last_command.refusal)));
+  }
+  if (!RunUntilEnded(max_s)) {
+    return absl::DeadlineExceededError(
+        absl::StrCat("MoveJoints still running after ", max_s, " s"));
+  }
+  const motion::MoveSnapshot& move = control_->snapshot().move;
+  if (move.result != motion::MoveResult::kDone) {
+    return absl::AbortedError(
+        absl::StrCat("MoveJoints failed: ", motion::FormatStop(move.stop)));
+  }
+  return absl::OkStatus();
 }
 
 bool LockstepMotion::RunUntilEnded(double max_s) {

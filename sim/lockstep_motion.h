@@ -64,6 +64,13 @@ class LockstepMotion {
   // Prepares nothing: starts a prepared law. 0 with the refusal in the
   // snapshot, or the move id.
   uint64_t Start(std::unique_ptr<motion::MotionLaw> law);
+  // MoveJoints at `speed_fraction` to the encoder joints that put the
+  // twin's TRUE workpiece at X_mount_workpiece (the true robot kinematics
+  // and the true grasp): a test's way to start from a known true pose; the
+  // services never have it. Waits until it ended (max_s simulated).
+  absl::Status MoveTrueWorkpieceTo(const Eigen::Isometry3d& X_mount_workpiece,
+                                   double speed_fraction, double max_s = 60);
+
   // Cycles until the running motion ends or `max_s` of simulated time
   // passed; true if it ended.
   bool RunUntilEnded(double max_s);
