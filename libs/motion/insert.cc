@@ -57,6 +57,8 @@ class InsertLaw : public MotionLaw {
   double blocked_s_ = 0;
   double progress_depth_ = 0;  // depth at the last progress mark
   double progress_s_ = 0;      // time since it
+  Eigen::Vector3d v_prev_ = Eigen::Vector3d::Zero();  // last commanded twist
+  Eigen::Vector3d omega_prev_ = Eigen::Vector3d::Zero();
 };
 
 LawStep InsertLaw::Step(const CycleState& s) {
@@ -226,6 +228,17 @@ LawStep InsertLaw::Step(const CycleState& s) {
     }
   }
 
+  // Bounded accelerations: the sensor weighs the payload's inertia too
+  // (30 kg at 1 m/s^2 reads as 30 N), so a step in the commanded speed
+  // would read as a contact.
+  {
+    const double dv = p_.max_acceleration_mps2 * dt;
+    const double dw = p_.max_angular_acceleration_rad_s2 * dt;
+    v = v_prev_ + ClampNorm(v - v_prev_, dv);
+    omega = omega_prev_ + ClampNorm(omega - omega_prev_, dw);
+    v_prev_ = v;
+    omega_prev_ = omega;
+  }
   // Integrate the setpoint (a body twist in the tool frame) and solve it.
   const Eigen::Isometry3d X_next = ApplyBodyTwist(X_sp_, v, omega, dt);
   Joints q{};
@@ -308,6 +321,9 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
            {p.backoff_m, "backoff_m"},
            {p.backoff_speed_mps, "backoff_speed_mps"},
            {p.max_wrench_age_s, "max_wrench_age_s"},
+           {p.max_acceleration_mps2, "max_acceleration_mps2"},
+           {p.max_angular_acceleration_rad_s2,
+            "max_angular_acceleration_rad_s2"},
        }) {
     if (absl::Status s = Positive(v, name); !s.ok()) return s;
   }

@@ -102,6 +102,11 @@ struct InsertParams {
   double guide_radius_m = 0.0;
   double max_lateral_speed_mps = 0.002;
   double max_angular_speed_rad_s = 0.01;
+  // Bounds on the commanded twist's change: the sensor also weighs the
+  // payload's inertia (30 kg at 0.05 m/s^2 reads as 1.5 N), so a speed
+  // step would read as a contact (1 -> 5 mm/s in one 4 ms cycle: 37 N).
+  double max_acceleration_mps2 = 0.25;
+  double max_angular_acceleration_rad_s2 = 1.0;
 
   // Seated: push within seat_force_tolerance_n of the insertion force, at
   // least seat_depth - tolerance deep, for seat_dwell_s.
