@@ -39,3 +39,10 @@ visforce_bench(solver_limits_bench
   SOURCES solver_limits_bench.cc
   DEPS visforce_calibration visforce_registration visforce_geometry
        Eigen3::Eigen absl::status absl::statusor)
+
+# Monte-Carlo insertion on the lockstep twin (issue 9 §5): seated share,
+# time to seat, peak contact wrench.
+visforce_bench(insertion_bench
+  SOURCES insertion_bench.cc
+  DEPS visforce_sim_insertion_trial visforce_sim_scenario visforce_geometry
+       visforce_kinematics Threads::Threads)

@@ -91,3 +91,18 @@ visforce_library(visforce_sim_lockstep_motion
   HEADERS lockstep_motion.h
   DEPS visforce_sim_lockstep visforce_sim_scenario visforce_motion
        visforce_force absl::status absl::statusor)
+
+# One insertion trial on the lockstep twin against its truth (for the
+# Monte-Carlo test and bench/insertion_bench).
+visforce_library(visforce_sim_insertion_trial
+  SOURCES insertion_trial.cc
+  HEADERS insertion_trial.h
+  DEPS visforce_sim_lockstep_motion visforce_sim_scenario visforce_motion
+       visforce_kinematics absl::status absl::statusor absl::strings)
+
+# The control laws (libs/motion) on the lockstep twin, judged by its truth.
+visforce_test(motion_lockstep_test
+  SOURCES motion_lockstep_test.cc
+  DEPS visforce_sim_insertion_trial visforce_sim_scenario visforce_motion)
+target_compile_definitions(motion_lockstep_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,0 +1,221 @@
+// Monte-Carlo insertion on the lockstep twin (sim/insertion_trial.h: the
+// true workpiece at contact height off its seat, libs/motion's Insert law
+// pushing it home, judged by the twin's truth): N trials, one thread per
+// core, each with its own scenario seed (robot error, grasp offset, noise);
+// prints the seated share, the stop reasons, and the distributions of the
+// time to seat and of the peak true contact wrench.
+//
+//   insertion_bench [--trials=1000] [--threads=2] [--seed=1]
+//                   [--radius_mm=3.0] [--tilt_deg=1.0] [--twist_deg=0.25]
+//                   [--verbose] [--trace=N (every N-th cycle of trial 0)]
+//                   [--push_n= --max_speed_mps= --shank_speed_mps=
+//                    --lateral_gain= --angular_gain= --tilt_gain=
+//                    --tilt_follow_gain= --guide_radius_m= --follow_lead=
+//                    --wrench_filter_s= (InsertParams overrides)]
+//                   [scenario.textproto]
+#include <algorithm>
+#include <cmath>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "libs/geometry/statistics.h"
+#include "libs/kinematics/kr210.h"
+#include "sim/insertion_trial.h"
+#include "sim/scenario_loader.h"
+
+namespace {
+
+using visforce::geometry::Quantile;
+
+bool Flag(const char* arg, const char* name, double* value) {
+  const size_t n = std::strlen(name);
+  if (std::strncmp(arg, name, n) != 0 || arg[n] != '=') return false;
+  *value = std::atof(arg + n + 1);
+  return true;
+}
+
+void PrintDistribution(const char* what, const std::vector<double>& v,
+                       const char* unit) {
+  if (v.empty()) return;
+  std::printf("  %-22s p50 %7.2f  p95 %7.2f  p99 %7.2f  max %7.2f %s\n", what,
+              Quantile(v, 0.5), Quantile(v, 0.95), Quantile(v, 0.99),
+              *std::max_element(v.begin(), v.end()), unit);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  double trials = 1000, threads = 2, seed = 1, radius_mm = 3.0,
+         tilt_deg = 1.0, twist_deg = 0.25;
+  bool verbose = false;
+  double trace = 0;  // print every n-th cycle of the first trial
+  visforce::motion::InsertParams params;  // overridable below
+  std::string path =
+      std::string(VISFORCE_SOURCE_DIR) + "/sim/scenarios/paper_default.textproto";
+  for (int i = 1; i < argc; ++i) {
+    if (Flag(argv[i], "--trials", &trials) ||
+        Flag(argv[i], "--threads", &threads) ||
+        Flag(argv[i], "--seed", &seed) ||
+        Flag(argv[i], "--radius_mm", &radius_mm) ||
+        Flag(argv[i], "--tilt_deg", &tilt_deg) ||
+        Flag(argv[i], "--twist_deg", &twist_deg) ||
+        Flag(argv[i], "--trace", &trace) ||
+        Flag(argv[i], "--push_n", &params.insertion_force_n) ||
+        Flag(argv[i], "--max_speed_mps", &params.max_speed_mps) ||
+        Flag(argv[i], "--shank_speed_mps", &params.shank_speed_mps) ||
+        Flag(argv[i], "--lateral_gain", &params.lateral_gain_mps_per_n) ||
+        Flag(argv[i], "--angular_gain", &params.angular_gain_rad_s_per_nm) ||
+        Flag(argv[i], "--tilt_gain", &params.tilt_gain_rad_s_per_nm) ||
+        Flag(argv[i], "--tilt_follow_gain",
+             &params.tilt_follow_gain_rad_s_per_nm) ||
+        Flag(argv[i], "--guide_radius_m", &params.guide_radius_m) ||
+        Flag(argv[i], "--follow_lead", &params.follow_lead) ||
+        Flag(argv[i], "--wrench_filter_s", &params.wrench_filter_s)) {
+      continue;
+    }
+    if (std::strcmp(argv[i], "--verbose") == 0) {
+      verbose = true;
+    } else if (argv[i][0] == '-') {
+      std::fprintf(stderr, "unknown flag %s\n", argv[i]);
+      return 2;
+    } else {
+      path = argv[i];
+    }
+  }
+  auto scenario = visforce::sim::LoadScenarioFile(path);
+  if (!scenario.ok()) {
+    std::fprintf(stderr, "%s\n", std::string(scenario.status().message()).c_str());
+    return 1;
+  }
+  const double kDeg = visforce::kinematics::kDegToRad;
+  std::mt19937_64 rng(static_cast<uint64_t>(seed));
+  std::vector<visforce::sim::InsertionTrialSpec> specs;
+  for (int i = 0; i < static_cast<int>(trials); ++i) {
+    specs.push_back(visforce::sim::DrawInsertionTrial(
+        *scenario, rng, radius_mm * 1e-3, tilt_deg * kDeg, twist_deg * kDeg));
+    specs.back().params = params;
+  }
+  if (trace > 0 && !specs.empty()) {
+    auto cycle = std::make_shared<int>(0);
+    specs[0].observer = [cycle, trace](visforce::sim::LockstepMotion& m) {
+      static visforce::geometry::Joints last{};
+      const auto& s = m.control().snapshot();
+      double dq = 0;
+      for (int k = 0; k < 6; ++k) {
+        dq = std::max(dq, std::abs(s.commanded[k] - last[k]));
+      }
+      last = s.commanded;
+      if ((*cycle)++ % static_cast<int>(trace) != 0) return;
+      std::printf("dq %.2e ", dq);
+      const auto& w = m.cycle_contact_mean();
+      const auto pins = m.physics().PinStates();
+      const auto& rec = m.records();
+      std::printf(
+          "c %5d %-11s depth %6.2f mm | truth F %6.1f %6.1f %6.1f T %5.2f "
+          "%5.2f %5.2f | law F %6.1f %6.1f %6.1f T %5.2f %5.2f %5.2f | V "
+          "%6.3f %6.3f %6.3f W %6.4f %6.4f %6.4f | gap %6.2f %6.2f lat %5.2f "
+          "%5.2f\n",
+          *cycle - 1, visforce::motion::MotionPhaseName(s.move.phase),
+          rec.empty() ? 0 : rec.back().depth_m * 1e3, w.force.x(), w.force.y(),
+          w.force.z(), w.torque.x(), w.torque.y(), w.torque.z(), s.F_tool[0],
+          s.F_tool[1], s.F_tool[2], s.T_tool[0], s.T_tool[1], s.T_tool[2],
+          rec.empty() ? 0 : rec.back().V_tool[0] * 1e3,
+          rec.empty() ? 0 : rec.back().V_tool[1] * 1e3,
+          rec.empty() ? 0 : rec.back().V_tool[2] * 1e3,
+          rec.empty() ? 0 : rec.back().W_tool[0],
+          rec.empty() ? 0 : rec.back().W_tool[1],
+          rec.empty() ? 0 : rec.back().W_tool[2], pins[0].gap_m * 1e3,
+          pins[1].gap_m * 1e3, pins[0].lateral_offset_m * 1e3,
+          pins[1].lateral_offset_m * 1e3);
+    };
+  }
+  std::vector<visforce::sim::InsertionTrialResult> results(specs.size());
+  std::vector<std::string> errors(specs.size());
+  std::atomic<size_t> next{0};
+  std::mutex print_mu;
+  const auto wall0 = std::chrono::steady_clock::now();
+  std::vector<std::thread> pool;
+  for (int t = 0; t < std::max(1, static_cast<int>(threads)); ++t) {
+    pool.emplace_back([&] {
+      for (size_t i = next++; i < specs.size(); i = next++) {
+        auto r = visforce::sim::RunInsertionTrial(*scenario, specs[i]);
+        if (!r.ok()) {
+          errors[i] = std::string(r.status().message());
+        } else {
+          results[i] = *r;
+        }
+        if (verbose) {
+          const auto& s = specs[i];
+          std::lock_guard<std::mutex> lock(print_mu);
+          std::printf(
+              "%4zu off %5.2f %5.2f mm r %5.2f %5.2f %5.2f deg pin %.2f mm: "
+              "%s lat %5.1f N T %5.2f N·m push %5.1f N t %6.2f s\n",
+              i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg, s.ry_rad / kDeg,
+              s.rz_rad / kDeg, results[i].start_pin_offset_m * 1e3,
+              !errors[i].empty() ? errors[i].c_str()
+              : results[i].law_done && results[i].pins_seated
+                  ? "seated"
+                  : visforce::motion::FormatStop(results[i].stop).c_str(),
+              results[i].peak_lateral_n, results[i].peak_torque_nm,
+              results[i].peak_push_n, results[i].time_s);
+        }
+      }
+    });
+  }
+  for (std::thread& t : pool) t.join();
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0)
+          .count();
+
+  std::map<std::string, int> outcomes;
+  std::vector<double> t_seat, lateral, torque, overshoot, step_force;
+  double simulated = 0;
+  const double push = specs.empty() ? 0 : specs[0].params.insertion_force_n;
+  for (size_t i = 0; i < specs.size(); ++i) {
+    const auto& r = results[i];
+    simulated += r.time_s;
+    if (!errors[i].empty()) {
+      ++outcomes["setup error: " + errors[i]];
+      continue;
+    }
+    const bool ok = r.law_done && r.pins_seated;
+    ++outcomes[ok ? "seated"
+               : r.law_done ? "done but not seated (truth)"
+                            : visforce::motion::StopReasonName(r.stop.reason)];
+    if (ok) t_seat.push_back(r.time_s);
+    lateral.push_back(r.peak_lateral_n);
+    torque.push_back(r.peak_torque_nm);
+    overshoot.push_back(r.peak_push_n - push);
+    step_force.push_back(r.peak_step_force_n);
+  }
+  std::printf(
+      "insertion Monte-Carlo on the lockstep twin: %zu trials (%s), offsets "
+      "in a %.1f mm disc (both pins within it), +-%.2f deg tilt, +-%.2f deg "
+      "about the normal, push %.0f N\n",
+      specs.size(), path.c_str(), radius_mm, tilt_deg, twist_deg, push);
+  for (const auto& [what, n] : outcomes) {
+    std::printf("  %-40s %5d (%.1f%%)\n", what.c_str(), n,
+                100.0 * n / static_cast<double>(specs.size()));
+  }
+  PrintDistribution("time to seat", t_seat, "s (simulated)");
+  PrintDistribution("peak lateral |F|", lateral, "N (truth, 4 ms means)");
+  PrintDistribution("peak |T|", torque, "N·m");
+  PrintDistribution("axial overshoot", overshoot, "N above the push");
+  PrintDistribution("peak |F| of one step", step_force, "N (0.5 ms steps)");
+  std::printf(
+      "  wall %.1f s on %d threads: %.2f simulated s per wall s per thread "
+      "(shared machine: noisy)\n",
+      wall, static_cast<int>(threads),
+      simulated / wall / std::max(1.0, threads));
+  return 0;
+}

@@ -1,0 +1,200 @@
+#include "sim/insertion_trial.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "libs/kinematics/kr210.h"
+#include "sim/lockstep_motion.h"
+#include "sim/physics/model_xml.h"
+#include "sim/scenario_loader.h"
+
+namespace visforce::sim {
+namespace {
+
+// The workpiece holes that have a pin, in the workpiece frame.
+std::vector<Eigen::Vector3d> PinnedHoles(const Scenario& scenario) {
+  std::vector<Eigen::Vector3d> out;
+  for (const Pin& pin : scenario.mount().pins()) {
+    for (const Hole& h : scenario.workpiece().holes()) {
+      if (h.name() != pin.hole()) continue;
+      out.emplace_back(h.position().x(), h.position().y(), h.position().z());
+    }
+  }
+  return out;
+}
+
+Eigen::Matrix3d Rotation(double rx, double ry, double rz) {
+  return (Eigen::AngleAxisd(rz, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(ry, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(rx, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+// Height above the mount face at which a hole `offset_m` off its pin's
+// axis first touches the pin: its rim on the cone, or on the flat tip when
+// it is beyond the lead-in (0 when it clears the shank).
+double ContactHeight(const PinInfo& pin, double offset_m) {
+  const double rim = pin.bore_radius_m - offset_m;  // nearest rim point
+  if (rim >= pin.pin_radius_m) return 0;
+  if (rim <= pin.tip_radius_m) return pin.height_m;
+  return pin.shank_length_m + pin.lead_in_length_m *
+                                  (pin.pin_radius_m - rim) /
+                                  (pin.pin_radius_m - pin.tip_radius_m);
+}
+
+// The offset of the trial pose from the seat, in the seated workpiece
+// frame (z into the mount), with the first hole rim `clearance` above the
+// point of its pin it will touch.
+Eigen::Isometry3d TrialOffset(const std::vector<PinInfo>& pins,
+                              const InsertionTrialSpec& spec) {
+  const Eigen::Matrix3d R = Rotation(spec.rx_rad, spec.ry_rad, spec.rz_rad);
+  const Eigen::Vector3d t(spec.dx_m, spec.dy_m, 0);
+  double h = 0;
+  for (const PinInfo& pin : pins) {
+    const Eigen::Vector3d moved = R * pin.p_workpiece + t;
+    const double offset = std::hypot(moved.x() - pin.p_workpiece.x(),
+                                     moved.y() - pin.p_workpiece.y());
+    h = std::max(h, ContactHeight(pin, offset) + moved.z());
+  }
+  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
+  out.translation() = t - Eigen::Vector3d(0, 0, h + spec.start_clearance_m);
+  out.linear() = R;
+  return out;
+}
+
+// Worst lateral offset of a pinned hole from its pin for `offset`.
+double WorstPinOffset(const std::vector<Eigen::Vector3d>& holes,
+                      const Eigen::Isometry3d& offset) {
+  double worst = 0;
+  for (const Eigen::Vector3d& p : holes) {
+    const Eigen::Vector3d d = offset * p - p;  // seated frame
+    worst = std::max(worst, std::hypot(d.x(), d.y()));
+  }
+  return worst;
+}
+
+}  // namespace
+
+InsertionTrialSpec DrawInsertionTrial(const Scenario& scenario,
+                                      std::mt19937_64& rng, double radius_m,
+                                      double tilt_rad, double twist_rad) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const std::vector<Eigen::Vector3d> holes = PinnedHoles(scenario);
+  InsertionTrialSpec spec;
+  spec.seed = rng();
+  for (;;) {
+    double x = 0, y = 0;
+    do {
+      x = u(rng);
+      y = u(rng);
+    } while (x * x + y * y > 1.0);
+    spec.dx_m = x * radius_m;
+    spec.dy_m = y * radius_m;
+    spec.rx_rad = u(rng) * tilt_rad;
+    spec.ry_rad = u(rng) * tilt_rad;
+    spec.rz_rad = u(rng) * twist_rad;
+    Eigen::Isometry3d offset = Eigen::Isometry3d::Identity();
+    offset.translation() = Eigen::Vector3d(spec.dx_m, spec.dy_m, 0);
+    offset.linear() = Rotation(spec.rx_rad, spec.ry_rad, spec.rz_rad);
+    if (WorstPinOffset(holes, offset) <= radius_m) {
+      return spec;
+    }
+  }
+}
+
+absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
+    const Scenario& scenario_in, const InsertionTrialSpec& spec) {
+  Scenario scenario = scenario_in;
+  if (spec.seed != 0) scenario.set_seed(spec.seed);
+  motion::RsiControlOptions options;
+  options.cell = LockstepMotion::CellModelFromScenario(scenario);
+  absl::StatusOr<std::unique_ptr<LockstepMotion>> created =
+      LockstepMotion::Create(scenario, options);
+  if (!created.ok()) return created.status();
+  LockstepMotion& lm = **created;
+  lm.StepFor(0.02);  // the first telegrams start the session
+
+  absl::StatusOr<SeatedPose> seated = ComputeSeatedPose(scenario);
+  if (!seated.ok()) return seated.status();
+  const Eigen::Isometry3d offset =
+      TrialOffset(lm.physics().model_info().pins, spec);
+  Eigen::Isometry3d above = offset;
+  above.translation().z() -= 0.010;  // 10 mm further out first
+  for (const Eigen::Isometry3d& o : {above, offset}) {
+    if (absl::Status s =
+            lm.MoveTrueWorkpieceTo(seated->X_mount_workpiece * o, 0.05);
+        !s.ok()) {
+      return s;
+    }
+  }
+  lm.StepFor(0.1);  // settle
+
+  InsertionTrialResult result;
+  for (const PinState& pin : lm.physics().PinStates()) {
+    result.start_pin_offset_m =
+        std::max(result.start_pin_offset_m, pin.lateral_offset_m);
+  }
+  // The seat depth motion would compute: planning's target (the nominal
+  // grasp and kinematics) against the robot's own FK now.
+  absl::StatusOr<Eigen::Isometry3d> X_target = SeatedToolInBase(scenario);
+  if (!X_target.ok()) return X_target.status();
+  absl::StatusOr<kinematics::Kr210Kinematics> kin =
+      kinematics::Kr210Kinematics::Create(options.cell.kinematics);
+  if (!kin.ok()) return kin.status();
+  absl::StatusOr<Eigen::Isometry3d> X_now = kin->Forward(
+      lm.control().snapshot().commanded, options.cell.X_flange_tool);
+  if (!X_now.ok()) return X_now.status();
+  motion::InsertParams params = spec.params;
+  params.payload = LockstepMotion::PayloadFromScenario(scenario);
+  params.seat_depth_m = (X_target->translation() - X_now->translation())
+                            .dot(X_now->linear().col(2));
+  result.seat_depth_m = params.seat_depth_m;
+
+  absl::StatusOr<std::unique_ptr<motion::MotionLaw>> law =
+      motion::PrepareInsert(lm.control().cell(), lm.control().snapshot(),
+                            params);
+  if (!law.ok()) return law.status();
+  lm.ClearRecords();
+  const double t0 = lm.cell().time_s();
+  lm.SetObserver([&result, &spec](LockstepMotion& m) {
+    if (spec.observer) spec.observer(m);
+    const geometry::Wrench& w = m.cycle_contact_mean();
+    result.peak_lateral_n =
+        std::max(result.peak_lateral_n, std::hypot(w.force.x(), w.force.y()));
+    result.peak_torque_nm = std::max(result.peak_torque_nm, w.torque.norm());
+    result.peak_push_n = std::max(result.peak_push_n, -w.force.z());
+    result.peak_force_n = std::max(result.peak_force_n, w.force.norm());
+    result.peak_step_force_n = std::max(result.peak_step_force_n,
+                                        m.cycle_contact_max().force.norm());
+  });
+  if (lm.Start(*std::move(law)) == 0) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "the insert was refused at start: ",
+        motion::StartRefusalName(
+            lm.control().snapshot().last_command.refusal)));
+  }
+  lm.RunUntilEnded(spec.max_s);
+  lm.SetObserver(nullptr);
+  const motion::MoveSnapshot& move = lm.control().snapshot().move;
+  result.time_s = lm.cell().time_s() - t0;
+  result.law_done = move.result == motion::MoveResult::kDone;
+  result.stop = move.stop;
+  result.pins_seated = true;
+  for (const PinState& pin : lm.physics().PinStates()) {
+    result.pins_seated = result.pins_seated && pin.seated;
+  }
+  for (const motion::MotionRecord& r : lm.records()) {
+    result.depth_m = std::max(result.depth_m, r.depth_m);
+    result.final_depth_m = r.depth_m;
+    result.backed_off =
+        result.backed_off || r.phase == motion::MotionPhase::kBackingOff;
+  }
+  return result;
+}
+
+}  // namespace visforce::sim

@@ -1,0 +1,85 @@
+// One insertion trial on the lockstep twin (sim/lockstep_motion.h), the way
+// the cell runs it: the robot brings the twin's TRUE workpiece to a pose
+// off its seat (a lateral offset across the mount face and a rotation about
+// the face centre), at contact height (the first workpiece hole's rim
+// `start_clearance_m` above its pin's tip), then libs/motion's Insert law
+// (the same code visforce-motion runs) pushes it home. The seat depth the
+// law is given is what motion would compute from planning's target: the
+// nominal model (nominal kinematics and grasp), not the twin's truth.
+//
+// Judged against the truth: seated means the law ended done AND both pins
+// are seated in the physics (CellPhysics::PinStates). Forces are the twin's
+// true contact wrench on the workpiece at the tool origin in "tool",
+// averaged over each 4 ms RSI cycle (single 0.5 ms physics steps of the
+// stiff face chatter; the per-step maxima are reported beside them).
+#ifndef VISFORCE_SIM_INSERTION_TRIAL_H_
+#define VISFORCE_SIM_INSERTION_TRIAL_H_
+
+#include <cstdint>
+#include <functional>
+#include <random>
+
+#include "absl/status/statusor.h"
+#include "libs/motion/insert.h"
+#include "libs/motion/motion_types.h"
+#include "sim/lockstep_motion.h"
+#include "sim/scenario.pb.h"
+
+namespace visforce::sim {
+
+struct InsertionTrialSpec {
+  // The scenario's seed is replaced by this one (0: keep it), so every
+  // trial has its own robot error, grasp offset and sensor noise.
+  uint64_t seed = 0;
+  // Offset of the true workpiece from its seated pose, in the seated
+  // workpiece frame: across the face (m) and rotation about the face
+  // centre (rad, applied as Rz * Ry * Rx).
+  double dx_m = 0, dy_m = 0;
+  double rx_rad = 0, ry_rad = 0, rz_rad = 0;
+  // Extra distance along the mount normal (0: the first rim this far above
+  // its pin tip).
+  double start_clearance_m = 0.0002;
+  // Law parameters (payload and seat depth are filled in by the trial).
+  motion::InsertParams params;
+  double max_s = 60.0;  // simulated
+  // Called after every cycle of the law (diagnostics), may be empty.
+  std::function<void(LockstepMotion&)> observer;
+};
+
+struct InsertionTrialResult {
+  bool law_done = false;     // the law ended done (seated)
+  bool pins_seated = false;  // both pins seated in the physics
+  motion::StopDetail stop;   // when the law failed
+  double time_s = 0;         // from the start of the law to its end
+  // Peak true contact wrench (cycle means), and the per-step maxima.
+  double peak_lateral_n = 0;
+  double peak_torque_nm = 0;
+  double peak_push_n = 0;  // axial, onto the mount
+  double peak_step_force_n = 0;
+  // The largest |F| of the true contact wrench over the whole trial (cycle
+  // means): for "force never above the abort limit".
+  double peak_force_n = 0;
+  // Worst pin lateral offset at the start, m (truth).
+  double start_pin_offset_m = 0;
+  // Depth the law travelled, and along the axis since the end of the push
+  // (back-off: how far the workpiece retracted), m.
+  double depth_m = 0;
+  double final_depth_m = 0;
+  double seat_depth_m = 0;  // what the law was given
+  bool backed_off = false;  // a kBackingOff phase was recorded
+};
+
+absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
+    const Scenario& scenario, const InsertionTrialSpec& spec);
+
+// The Monte-Carlo draw: the workpiece centre in a disc of
+// `radius_m` across the face, rotations uniform in +-tilt_rad about the
+// face's in-plane axes and +-twist_rad about its normal, redrawn until both
+// pins' lateral offsets (truth) are within `radius_m`, seed per trial.
+InsertionTrialSpec DrawInsertionTrial(const Scenario& scenario,
+                                      std::mt19937_64& rng, double radius_m,
+                                      double tilt_rad, double twist_rad);
+
+}  // namespace visforce::sim
+
+#endif  // VISFORCE_SIM_INSERTION_TRIAL_H_
