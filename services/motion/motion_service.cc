@@ -799,9 +799,13 @@ absl::Status MotionServiceImpl::DoMoveLinear(
   const double w = request.max_angular_speed_radps() == 0
                        ? kDefaultAngularSpeedRadS
                        : request.max_angular_speed_radps();
-  absl::StatusOr<uint64_t> id = StartLaw([&](const ControlSnapshot& s) {
-    return PrepareMoveLinear(control_->cell(), s, *target, v, w);
-  });
+  absl::StatusOr<uint64_t> id =
+      StartLaw([&](const ControlSnapshot& s)
+                   -> absl::StatusOr<std::unique_ptr<MotionLaw>> {
+        // Checked here too, so a wrong tool is named before anything else.
+        if (absl::Status tool = CheckToolForCommand(s); !tool.ok()) return tool;
+        return PrepareMoveLinear(control_->cell(), s, *target, v, w);
+      });
   if (!id.ok()) return id.status();
   return WaitForMove("MoveLinear", "", *id, context, response);
 }
