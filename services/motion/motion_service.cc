@@ -12,6 +12,7 @@
 #include "libs/geometry/transform.h"
 #include "libs/service_kit/clock.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/sample_time.h"
 #include "libs/service_kit/status.h"
 #include "libs/service_kit/wait_for_update.h"
@@ -153,6 +154,8 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   streams.tracking_address = options.tracking_address();
   streams.guidance_body = options.guidance_body();
   service->streams_ = std::make_unique<DeviceStreams>(streams, metrics);
+  service->sensor_stub_ = v1::SensorService::NewStub(
+      service_kit::CreateClientChannel(options.sensor_address()));
   const service_kit::HostPort& listen = parsed.rsi_listen;
   drivers::rsi::RsiServerOptions rsi;
   rsi.bind_host = listen.host;
@@ -416,6 +419,9 @@ void MotionServiceImpl::Publisher() {
     wakeup_.WaitFor(absl::Milliseconds(10));
     uint64_t v = 0;
     const RtPublished p = published_rt_.Read(&v);
+    // Records pushed before that snapshot are in the ring now: hand them
+    // over first, so a handler that sees its move end has all of them.
+    Drain();
     if (v != version) {
       version = v;
       absl::MutexLock lock(&mu_);
@@ -437,7 +443,6 @@ void MotionServiceImpl::Publisher() {
         }
       }
     }
-    Drain();
     ExportCounters(server_->counters());
     const double now = service_kit::MonotonicSeconds();
     const double silent_s = now - p.receive_s;
@@ -836,6 +841,149 @@ absl::Status MotionServiceImpl::DoExecuteTrajectory(
   return WaitForMove("ExecuteTrajectory", "", *id, context, response);
 }
 
+absl::StatusOr<force::Payload> MotionServiceImpl::GetPayload() {
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(2));
+  v1::PayloadModel p;
+  const grpc::Status s = sensor_stub_->GetPayload(&context, {}, &p);
+  if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("sensor at ", options_.sensor_address(),
+                     " has no payload model for gravity compensation: run "
+                     "SensorService/IdentifyPayload (or SetPayload) first"));
+  }
+  if (!s.ok()) {
+    return absl::UnavailableError(
+        absl::StrCat("sensor at ", options_.sensor_address(),
+                     ": GetPayload failed: ", s.error_message()));
+  }
+  absl::StatusOr<Eigen::Vector3d> com =
+      geometry::FromProto(p.p_sensor_com(), "payload.p_sensor_com");
+  if (!com.ok()) return com.status();
+  absl::StatusOr<geometry::Wrench> bias =
+      geometry::FromProto(p.bias(), "payload.bias", "sensor");
+  if (!bias.ok()) return bias.status();
+  return force::Payload{p.mass_kg(), *com, *bias};
+}
+
+grpc::Status MotionServiceImpl::Insert(
+    grpc::ServerContext* context, const v1::InsertRequest* request,
+    grpc::ServerWriter<v1::InsertEvent>* writer) {
+  return service_kit::ToGrpcStatus(DoInsert(*request, context, writer));
+}
+
+absl::Status MotionServiceImpl::DoInsert(
+    const v1::InsertRequest& request, grpc::ServerContext* context,
+    grpc::ServerWriter<v1::InsertEvent>* writer) {
+  if (request.has_insertion_axis_tool()) {
+    absl::StatusOr<Eigen::Vector3d> axis = geometry::FromProto(
+        request.insertion_axis_tool(), "insertion_axis_tool");
+    if (!axis.ok()) return axis.status();
+    if ((axis->normalized() - Eigen::Vector3d::UnitZ()).norm() > 1e-9) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "insertion_axis_tool: only +z (0, 0, 1) is supported (the tool z "
+          "is out of the mounting face); got (",
+          axis->x(), ", ", axis->y(), ", ", axis->z(), ")"));
+    }
+  }
+  if (!(request.seat_depth_m() > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "seat_depth_m: ", request.seat_depth_m(),
+        "; required, the travel along tool z from here to the seated pose "
+        "(target pose minus the pose at contact), metres"));
+  }
+  InsertParams params;
+  params.seat_depth_m = request.seat_depth_m();
+  const auto set = [](double value, double* field) {
+    if (value != 0) *field = value;
+  };
+  set(request.force_threshold_n(), &params.force_threshold_n);
+  set(request.torque_threshold_nm(), &params.torque_threshold_nm);
+  set(request.insertion_force_n(), &params.insertion_force_n);
+  set(request.max_stroke_m(), &params.max_stroke_m);
+  set(request.abort_force_n(), &params.abort_force_n);
+  set(request.abort_torque_nm(), &params.abort_torque_nm);
+  set(request.max_speed_mps(), &params.max_speed_mps);
+  absl::StatusOr<force::Payload> payload = GetPayload();
+  if (!payload.ok()) return payload.status();
+  params.payload = *payload;
+  uint64_t cursor = 0;
+  {
+    absl::MutexLock lock(&mu_);
+    cursor = records_base_ + records_.size();
+  }
+  absl::StatusOr<uint64_t> id =
+      StartLaw([&](const ControlSnapshot& s)
+                   -> absl::StatusOr<std::unique_ptr<MotionLaw>> {
+        if (absl::Status tool = CheckToolForCommand(s); !tool.ok()) {
+          return tool;
+        }
+        return PrepareInsert(control_->cell(), s, params);
+      });
+  if (!id.ok()) return id.status();
+  // Stream the move's records until it ends (stopping it if the caller
+  // goes away), then the result.
+  std::optional<MoveSnapshot> ended;
+  bool cancelled = false;
+  while (!ended.has_value()) {
+    std::vector<MotionRecord> batch;
+    std::string stop_note;
+    {
+      absl::MutexLock lock(&mu_);
+      auto news = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+        const std::optional<MoveSnapshot> m = FindMoveLocked(*id);
+        return records_base_ + records_.size() > cursor || !m.has_value() ||
+               m->result != MoveResult::kRunning;
+      };
+      mu_.AwaitWithTimeout(absl::Condition(&news), absl::Milliseconds(50));
+      cursor = std::max(cursor, records_base_);
+      for (; cursor < records_base_ + records_.size(); ++cursor) {
+        const MotionRecord& r = records_[cursor - records_base_];
+        if (r.move_id == *id) batch.push_back(r);
+      }
+      const std::optional<MoveSnapshot> m = FindMoveLocked(*id);
+      if (!m.has_value() || m->result != MoveResult::kRunning) {
+        // The publisher drained the records before it published the end.
+        ended = m.value_or(MoveSnapshot{});
+      } else if (!cancelled && (context->IsCancelled() || stop_)) {
+        cancelled = true;
+        stop_note = stop_ ? "visforce-motion is shutting down"
+                          : "the Insert caller went away";
+      }
+    }
+    if (!stop_note.empty()) RequestStop(std::move(stop_note));
+    for (const MotionRecord& r : batch) {
+      v1::InsertEvent e;
+      geometry::Wrench F;
+      F.force = ToVector3d(r.F_tool);
+      F.torque = ToVector3d(r.T_tool);
+      *e.mutable_f_tool() = geometry::ToProto(F, "tool");
+      geometry::Twist V;
+      V.linear = ToVector3d(r.V_tool);
+      V.angular = ToVector3d(r.W_tool);
+      *e.mutable_v_tool() = geometry::ToProto(V, "tool");
+      e.set_depth_m(r.depth_m);
+      e.set_seated(r.seated);
+      e.set_phase(MotionPhaseName(r.phase));
+      e.set_wrench_age_s(r.wrench_age_s);
+      e.mutable_time()->set_source_sequence(r.ipoc);
+      if (!cancelled) writer->Write(e);
+    }
+  }
+  (ended->result == MoveResult::kDone ? moves_done_total_ : moves_failed_total_)
+      .Increment();
+  if (ended->result == MoveResult::kDone) return absl::OkStatus();
+  std::string message;
+  {
+    absl::MutexLock lock(&mu_);
+    message = MoveMessageLocked(*ended);
+  }
+  return absl::AbortedError(
+      absl::StrFormat("Insert %d did not seat: %s (after %.3f s)", *id, message,
+                      static_cast<double>(ended->cycles) * cycle_s_));
+}
+
 grpc::Status MotionServiceImpl::Stop(grpc::ServerContext*,
                                      const v1::StopRequest* request,
                                      v1::StopResponse* response) {
@@ -871,12 +1019,12 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
       *std::move(service));
   const std::string name = visforce::v1::MotionService::service_full_name();
   std::map<std::string, std::string> unimplemented;
-  for (const auto& [method, why] :
-       {std::pair{"Approach",
-                  "it needs the visual-guidance loop on tracking's poses"},
-        std::pair{"Insert",
-                  "it needs the hybrid force/position loop on sensor's "
-                  "wrenches (paper section 4)"}}) {
+  for (const auto& [method, why] : {
+           std::pair{"Approach",
+                     "it needs the guided-approach law (libs/motion "
+                     "PrepareApproach); tracking's poses already stream into "
+                     "the RSI cycle"},
+       }) {
     unimplemented[absl::StrCat("/", name, "/", method)] =
         absl::StrCat(name, "/", method, " is not built yet: ", why);
   }

@@ -37,6 +37,7 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "libs/drivers/rsi/rsi_server.h"
+#include "libs/motion/insert.h"
 #include "libs/motion/moves.h"
 #include "libs/motion/rsi_control.h"
 #include "libs/realtime/mailbox.h"
@@ -50,6 +51,7 @@
 #include "services/motion/device_streams.h"
 #include "services/motion/motion_options.pb.h"
 #include "visforce/v1/motion.grpc.pb.h"
+#include "visforce/v1/sensor.grpc.pb.h"
 
 namespace visforce::motion {
 
@@ -123,6 +125,9 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   grpc::Status ExecuteTrajectory(grpc::ServerContext* context,
                                  const v1::ExecuteTrajectoryRequest* request,
                                  v1::MoveResult* response) override;
+  grpc::Status Insert(grpc::ServerContext* context,
+                      const v1::InsertRequest* request,
+                      grpc::ServerWriter<v1::InsertEvent>* writer) override;
   grpc::Status Stop(grpc::ServerContext* context,
                     const v1::StopRequest* request,
                     v1::StopResponse* response) override;
@@ -143,6 +148,11 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   absl::Status DoExecuteTrajectory(const v1::ExecuteTrajectoryRequest& request,
                                    grpc::ServerContext* context,
                                    v1::MoveResult* response);
+  absl::Status DoInsert(const v1::InsertRequest& request,
+                        grpc::ServerContext* context,
+                        grpc::ServerWriter<v1::InsertEvent>* writer);
+  // The payload model from sensor's GetPayload (at command time).
+  absl::StatusOr<force::Payload> GetPayload();
   // Prepares a law from the published state (`prepare` gets it), starts it
   // on the RSI thread and returns its move id; FailedPrecondition when RSI
   // is not connected or the RSI thread refused it (naming why).
@@ -191,6 +201,7 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   std::unique_ptr<drivers::rsi::RsiServer> server_;
   std::string rsi_listen_address_;  // set once in Start
   std::unique_ptr<DeviceStreams> streams_;
+  std::unique_ptr<v1::SensorService::Stub> sensor_stub_;
   std::atomic<bool> stop_{false};
   std::thread publisher_;
 

@@ -297,5 +297,33 @@ TEST_F(MotionServiceScenarioToolTest,
               HasSubstr("trajectory.points: 1 given"));
 }
 
+TEST_F(MotionServiceScenarioToolTest, BadInsertsAreRefusedBeforeAnythingMoves) {
+  const auto insert = [&](const v1::InsertRequest& request) {
+    grpc::ClientContext c;
+    auto reader = stub_->Insert(&c, request);
+    v1::InsertEvent e;
+    EXPECT_FALSE(reader->Read(&e));
+    return reader->Finish();
+  };
+  v1::InsertRequest request;
+  grpc::Status s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("seat_depth_m: 0; required"));
+  request.set_seat_depth_m(0.02);
+  request.mutable_insertion_axis_tool()->set_x(1);
+  s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("insertion_axis_tool: only +z"));
+  request.clear_insertion_axis_tool();
+  // No sensor in this test: no payload model to compensate gravity with.
+  s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_THAT(s.error_message(),
+              HasSubstr("sensor at 127.0.0.1:1: GetPayload failed"));
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(kuka_->robot().actual[i], kInitial[i], 1e-12);
+  }
+}
+
 }  // namespace
 }  // namespace visforce::motion
