@@ -135,6 +135,15 @@ v1::MotionMode ToProto(ControlMode mode, bool connected) {
 
 }  // namespace
 
+namespace {
+
+// Histogram buckets of a sample's age at an RSI telegram, seconds.
+std::vector<double> AgeBuckets() {
+  return {250e-6, 500e-6, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3, 50e-3, 0.1, 1.0};
+}
+
+}  // namespace
+
 absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
     const MotionOptions& options, const ParsedOptions& parsed,
     service_kit::Metrics& metrics) {
@@ -264,16 +273,14 @@ MotionServiceImpl::MotionServiceImpl(const MotionOptions& options,
               .AddHistogram("wrench_age_seconds",
                             "Age of the latest F/T sample at each RSI "
                             "telegram (arrival here to the telegram).",
-                            {250e-6, 500e-6, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3,
-                             50e-3, 0.1, 1.0})
+                            AgeBuckets())
               .With({})),
       pose_age_seconds_(
           metrics
               .AddHistogram("pose_age_seconds",
                             "Age of the latest guidance-body frame at each "
                             "RSI telegram (arrival here to the telegram).",
-                            {250e-6, 500e-6, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3,
-                             50e-3, 0.1, 1.0})
+                            AgeBuckets())
               .With({})) {
   rt_.control = control_->snapshot();
   published_rt_.Write(rt_);
