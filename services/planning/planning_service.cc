@@ -171,6 +171,14 @@ absl::StatusOr<ParsedOptions> ValidateOptions(const PlanningOptions& options) {
                                  "flange", "tool");
     if (!X.ok()) return X.status();
     parsed.X_flange_tool = *X;
+    parsed.has_X_flange_tool = true;
+  }
+  if (!options.motion_address().empty()) {
+    if (auto s = service_kit::CheckAddress(options.motion_address(),
+                                           "motion_address");
+        !s.ok()) {
+      return s;
+    }
   }
   return parsed;
 }
@@ -178,24 +186,36 @@ absl::StatusOr<ParsedOptions> ValidateOptions(const PlanningOptions& options) {
 absl::StatusOr<std::unique_ptr<PlanningServiceImpl>>
 PlanningServiceImpl::Create(const PlanningOptions& options,
                             const ParsedOptions& parsed,
-                            std::shared_ptr<HandEyeSource> hand_eye) {
+                            std::shared_ptr<HandEyeSource> hand_eye,
+                            std::shared_ptr<ToolSource> tool) {
   if (hand_eye == nullptr) {
     return absl::InvalidArgumentError("PlanningServiceImpl: no HandEyeSource");
   }
   auto kinematics = kinematics::Kr210Kinematics::Create();
   if (!kinematics.ok()) return kinematics.status();
+  if (tool == nullptr && !options.motion_address().empty()) {
+    tool = std::make_shared<MotionToolSource>(
+        options.motion_address(),
+        absl::Seconds(options.calibration_timeout_s()),
+        parsed.has_X_flange_tool
+            ? std::optional<Eigen::Isometry3d>(parsed.X_flange_tool)
+            : std::nullopt);
+  }
+  if (tool == nullptr) {
+    tool = std::make_shared<FixedToolSource>(parsed.X_flange_tool);
+  }
   return std::unique_ptr<PlanningServiceImpl>(new PlanningServiceImpl(
-      options, std::move(hand_eye), *kinematics, parsed.X_flange_tool));
+      options, std::move(hand_eye), *kinematics, std::move(tool)));
 }
 
 PlanningServiceImpl::PlanningServiceImpl(
     const PlanningOptions& options, std::shared_ptr<HandEyeSource> hand_eye,
     kinematics::Kr210Kinematics kinematics,
-    const Eigen::Isometry3d& X_flange_tool)
+    std::shared_ptr<ToolSource> tool)
     : options_(options),
       hand_eye_(std::move(hand_eye)),
       kinematics_(std::move(kinematics)),
-      X_flange_tool_(X_flange_tool) {}
+      tool_(std::move(tool)) {}
 
 grpc::Status PlanningServiceImpl::RegisterPointSets(
     grpc::ServerContext* context, const v1::RegisterPointSetsRequest* request,
@@ -380,8 +400,10 @@ absl::StatusOr<v1::TargetPose> PlanningServiceImpl::DoComputeTargetPose(
       geometry::ToProto(target->X_base_tool_target, "base", "tool");
   *response.mutable_kuka_target() =
       geometry::ToProto(target->kuka_base_tool_target);
+  absl::StatusOr<Eigen::Isometry3d> X_flange_tool = tool_->X_flange_tool();
+  if (!X_flange_tool.ok()) return X_flange_tool.status();
   kinematics::IkOptions ik;
-  ik.X_flange_tool = X_flange_tool_;
+  ik.X_flange_tool = *X_flange_tool;
   auto joints =
       kinematics_.InverseNearest(target->X_base_tool_target, reference, ik);
   if (joints.ok()) {
@@ -421,8 +443,10 @@ absl::StatusOr<v1::ApproachPlan> PlanningServiceImpl::DoPlanApproach(
     X_current = *X;
   }
 
+  absl::StatusOr<Eigen::Isometry3d> X_flange_tool = tool_->X_flange_tool();
+  if (!X_flange_tool.ok()) return X_flange_tool.status();
   trajectory::ApproachOptions options;
-  options.X_flange_tool = X_flange_tool_;
+  options.X_flange_tool = *X_flange_tool;
   const v1::Vector3& axis = request.insertion_axis_tool();
   if (axis.x() != 0 || axis.y() != 0 || axis.z() != 0) {
     auto n = geometry::FromProto(axis, "insertion_axis_tool");

@@ -12,6 +12,7 @@
 #include "libs/service_kit/service_host.h"
 #include "libs/service_kit/service_main.h"
 #include "services/planning/hand_eye_source.h"
+#include "services/planning/tool_source.h"
 #include "services/planning/planning_options.pb.h"
 #include "visforce/v1/planning.grpc.pb.h"
 
@@ -25,6 +26,7 @@ PlanningOptions DefaultOptions();
 // What start-up parses out of PlanningOptions and the service keeps.
 struct ParsedOptions {
   Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();  // unset
+  bool has_X_flange_tool = false;
 };
 
 // Checked once at start-up (the message names the offending field); returns
@@ -47,10 +49,14 @@ class PlanningServiceImpl final
     : public visforce::v1::PlanningService::Service {
  public:
   // `options` have passed ValidateOptions, which returned `parsed`.
-  // InvalidArgument without a HandEyeSource.
+  // InvalidArgument without a HandEyeSource. `tool` null = a
+  // MotionToolSource on options.motion_address when set (parsed's
+  // X_flange_tool, if given, as its cross-check), else parsed's
+  // X_flange_tool fixed.
   static absl::StatusOr<std::unique_ptr<PlanningServiceImpl>> Create(
       const PlanningOptions& options, const ParsedOptions& parsed,
-      std::shared_ptr<HandEyeSource> hand_eye);
+      std::shared_ptr<HandEyeSource> hand_eye,
+      std::shared_ptr<ToolSource> tool = nullptr);
 
   grpc::Status RegisterPointSets(
       grpc::ServerContext* context,
@@ -68,7 +74,7 @@ class PlanningServiceImpl final
   PlanningServiceImpl(const PlanningOptions& options,
                       std::shared_ptr<HandEyeSource> hand_eye,
                       kinematics::Kr210Kinematics kinematics,
-                      const Eigen::Isometry3d& X_flange_tool);
+                      std::shared_ptr<ToolSource> tool);
 
   absl::StatusOr<visforce::v1::RegisterPointSetsResponse> DoRegister(
       const visforce::v1::RegisterPointSetsRequest& request,
@@ -81,7 +87,7 @@ class PlanningServiceImpl final
   const PlanningOptions options_;
   const std::shared_ptr<HandEyeSource> hand_eye_;
   const kinematics::Kr210Kinematics kinematics_;
-  const Eigen::Isometry3d X_flange_tool_;
+  const std::shared_ptr<ToolSource> tool_;
 };
 
 // Builds the service with a CalibrationServiceHandEyeSource on

@@ -891,6 +891,54 @@ TEST(PlanningCreateTest, UnreachableCalibrationIsUnavailableNamingTheAddress) {
   host.Shutdown(absl::Seconds(1));
 }
 
+// ---------------------------------------------------------------------------
+// The tool from motion, its one owner.
+
+class MockMotion : public v1::MotionService::Service {
+ public:
+  MOCK_METHOD(grpc::Status, GetState,
+              (grpc::ServerContext*, const v1::GetStateRequest*,
+               v1::RobotState*),
+              (override));
+};
+
+TEST(MotionToolSourceTest, TakesMotionsToolAndRefusesADifferentFallback) {
+  MockMotion motion;
+  service_kit::ServiceHost host("motion");
+  host.AddService(&motion, v1::MotionService::service_full_name());
+  ASSERT_TRUE(host.Start("127.0.0.1:0", "127.0.0.1:0").ok());
+  const std::string address = absl::StrCat("127.0.0.1:", host.port());
+  EXPECT_CALL(motion, GetState)
+      .WillRepeatedly([](grpc::ServerContext*, const v1::GetStateRequest*,
+                         v1::RobotState* state) {
+        *state->mutable_x_flange_tool() =
+            geometry::ToProto(GripperTool(), "flange", "tool");
+        return grpc::Status::OK;
+      });
+  MotionToolSource plain(address, absl::Seconds(2), std::nullopt);
+  absl::StatusOr<Eigen::Isometry3d> X = plain.X_flange_tool();
+  ASSERT_TRUE(X.ok()) << X.status();
+  EXPECT_TRUE(X->isApprox(GripperTool(), 1e-12));
+  // The same fallback passes; the bare flange (the old default) does not.
+  MotionToolSource same(address, absl::Seconds(2), GripperTool());
+  EXPECT_TRUE(same.X_flange_tool().ok());
+  MotionToolSource identity(address, absl::Seconds(2),
+                            Eigen::Isometry3d::Identity());
+  const absl::Status mismatch = identity.X_flange_tool().status();
+  EXPECT_EQ(mismatch.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(mismatch.message(),
+              HasSubstr("planning's X_flange_tool option (0.0000, 0.0000, "
+                        "0.0000) m differs from motion's"));
+  host.Shutdown(absl::ZeroDuration());
+  RefusingPort refusing;
+  MotionToolSource gone(refusing.address(), absl::Seconds(2), std::nullopt);
+  const absl::Status unavailable = gone.X_flange_tool().status();
+  EXPECT_EQ(unavailable.code(), absl::StatusCode::kUnavailable);
+  EXPECT_THAT(unavailable.message(),
+              HasSubstr("motion at " + refusing.address() +
+                        " (motion_address), which owns the tool"));
+}
+
 TEST(PlanningOptionsTest, ValidateReturnsTheParsedTool) {
   absl::StatusOr<ParsedOptions> parsed = ValidateOptions(TestOptions());
   ASSERT_TRUE(parsed.ok()) << parsed.status();

@@ -1,0 +1,65 @@
+// Where planning gets the robot tool (X_flange_tool) its inverse kinematics
+// solves with. The tool has one owner, visforce-motion (its X_flange_tool
+// option, checked live against the controller's RIst); planning asks motion
+// for it on every request that needs it, so a tool changed in motion cannot
+// leave planning answering joints for another one.
+#ifndef VISFORCE_SERVICES_PLANNING_TOOL_SOURCE_H_
+#define VISFORCE_SERVICES_PLANNING_TOOL_SOURCE_H_
+
+#include <Eigen/Geometry>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+#include "grpcpp/channel.h"
+#include "visforce/v1/motion.grpc.pb.h"
+
+namespace visforce::planning {
+
+class ToolSource {
+ public:
+  virtual ~ToolSource() = default;
+  // X_flange_tool now. UNAVAILABLE when the owner cannot be reached;
+  // FAILED_PRECONDITION when it disagrees with a configured fallback.
+  virtual absl::StatusOr<Eigen::Isometry3d> X_flange_tool() = 0;
+};
+
+// A fixed tool (planning's X_flange_tool option, when no motion_address is
+// configured: tests and cells without motion).
+class FixedToolSource final : public ToolSource {
+ public:
+  explicit FixedToolSource(const Eigen::Isometry3d& X_flange_tool)
+      : X_flange_tool_(X_flange_tool) {}
+  absl::StatusOr<Eigen::Isometry3d> X_flange_tool() override {
+    return X_flange_tool_;
+  }
+
+ private:
+  const Eigen::Isometry3d X_flange_tool_;
+};
+
+// Asks visforce-motion's GetState (RobotState.X_flange_tool) at `address`,
+// each call with `timeout`. With `expected` (planning's own X_flange_tool
+// option, kept only as an explicit cross-check) a difference of more than
+// 1 µm / 1 µrad is FAILED_PRECONDITION naming both.
+class MotionToolSource final : public ToolSource {
+ public:
+  MotionToolSource(const std::string& address, absl::Duration timeout,
+                   std::optional<Eigen::Isometry3d> expected);
+  MotionToolSource(std::shared_ptr<grpc::Channel> channel, std::string address,
+                   absl::Duration timeout,
+                   std::optional<Eigen::Isometry3d> expected);
+  absl::StatusOr<Eigen::Isometry3d> X_flange_tool() override;
+
+ private:
+  const std::string address_;
+  const absl::Duration timeout_;
+  const std::optional<Eigen::Isometry3d> expected_;
+  std::unique_ptr<v1::MotionService::Stub> stub_;
+};
+
+}  // namespace visforce::planning
+
+#endif  // VISFORCE_SERVICES_PLANNING_TOOL_SOURCE_H_
