@@ -46,3 +46,10 @@ visforce_bench(request_limits_bench
   SOURCES request_limits_bench.cc
   DEPS visforce_tracking_service visforce_calibration_store
        visforce_geometry_proto gRPC::grpc++ absl::strings)
+
+# Monte-Carlo insertion on the lockstep twin (issue 9 §5): seated share,
+# time to seat, peak contact wrench.
+visforce_bench(insertion_bench
+  SOURCES insertion_bench.cc
+  DEPS visforce_sim_insertion_trial visforce_sim_scenario visforce_geometry
+       visforce_kinematics Threads::Threads)

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/client/captured_log.h"
 #include "libs/service_kit/grpc_client_env.h"
 #include "sim/scenario_loader.h"
@@ -53,6 +54,11 @@ class MotionServiceTest : public ::testing::Test {
   void SetUp() override {
     MotionOptions options = DefaultOptions();
     options.mutable_rsi()->set_listen("127.0.0.1:0");
+    // No sensor or tracking in these tests (port 1 refuses at once); the
+    // streams retry in the background.
+    options.set_sensor_address("127.0.0.1:1");
+    options.set_tracking_address("127.0.0.1:1");
+    Configure(options);
     absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
     ASSERT_TRUE(parsed.ok()) << parsed.status();
     auto instance = Create(options, *parsed, host_);
@@ -69,12 +75,14 @@ class MotionServiceTest : public ::testing::Test {
     o.bind_host = "127.0.0.1";
     auto controller = sim::devices::RobotController::Create(Model(), 3);
     ASSERT_TRUE(controller.ok()) << controller.status();
-    auto emulator = sim::wire::KukaRsiEmulator::Start(o, *std::move(controller));
+    auto emulator =
+        sim::wire::KukaRsiEmulator::Start(o, *std::move(controller));
     ASSERT_TRUE(emulator.ok()) << emulator.status();
     kuka_ = *std::move(emulator);
     ASSERT_TRUE(
         WaitFor([&] { return State().mode() == v1::MOTION_MODE_IDLE; }));
   }
+  virtual void Configure(MotionOptions&) {}
   void TearDown() override {
     host_.Shutdown(absl::Seconds(2));
     if (kuka_) kuka_->Stop();
@@ -113,9 +121,8 @@ TEST_F(MotionServiceTest, StopBrakesARunningMoveAndItsCallerIsTold) {
   std::array<double, 6> target = kInitial;
   target[0] += 20 * kDeg;
   auto move = MoveAsync(Move(target, 0.5));
-  ASSERT_TRUE(WaitFor([&] {
-    return kuka_->robot().actual[0] > kInitial[0] + 2 * kDeg;
-  }));
+  ASSERT_TRUE(WaitFor(
+      [&] { return kuka_->robot().actual[0] > kInitial[0] + 2 * kDeg; }));
   // Meanwhile a second move is refused.
   {
     grpc::ClientContext c;
@@ -194,9 +201,8 @@ TEST_F(MotionServiceTest, ALostLinkFailsTheMoveAndSaysSo) {
   std::array<double, 6> target = kInitial;
   target[5] += 30 * kDeg;
   auto move = MoveAsync(Move(target, 0.2));
-  ASSERT_TRUE(WaitFor([&] {
-    return kuka_->robot().actual[5] > kInitial[5] + 1 * kDeg;
-  }));
+  ASSERT_TRUE(WaitFor(
+      [&] { return kuka_->robot().actual[5] > kInitial[5] + 1 * kDeg; }));
   kuka_->Stop();  // the controller goes silent
   const auto [status, result] = move.get();
   EXPECT_EQ(status.error_code(), grpc::StatusCode::ABORTED);
@@ -275,6 +281,93 @@ TEST_F(MotionServiceTest, StateCarriesTheTelegramAndTheLinkCounters) {
   EXPECT_THAT(s.rsi().controller_address(), HasSubstr("127.0.0.1:"));
   EXPECT_GT(s.rsi().max_turnaround_s(), 0);
   EXPECT_GE(s.rsi().last_telegram_age_s(), 0);
+}
+
+// The fixture's motion keeps the default X_flange_tool (identity) while
+// the twin's controller reports RIst with the scenario's $TOOL (0.32 m
+// along flange x, Ry 90 deg): the live check must catch it.
+TEST_F(MotionServiceTest, AWrongToolIsRefusedBeforeAnythingMoves) {
+  ASSERT_TRUE(WaitFor([&] { return State().tool_check().checked(); }));
+  const v1::RobotState s = State();
+  EXPECT_FALSE(s.tool_check().ok());
+  // The tool origin is 0.32 m from the flange: that far apart.
+  EXPECT_NEAR(s.tool_check().position_error_m(), 0.32, 0.001);
+  EXPECT_EQ(s.x_flange_tool().position().x(), 0);
+  v1::MoveLinearRequest request;
+  *request.mutable_x_base_tool_target() = s.x_base_tool();
+  request.mutable_x_base_tool_target()->mutable_position()->set_z(
+      s.x_base_tool().position().z() + 0.01);
+  grpc::ClientContext c;
+  v1::MoveResult r;
+  const grpc::Status refused = stub_->MoveLinear(&c, request, &r);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(refused.error_message(),
+              HasSubstr("tool mismatch: motion's FK(AIPos)·X_flange_tool is"));
+  EXPECT_THAT(refused.error_message(), HasSubstr("controller reports RIst"));
+  // The twin's truth: not an axis moved.
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(kuka_->robot().actual[i], kInitial[i], 1e-12);
+  }
+}
+
+class MotionServiceScenarioToolTest : public MotionServiceTest {
+ protected:
+  void Configure(MotionOptions& options) override {
+    *options.mutable_x_flange_tool() = Model().x_flange_tool();
+  }
+};
+
+// With motion's tool equal to the controller's the check passes.
+// (MoveLinear's motion itself waits for libs/motion PrepareMoveLinear.)
+TEST_F(MotionServiceScenarioToolTest,
+       TheRightToolPassesAndBadRequestsAreNamed) {
+  ASSERT_TRUE(WaitFor([&] { return State().tool_check().checked(); }));
+  const v1::RobotState start = State();
+  EXPECT_TRUE(start.tool_check().ok());
+  EXPECT_LT(start.tool_check().position_error_m(), 2e-4);
+  EXPECT_LT(start.tool_check().angle_error_rad(), 1e-4);
+  EXPECT_NEAR(start.x_flange_tool().position().x(), 0.32, 1e-12);
+  v1::MoveResult r;
+  // Bad requests get their codes.
+  grpc::ClientContext c2;
+  const grpc::Status missing = stub_->MoveLinear(&c2, {}, &r);
+  EXPECT_EQ(missing.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(missing.error_message(), HasSubstr("X_base_tool_target"));
+  v1::ExecuteTrajectoryRequest one;
+  one.mutable_trajectory()->add_points();
+  grpc::ClientContext c3;
+  const grpc::Status short_trajectory = stub_->ExecuteTrajectory(&c3, one, &r);
+  EXPECT_EQ(short_trajectory.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(short_trajectory.error_message(),
+              HasSubstr("trajectory.points: 1 given"));
+}
+
+TEST_F(MotionServiceScenarioToolTest, BadInsertsAreRefusedBeforeAnythingMoves) {
+  const auto insert = [&](const v1::InsertRequest& request) {
+    grpc::ClientContext c;
+    auto reader = stub_->Insert(&c, request);
+    v1::InsertEvent e;
+    EXPECT_FALSE(reader->Read(&e));
+    return reader->Finish();
+  };
+  v1::InsertRequest request;
+  grpc::Status s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("seat_depth_m: 0; required"));
+  request.set_seat_depth_m(0.02);
+  request.mutable_insertion_axis_tool()->set_x(1);
+  s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("insertion_axis_tool: only +z"));
+  request.clear_insertion_axis_tool();
+  // No sensor in this test: no payload model to compensate gravity with.
+  s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_THAT(s.error_message(),
+              HasSubstr("sensor at 127.0.0.1:1: GetPayload failed"));
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(kuka_->robot().actual[i], kInitial[i], 1e-12);
+  }
 }
 
 }  // namespace
