@@ -1,11 +1,14 @@
 #include "libs/service_kit/config.h"
 
-#include <fstream>
-#include <sstream>
-
 #include <google/protobuf/io/tokenizer.h>
 #include <google/protobuf/text_format.h>
 #include <google/protobuf/util/json_util.h>
+#include <sys/stat.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <sstream>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -60,13 +63,34 @@ absl::Status ParseOptionsText(absl::string_view text, absl::string_view name,
 absl::Status LoadOptionsFile(const std::string& path,
                              google::protobuf::Message* options,
                              absl::string_view kind) {
+  // Say which: missing, a directory (read as empty before), or there but
+  // unreadable (and why).
+  struct stat st {};
+  if (stat(path.c_str(), &st) != 0) {
+    const int error = errno;
+    if (error == ENOENT) {
+      return absl::NotFoundError(
+          absl::StrCat(path, ": cannot open ", kind, " file: no such file"));
+    }
+    return absl::FailedPreconditionError(absl::StrCat(
+        path, ": cannot open ", kind, " file: ", std::strerror(error)));
+  }
+  if (S_ISDIR(st.st_mode)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ": is a directory; give the ", kind, " file in it"));
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
-    return absl::NotFoundError(
-        absl::StrCat(path, ": cannot open ", kind, " file"));
+    return absl::FailedPreconditionError(absl::StrCat(
+        path, ": cannot read ", kind, " file: ", std::strerror(errno),
+        " (it exists; check its owner and mode)"));
   }
   std::stringstream buffer;
   buffer << in.rdbuf();
+  if (in.bad()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat(path, ": reading the ", kind, " file failed"));
+  }
   const bool json = absl::EndsWith(path, ".json");
   return ParseOptionsText(buffer.str(), path, json, options);
 }

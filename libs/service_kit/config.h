@@ -17,8 +17,10 @@ namespace visforce::service_kit {
 // does not set). A ".json" file is read as proto JSON; anything else
 // (".textproto", ".pbtxt", ".txtpb", ...) as text proto. Unknown fields are
 // errors. The error message is one line: "<path>:<line>:<col>: <reason>";
-// a file that cannot be opened is NotFound "<path>: cannot open <kind> file"
-// (`kind`: what the file is to its reader, "config", "scenario").
+// a missing file is NotFound "<path>: cannot open <kind> file: no such
+// file", one that is there but unreadable FAILED_PRECONDITION saying why
+// (permission denied, ...), a directory INVALID_ARGUMENT (`kind`: what the
+// file is to its reader, "config", "scenario").
 absl::Status LoadOptionsFile(const std::string& path,
                              google::protobuf::Message* options,
                              absl::string_view kind = "config");

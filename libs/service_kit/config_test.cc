@@ -1,10 +1,12 @@
 #include "libs/service_kit/config.h"
 
-#include <cstdio>
-#include <fstream>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
 
 #include "libs/service_kit/server_options.pb.h"
 
@@ -56,6 +58,35 @@ TEST(LoadOptionsFile, MissingFileIsNotFound) {
   ServerOptions options;
   EXPECT_EQ(LoadOptionsFile("/nonexistent/x.textproto", &options).code(),
             absl::StatusCode::kNotFound);
+}
+
+// Issue 13: a directory was read as an empty file; missing and unreadable
+// said the same.
+TEST(LoadOptionsFile, ADirectoryOrAnUnreadableFileIsRefusedSayingWhich) {
+  ServerOptions options;
+  const absl::Status dir = LoadOptionsFile(::testing::TempDir(), &options);
+  EXPECT_EQ(dir.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(dir.message()),
+              HasSubstr(": is a directory; give the config file in it"));
+  const absl::Status missing =
+      LoadOptionsFile("/nonexistent/x.textproto", &options);
+  EXPECT_THAT(std::string(missing.message()), HasSubstr("no such file"));
+  // A path through a file: there is something, it is not readable as asked.
+  const std::string file = ::testing::TempDir() + "/config_test_plain";
+  std::ofstream(file) << "";
+  const absl::Status through = LoadOptionsFile(file + "/x", &options);
+  EXPECT_EQ(through.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(through.message()), HasSubstr("Not a directory"));
+  if (geteuid() != 0) {  // root reads anything
+    const std::string locked = ::testing::TempDir() + "/config_test_locked";
+    std::ofstream(locked) << "";
+    chmod(locked.c_str(), 0);
+    const absl::Status denied = LoadOptionsFile(locked, &options);
+    EXPECT_EQ(denied.code(), absl::StatusCode::kFailedPrecondition);
+    EXPECT_THAT(std::string(denied.message()), HasSubstr("Permission denied"));
+    std::remove(locked.c_str());
+  }
+  std::remove(file.c_str());
 }
 
 TEST(LoadOptionsFile, ChoosesJsonByExtension) {
