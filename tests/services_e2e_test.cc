@@ -260,6 +260,65 @@ TEST(ServiceStartup, MissingConfigFileExitsWithOneLine) {
   EXPECT_THAT(err, HasSubstr("cannot open config file"));
 }
 
+// Issue 13's small ones: each a one-line refusal saying what is wrong.
+TEST(ServiceStartup, DirectoryUnknownFlagAndForeignHostAreOneLineExit2) {
+  {
+    const auto [code, err] = RunRefused(
+        {BinaryPath("tracking"), "--config=" + ::testing::TempDir()});
+    EXPECT_EQ(code, 2);
+    ExpectOneLine(err);
+    EXPECT_THAT(err, HasSubstr("is a directory"));
+  }
+  {
+    const std::string config = WriteTemp(
+        "dir_scenario.textproto",
+        absl::StrCat("scenario_path: \"", ::testing::TempDir(), "\"\n"));
+    const auto [code, err] =
+        RunRefused({BinaryPath("cellsim"), "--config=" + config,
+                    "--listen=127.0.0.1:0", "--metrics_listen=127.0.0.1:0"});
+    EXPECT_NE(code, 0);
+    ExpectOneLine(err);
+    EXPECT_THAT(err, HasSubstr("is a directory"));
+  }
+  {
+    const auto [code, err] = RunRefused({BinaryPath("sensor"), "--bogus=1"});
+    EXPECT_EQ(code, 2);
+    ExpectOneLine(err);
+    EXPECT_THAT(err, HasSubstr("unknown flag \"--bogus=1\""));
+  }
+  {
+    const auto [code, err] = RunRefused({BinaryPath("sensor"), "--config"});
+    EXPECT_EQ(code, 2);
+    ExpectOneLine(err);
+    EXPECT_THAT(err, HasSubstr("--config needs a value"));
+  }
+  {
+    // TEST-NET-1: an address no host here has.
+    const auto [code, err] =
+        RunRefused({BinaryPath("planning"), "--listen=127.0.0.1:0",
+                    "--metrics_listen=192.0.2.1:1"});
+    EXPECT_EQ(code, 2);
+    ExpectOneLine(err);
+    EXPECT_THAT(err, HasSubstr("server.metrics_listen"));
+    EXPECT_THAT(err, HasSubstr("is not a local address of this machine"));
+  }
+}
+
+TEST(ServiceStartup, HelpPrintsTheFlagsAndExits0) {
+  auto process = Subprocess::Start({BinaryPath("calibration"), "--help"});
+  ASSERT_TRUE(process.ok()) << process.status();
+  auto status = (*process)->Wait(absl::Seconds(20));
+  ASSERT_TRUE(status.ok()) << status.status();
+  ASSERT_TRUE(WIFEXITED(*status));
+  EXPECT_EQ(WEXITSTATUS(*status), 0);
+  const std::string out = (*process)->Stdout();
+  for (const char* flag :
+       {"--config=", "--listen=", "--metrics_listen=", "--log_level="}) {
+    EXPECT_THAT(out, HasSubstr(flag));
+  }
+  EXPECT_THAT(out, Not(HasSubstr("No flags matched")));
+}
+
 TEST(ServiceStartup, InvalidOptionValueNamesTheField) {
   const std::string config =
       WriteTemp("cycle.textproto", "rsi { cycle_s: 0.005 }\n");

@@ -49,10 +49,12 @@ void ServiceHost::AddService(grpc::Service* service, std::string full_name,
 
 namespace {
 
-// Binds (and releases) a TCP socket on the address, so a busy port is
-// reported in our words before gRPC tries it. Port 0 always succeeds.
-absl::Status CheckPortFree(const HostPort& address, const std::string& text) {
-  if (address.port == 0) return absl::OkStatus();
+// Binds (and releases) a TCP socket on the address, so a busy port or a
+// host that is not this machine's is reported in our words before gRPC or
+// civetweb try it ("null context when constructing CivetServer").
+// `what`: "gRPC" or "metrics"; `field`: the option that holds the address.
+absl::Status CheckCanListen(const HostPort& address, const std::string& text,
+                            absl::string_view what, absl::string_view field) {
   addrinfo hints{};
   hints.ai_socktype = SOCK_STREAM;
   hints.ai_flags = AI_NUMERICSERV;
@@ -60,8 +62,8 @@ absl::Status CheckPortFree(const HostPort& address, const std::string& text) {
   const std::string port = std::to_string(address.port);
   if (getaddrinfo(address.host.c_str(), port.c_str(), &hints, &found) != 0 ||
       found == nullptr) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "server.listen: cannot resolve host \"", address.host, "\""));
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ": cannot resolve host \"", address.host, "\""));
   }
   absl::Status status = absl::OkStatus();
   const int fd = socket(found->ai_family, SOCK_STREAM, 0);
@@ -69,9 +71,15 @@ absl::Status CheckPortFree(const HostPort& address, const std::string& text) {
     const int one = 1;
     setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
     if (bind(fd, found->ai_addr, found->ai_addrlen) != 0) {
-      status = absl::UnavailableError(
-          absl::StrCat("gRPC: cannot listen on ", text, " (",
-                       std::strerror(errno), "); is the port in use?"));
+      const int error = errno;
+      status = error == EADDRNOTAVAIL
+                   ? absl::InvalidArgumentError(absl::StrCat(
+                         field, ": ", text, ": host \"", address.host,
+                         "\" is not a local address of this machine; listen on "
+                         "127.0.0.1, 0.0.0.0 or one of its own addresses"))
+                   : absl::UnavailableError(absl::StrCat(
+                         what, ": cannot listen on ", text, " (",
+                         std::strerror(error), "); is the port in use?"));
     }
     close(fd);
   }
@@ -85,7 +93,16 @@ absl::Status ServiceHost::Start(const std::string& listen,
                                 const std::string& metrics_listen) {
   auto hp = ParseHostPort(listen, "server.listen");
   if (!hp.ok()) return hp.status();
-  if (auto s = CheckPortFree(*hp, listen); !s.ok()) return s;
+  if (auto s = CheckCanListen(*hp, listen, "gRPC", "server.listen"); !s.ok()) {
+    return s;
+  }
+  auto metrics_hp = ParseHostPort(metrics_listen, "server.metrics_listen");
+  if (!metrics_hp.ok()) return metrics_hp.status();
+  if (auto s = CheckCanListen(*metrics_hp, metrics_listen, "metrics",
+                              "server.metrics_listen");
+      !s.ok()) {
+    return s;
+  }
   auto exporter = MetricsExporter::Start(metrics_listen, metrics_);
   if (!exporter.ok()) return exporter.status();
   exporter_ = std::move(*exporter);

@@ -5,17 +5,22 @@
 
 #include <cstdio>
 #include <iostream>
+#include <optional>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "absl/flags/reflection.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
+#include "absl/strings/strip.h"
 #include "absl/time/time.h"
 #include "grpc/support/log.h"
 #include "libs/service_kit/config.h"
 #include "libs/service_kit/grpc_client_env.h"
+#include "libs/service_kit/request_limits.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
 #include "spdlog/spdlog.h"
 
@@ -50,6 +55,59 @@ void LogGrpcThroughSpdlog(gpr_log_func_args* args) {
       : args->severity == GPR_LOG_SEVERITY_INFO ? spdlog::level::info
                                                 : spdlog::level::debug;
   spdlog::log(level, "grpc {}:{}: {}", args->file, args->line, args->message);
+}
+
+constexpr const char* kFlags[] = {"config", "listen", "metrics_listen",
+                                  "log_level"};
+
+// The flags absl would print on --help, with their help text.
+std::string FlagsHelp(const std::string& usage) {
+  std::string out = absl::StrCat(usage, "\n\nFlags:\n");
+  for (const char* name : kFlags) {
+    const absl::CommandLineFlag* flag = absl::FindCommandLineFlag(name);
+    if (flag == nullptr) continue;
+    absl::StrAppend(&out, "  --", name, "=...  ", flag->Help(), "\n");
+  }
+  return out;
+}
+
+// Before absl parses them (it exits 1 on --help or an unknown flag, with
+// several lines): --help prints the flags (exit 0); an unknown flag or one
+// without its value is a configuration error. 0 = go on.
+std::optional<int> CheckFlags(int argc, char** argv, const std::string& binary,
+                              const std::string& usage) {
+  for (int i = 1; i < argc; ++i) {
+    const absl::string_view arg = argv[i];
+    if (arg == "--") break;
+    if (!absl::StartsWith(arg, "-") || arg == "-") continue;
+    absl::string_view name =
+        absl::StripPrefix(absl::StripPrefix(arg, "-"), "-");
+    const size_t eq = name.find('=');
+    const bool has_value = eq != absl::string_view::npos;
+    name = name.substr(0, eq);
+    if (name == "help" || name == "h" || name == "helpfull") {
+      std::fputs(FlagsHelp(usage).c_str(), stdout);
+      return 0;
+    }
+    bool known = false;
+    for (const char* f : kFlags) known = known || name == f;
+    if (!known) {
+      return Fail(binary, 2,
+                  absl::InvalidArgumentError(absl::StrCat(
+                      "unknown flag \"", Echo(arg),
+                      "\"; the flags are --config, --listen, "
+                      "--metrics_listen and --log_level (--help)")));
+    }
+    if (!has_value) {
+      if (i + 1 >= argc) {
+        return Fail(binary, 2,
+                    absl::InvalidArgumentError(absl::StrCat(
+                        "--", name, " needs a value: --", name, "=...")));
+      }
+      ++i;  // "--flag value"
+    }
+  }
+  return std::nullopt;
 }
 
 // A refusal the operator fixes in the config or in the files it names (a
@@ -109,10 +167,14 @@ int RunServiceMain(int argc, char** argv, const ServiceMainSpec& spec) {
   sigaddset(&signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  absl::SetProgramUsageMessage(absl::StrCat(
-      binary, ": the visforce ", spec.name,
-      " service.\nUsage: ", binary,
-      " [--config=FILE] [--listen=HOST:PORT] [--metrics_listen=HOST:PORT]"));
+  const std::string usage = absl::StrCat(
+      binary, ": the visforce ", spec.name, " service.\nUsage: ", binary,
+      " [--config=FILE] [--listen=HOST:PORT] [--metrics_listen=HOST:PORT] "
+      "[--log_level=LEVEL]");
+  absl::SetProgramUsageMessage(usage);
+  if (std::optional<int> code = CheckFlags(argc, argv, binary, usage)) {
+    return *code;
+  }
   const std::vector<char*> rest = absl::ParseCommandLine(argc, argv);
   if (rest.size() > 1) {
     return Fail(binary, 2,
