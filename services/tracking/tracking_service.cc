@@ -55,6 +55,8 @@ constexpr double kMaxMarkerRadius_m = 0.5;
 constexpr double kMaxMeanMarkerError_m = 0.01;
 // Rigid bodies defined at once (a cell has a handful).
 constexpr size_t kMaxBodies = 64;
+// GetPose's averaging window: a few frames at least, at most 10 s.
+constexpr double kMinWindowS = 0.02, kMaxWindowS = 10;
 
 // A definition the tracker can use: name, streaming id, marker error limit,
 // layout. Pure: called before any shared state is touched.
@@ -409,11 +411,11 @@ grpc::Status TrackingServiceImpl::GetPose(grpc::ServerContext* context,
                                           const v1::GetPoseRequest* request,
                                           v1::GetPoseResponse* response) {
   AverageCriteria criteria;
-  criteria.window_s = service_kit::DurationSeconds(request->window(), 1.0);
-  if (criteria.window_s > 10) {
-    return service_kit::ToGrpcStatus(
-        absl::InvalidArgumentError("window: at most 10 s"));
-  }
+  // A negative window was taken as the default (issue 13).
+  const absl::StatusOr<double> window_s = service_kit::RequestSeconds(
+      request->window(), "window", 1.0, kMinWindowS, kMaxWindowS);
+  if (!window_s.ok()) return service_kit::ToGrpcStatus(window_s.status());
+  criteria.window_s = *window_s;
   criteria.min_samples = request->min_samples() > 0 ? request->min_samples() : 30;
   if (request->max_position_stddev_m() < 0 ||
       request->max_rotation_stddev_rad() < 0) {
@@ -431,9 +433,9 @@ grpc::Status TrackingServiceImpl::GetPose(grpc::ServerContext* context,
   {
     absl::MutexLock lock(&mu_);
     if (bodies_.count(request->body()) == 0) {
-      return service_kit::ToGrpcStatus(absl::NotFoundError(
-          absl::StrCat("body: no rigid body named \"", request->body(),
-                       "\"; see ListRigidBodies")));
+      return service_kit::ToGrpcStatus(absl::NotFoundError(absl::StrCat(
+          "body: no rigid body named \"", service_kit::Echo(request->body()),
+          "\"; see ListRigidBodies")));
     }
     if (client_ == nullptr) {
       return service_kit::ToGrpcStatus(absl::UnavailableError(
@@ -492,12 +494,17 @@ v1::PoseSample TrackingServiceImpl::ToSample(const Body& body,
 grpc::Status TrackingServiceImpl::StreamPoses(
     grpc::ServerContext* context, const v1::StreamPosesRequest* request,
     grpc::ServerWriter<v1::PoseSample>* writer) {
+  if (auto s =
+          service_kit::CheckCount("bodies", request->bodies_size(), kMaxBodies);
+      !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
+  }
   {
     absl::MutexLock lock(&mu_);
     for (const std::string& name : request->bodies()) {
       if (bodies_.count(name) == 0) {
-        return service_kit::ToGrpcStatus(absl::NotFoundError(
-            absl::StrCat("bodies: no rigid body named \"", name, "\"")));
+        return service_kit::ToGrpcStatus(absl::NotFoundError(absl::StrCat(
+            "bodies: no rigid body named \"", service_kit::Echo(name), "\"")));
       }
     }
   }

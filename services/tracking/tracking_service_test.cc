@@ -251,6 +251,18 @@ TEST_F(TrackingServiceTest, BadRequestsAreRefusedWithTheFieldNamed) {
     EXPECT_THAT(s.error_message(), HasSubstr("\"nobody\""));
   }
   {
+    // A negative window was the default before (issue 13).
+    grpc::ClientContext context;
+    v1::GetPoseRequest request;
+    request.set_body("ee_body");
+    request.mutable_window()->set_seconds(-1);
+    v1::GetPoseResponse response;
+    const grpc::Status s = stub_->GetPose(&context, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(),
+                HasSubstr("window: -1 s is outside [0.02, 10]"));
+  }
+  {
     grpc::ClientContext context;
     v1::DefineRigidBodyRequest request;
     *request.mutable_body() = EeBody();
