@@ -297,36 +297,45 @@ void MotionServiceImpl::Watchdog() {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     const drivers::rsi::RsiServerCounters c = server_->counters();
     ExportCounters(c);
-    absl::MutexLock lock(&mu_);
-    const double now = service_kit::MonotonicSeconds();
-    const bool connected = ConnectedLocked(now);
-    connected_gauge_.Set(connected ? 1 : 0);
-    device_connected_gauge_.Set(connected ? 1 : 0);
-    // Once on loss and once on recovery (the RSI thread never logs).
-    if (was_connected_ && !connected) {
-      lost_since_s_ = now;
-      spdlog::warn(
-          "RSI: link lost, no telegram for {:.0f} ms after IPOC {} from {} "
-          "(rsi.link_timeout_s {:.3f})",
-          (now - last_receive_s_) * 1e3, control_.status().ipoc,
-          c.controller.has_value() ? c.controller->ToString() : "-",
-          link_timeout_s_);
-    } else if (!was_connected_ && connected && lost_since_s_ >= 0) {
-      spdlog::info("RSI: link back after {:.1f} s: session {}, IPOC {}",
-                   now - lost_since_s_, control_.status().sessions,
-                   control_.status().ipoc);
-    }
-    was_connected_ = connected;
-    if (!connected) {
-      const ControlMode m = control_.status().mode;
-      if (m == ControlMode::kMoving || m == ControlMode::kStopping) {
-        control_.LinkLost(absl::StrFormat(
-            "no telegram for %.0f ms after IPOC %d (rsi.link_timeout_s %.3f)",
+    // Composed under mu_, written after it: the RSI thread needs mu_ for
+    // every telegram and must not wait for a log write.
+    std::string lost_line, back_line;
+    {
+      absl::MutexLock lock(&mu_);
+      const double now = service_kit::MonotonicSeconds();
+      const bool connected = ConnectedLocked(now);
+      connected_gauge_.Set(connected ? 1 : 0);
+      device_connected_gauge_.Set(connected ? 1 : 0);
+      // Once on loss and once on recovery (the RSI thread never logs).
+      if (was_connected_ && !connected) {
+        lost_since_s_ = now;
+        lost_line = absl::StrFormat(
+            "RSI: link lost, no telegram for %.0f ms after IPOC %d from %s "
+            "(rsi.link_timeout_s %.3f)",
             (now - last_receive_s_) * 1e3, control_.status().ipoc,
-            link_timeout_s_));
-        ++generation_;  // wake the waiters
+            c.controller.has_value() ? c.controller->ToString() : "-",
+            link_timeout_s_);
+      } else if (!was_connected_ && connected && lost_since_s_ >= 0) {
+        back_line =
+            absl::StrFormat("RSI: link back after %.1f s: session %d, IPOC %d",
+                            now - lost_since_s_, control_.status().sessions,
+                            control_.status().ipoc);
+      }
+      was_connected_ = connected;
+      if (!connected) {
+        const ControlMode m = control_.status().mode;
+        if (m == ControlMode::kMoving || m == ControlMode::kStopping) {
+          control_.LinkLost(absl::StrFormat(
+              "no telegram for %.0f ms after IPOC %d (rsi.link_timeout_s "
+              "%.3f)",
+              (now - last_receive_s_) * 1e3, control_.status().ipoc,
+              link_timeout_s_));
+          ++generation_;  // wake the waiters
+        }
       }
     }
+    if (!lost_line.empty()) spdlog::warn("{}", lost_line);
+    if (!back_line.empty()) spdlog::info("{}", back_line);
   }
 }
 

@@ -252,6 +252,8 @@ void TrackingServiceImpl::LinkLoop() {
   const NatNetOptions& n = options_.natnet();
   while (!stop_) {
     bool connected;
+    std::string link_line;
+    bool link_lost = false;
     std::unique_ptr<drivers::natnet::NatNetClient> stale;
     {
       const double now = service_kit::MonotonicSeconds();
@@ -265,19 +267,30 @@ void TrackingServiceImpl::LinkLoop() {
       }
       const bool live = connected && link_.Live(now);
       connected_.Set(live ? 1 : 0);
-      // Once on loss and once on recovery, with the reason.
+      // Once on loss and once on recovery, with the reason (written after
+      // the lock: OnFrame waits for it).
       if (was_live_ && !live) {
         lost_since_s_ = now;
-        spdlog::warn("tracker: link lost: {} from natnet.server_address {}:{}",
-                     connected ? absl::StrFormat("no frame for %.2f s",
-                                                 link_.last_frame_age_s(now))
-                               : std::string("disconnected"),
-                     n.server_address(), n.command_port());
+        link_lost = true;
+        link_line = absl::StrFormat(
+            "tracker: link lost: %s from natnet.server_address %s:%d",
+            connected ? absl::StrFormat("no frame for %.2f s",
+                                        link_.last_frame_age_s(now))
+                      : std::string("disconnected"),
+            n.server_address(), n.command_port());
       } else if (!was_live_ && live && lost_since_s_ >= 0) {
-        spdlog::info("tracker: link back: frames again after {:.1f} s",
-                     now - lost_since_s_);
+        link_line =
+            absl::StrFormat("tracker: link back: frames again after %.1f s",
+                            now - lost_since_s_);
       }
       was_live_ = live;
+    }
+    if (!link_line.empty()) {
+      if (link_lost) {
+        spdlog::warn("{}", link_line);
+      } else {
+        spdlog::info("{}", link_line);
+      }
     }
     // Outside the lock (see Shutdown).
     if (stale != nullptr) stale->Stop();
