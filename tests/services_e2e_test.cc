@@ -91,7 +91,7 @@ TEST_P(ServiceBinaryTest, ServesHealthReflectionMetricsAndStopsOnSigterm) {
   // calibration and point-set stores in the test's temporary directory, not
   // the cwd.
   if (binary.name == "motion" || binary.name == "calibration" ||
-      binary.name == "metrology") {
+      binary.name == "metrology" || binary.name == "coordinator") {
     std::stringstream text;
     text << std::ifstream(config).rdbuf();
     config = WriteTemp(
@@ -104,7 +104,10 @@ TEST_P(ServiceBinaryTest, ServesHealthReflectionMetricsAndStopsOnSigterm) {
                            "_calibration.db\"")},
              {"\"visforce-metrology.db\"",
               absl::StrCat("\"", ::testing::TempDir(), "/", getpid(),
-                           "_metrology.db\"")}}));
+                           "_metrology.db\"")},
+             {"\"visforce-coordinator.db\"",
+              absl::StrCat("\"", ::testing::TempDir(), "/", getpid(),
+                           "_coordinator.db\"")}}));
   }
   auto process = Subprocess::Start(
       {BinaryPath(binary.name), "--config=" + config,
@@ -362,7 +365,12 @@ std::pair<int, std::string> RunCli(const std::vector<std::string>& args) {
 }
 
 TEST(Cli, HealthServicesAndCallAgainstARunningService) {
+  const std::string config = WriteTemp(
+      "cli_coordinator.textproto",
+      absl::StrCat("database_path: \"", ::testing::TempDir(), "/", getpid(),
+                   "_cli_coordinator.db\"\n"));
   auto process = Subprocess::Start({BinaryPath("coordinator"),
+                                    "--config=" + config,
                                     "--listen=127.0.0.1:0",
                                     "--metrics_listen=127.0.0.1:0"});
   ASSERT_TRUE(process.ok()) << process.status();
@@ -389,9 +397,13 @@ TEST(Cli, HealthServicesAndCallAgainstARunningService) {
   std::tie(code, out) =
       RunCli({"call", address, "visforce.v1.CoordinatorService/ListJobs",
               R"({"state": "JOB_STATE_RUNNING", "page_size": 10})"});
+  EXPECT_EQ(code, 0) << out;
+  std::tie(code, out) =
+      RunCli({"call", address, "visforce.v1.CoordinatorService/GetJob",
+              R"({"job_id": "job-000042"})"});
   EXPECT_EQ(code, 1) << out;
-  EXPECT_THAT(out, HasSubstr("Code: UNIMPLEMENTED"));
-  EXPECT_THAT(out, HasSubstr("ListJobs is not built yet"));
+  EXPECT_THAT(out, HasSubstr("Code: NOT_FOUND"));
+  EXPECT_THAT(out, HasSubstr("job_id: no job \"job-000042\""));
 
   // A typo in the request JSON is refused before anything is sent.
   std::tie(code, out) = RunCli({"call", address, "grpc.health.v1.Health/Check",
