@@ -4,3 +4,11 @@ target_include_directories(visforce PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(visforce PRIVATE visforce_service_kit_client visforce_service_kit
   visforce_store
   visforce_health_proto gRPC::grpc++)
+
+# The twin's operator (scripts/demo, e2e tests): acts on a job's prompts
+# through CellSimService and confirms its operator steps.
+visforce_library(visforce_twin_operator
+  SOURCES twin_operator.cc
+  HEADERS twin_operator.h
+  DEPS visforce_api_proto visforce_service_kit gRPC::grpc++ absl::status
+       absl::statusor absl::strings)

@@ -91,3 +91,15 @@ target_compile_definitions(procedures_e2e_test PRIVATE
 add_dependencies(procedures_e2e_test
   visforce-cellsim visforce-tracking visforce-calibration visforce-metrology
   visforce-planning visforce)
+
+# The assembly job through every process on the twin, with the twin's
+# operator (clients/twin_operator.h).
+visforce_test(coordinator_twin_test
+  SOURCES coordinator_twin_test.cc
+  DEPS visforce_tests_twin_processes visforce_twin_operator
+       visforce_coordinator visforce_geometry_proto visforce_api_proto
+       gRPC::grpc++ absl::strings absl::time
+  LABELS e2e)
+add_dependencies(coordinator_twin_test
+  visforce-cellsim visforce-tracking visforce-calibration visforce-metrology
+  visforce-planning visforce-motion visforce-coordinator)

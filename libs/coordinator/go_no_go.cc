@@ -114,7 +114,8 @@ absl::StatusOr<GoNoGoResult> EvaluateGoNoGo(const GoNoGoInput& input,
     p.hole = pin.hole;
     p.registration_lateral_m = (P * pin.e_world).norm();
     p.hand_eye_sigma_m = std::sqrt(std::max(0.0, eig.eigenvalues().maxCoeff()));
-    p.predicted_m = p.registration_lateral_m + limits.k_sigma * p.hand_eye_sigma_m;
+    p.predicted_m = std::hypot(p.registration_lateral_m,
+                               limits.k_sigma * p.hand_eye_sigma_m);
     result.pins.push_back(p);
   }
   for (const PinPrediction& p : result.pins) {
@@ -122,7 +123,7 @@ absl::StatusOr<GoNoGoResult> EvaluateGoNoGo(const GoNoGoInput& input,
   }
   result.max_predicted_m = worst->predicted_m;
   const std::string figures = absl::StrFormat(
-      "predicted pin-tip error %.2f mm at %s (registration %.2f mm + %g x "
+      "predicted pin-tip error %.2f mm at %s (registration %.2f mm (+) %g x "
       "hand-eye sigma %.2f mm) vs allowed %.2f mm (capture radius %.2f mm - "
       "margin %.2f mm); registration rms %.2f mm vs max %.2f mm",
       Mm(worst->predicted_m), worst->hole, Mm(worst->registration_lateral_m),

@@ -14,7 +14,10 @@
 //                                                     perturbed in tool)
 //          p_tool_i = the pin tip in "tool" at the target, R_wt = R_world_tool
 //          at the target; S = 6x6 [translation m; rotation rad].
-//   predicted error     d_i  = |P e_i| + k * sqrt(lambda_max(P Sigma_i P))
+//   predicted error     d_i  = sqrt(|P e_i|^2 + k^2 lambda_max(P Sigma_i P))
+//
+// (root-sum-square: the registration misfit and the hand-eye error are
+// independent; the hand-eye term at k sigma along its worst lateral axis).
 //
 // Go if registration rms <= max_registration_rms_m and
 // max_i d_i <= capture_radius_m - margin_m. The hand-eye term is first

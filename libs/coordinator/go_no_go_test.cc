@@ -65,6 +65,12 @@ TEST(GoNoGo, BaseRotationSigmaActsThroughTheLeverArm) {
   ASSERT_TRUE(r.ok());
   EXPECT_NEAR(r->pins[0].hand_eye_sigma_m, 0.0005, 1e-9);
   EXPECT_TRUE(r->go);
+  // With a lateral registration error: root-sum-square, 2 (+) 3 x 0.5 mm.
+  in.pins[0].e_world = Eigen::Vector3d(0.002, 0, 0);
+  r = EvaluateGoNoGo(in, GoNoGoLimits{});
+  ASSERT_TRUE(r.ok());
+  EXPECT_NEAR(r->max_predicted_m, 0.0025, 1e-9);
+  EXPECT_TRUE(r->go);  // exactly the allowed 2.5 mm
   // Rotation about world x (the lever's own axis) moves the pin nowhere.
   in.covariance_world_base.setZero();
   in.covariance_world_base(3, 3) = 1e-4;

@@ -59,6 +59,12 @@ CoordinatorOptions DefaultOptions() {
   options.set_probe_body("probe_body");
   options.set_ee_body("ee_body");
   options.set_min_frame_rate_hz(30);
+  // The tracker scatters a body's rotation by ~0.3 deg per frame: average
+  // a second of frames, refuse a body that moves.
+  auto& pose = *options.mutable_pose();
+  pose.mutable_window()->set_seconds(1);
+  pose.set_max_position_stddev_m(0.002);
+  pose.set_max_rotation_stddev_rad(0.03);
   options.set_max_marker_error_m(0.001);
   options.mutable_hand_eye_poses()->set_count(12);
   options.set_verify_pose_count(3);

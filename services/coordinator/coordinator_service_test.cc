@@ -582,9 +582,9 @@ TEST_F(CoordinatorTest, GoNoGoRefusesToMoveWithTheNumbers) {
   EXPECT_EQ(cell_->approaches, 0);
   auto record = service_->store().GetRecord(job.id(), "go_no_go");
   ASSERT_TRUE(record.ok());
-  // 0.2 mm base sigma x 3 + 0.3 mm lateral registration error.
+  // 0.3 mm lateral registration error (+) 3 x 0.2 mm base sigma.
   EXPECT_THAT(*record, HasSubstr("hole_01: registration 0.300 mm, hand-eye "
-                                 "sigma 0.200 mm, predicted 0.900 mm"));
+                                 "sigma 0.200 mm, predicted 0.671 mm"));
 }
 
 TEST_F(CoordinatorTest, MotionRefusingApproachFailsThereWithItsMessage) {

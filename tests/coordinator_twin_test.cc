@@ -1,0 +1,304 @@
+// The whole assembly job through the real processes on the cell twin:
+// cellsim, tracking, calibration, planning, metrology, motion and the
+// coordinator, with the twin's operator (clients/twin_operator.h) acting on
+// the prompts. Judged against the twin's ground truth.
+//
+// Until motion's Approach / Insert land, a job that reaches APPROACH fails
+// there with motion's own UNIMPLEMENTED message; this test asserts exactly
+// that, and everything before it (hand-eye against the true X_world_base,
+// holes measured, go/no-go, plan).
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <grpcpp/grpcpp.h>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_replace.h"
+#include "absl/time/clock.h"
+#include "clients/twin_operator.h"
+#include "libs/coordinator/job_machine.h"
+#include "libs/geometry/proto_conversions.h"
+#include "tests/twin_processes.h"
+#include "visforce/v1/calibration.grpc.pb.h"
+#include "visforce/v1/cellsim.grpc.pb.h"
+#include "visforce/v1/coordinator.grpc.pb.h"
+#include "visforce/v1/motion.grpc.pb.h"
+
+namespace visforce::testing {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string TempDb(const std::string& name) {
+  const std::string path =
+      absl::StrCat(::testing::TempDir(), "/", getpid(), "_job_", name, ".db");
+  for (const char* suffix : {"", "-wal", "-shm"}) {
+    std::remove((path + suffix).c_str());
+  }
+  return path;
+}
+
+// Shortened where a step can be without faking it: a 20 s pivot recording
+// cap (metrology stops earlier once coverage and precision suffice), a
+// 0.5 s dwell per hole, moves at half speed. As in production: 12 hand-eye
+// poses, the 8 holes of the paper.
+constexpr char kJobOptions[] = R"pb(
+call_timeout_s: 20
+long_call_timeout_s: 120
+hand_eye_poses { count: 12 }
+move_speed_fraction: 0.5
+probe_calibration { duration { seconds: 20 } }
+dwell { dwell { nanos: 500000000 } radius_m: 0.0002 timeout { seconds: 30 } }
+)pb";
+
+v1::JobSpec TwinSpec() {
+  v1::JobSpec spec;
+  spec.set_workpiece_id("twin-workpiece");
+  spec.set_mount_id("twin-mount");
+  for (const char* h : {"hole_01", "hole_02", "hole_03", "hole_04", "hole_05",
+                        "hole_06", "hole_07", "hole_08"}) {
+    spec.add_hole_names(h);
+  }
+  spec.add_pin_holes("hole_01");  // sim/scenarios/paper_default.textproto
+  spec.add_pin_holes("hole_08");
+  return spec;
+}
+
+class CoordinatorTwin : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    motion_ = new Running(StartService(
+        "motion", absl::StrReplaceAll(LocalConfig("motion"),
+                                      {{"127.0.0.1:49152", "127.0.0.1:0"}})));
+    ASSERT_NE(motion_->channel, nullptr);
+    grpc::ClientContext c;
+    v1::RobotState state;
+    ASSERT_TRUE(v1::MotionService::NewStub(motion_->channel)
+                    ->GetState(&c, {}, &state)
+                    .ok());
+    const std::string natnet = absl::StrCat(FreeUdpPort());
+    cellsim_ = new Running(StartService(
+        "cellsim",
+        absl::StrReplaceAll(
+            LocalConfig("cellsim"),
+            {{"127.0.0.1:49152", state.rsi().listen_address()},
+             {"127.0.0.1:49153", absl::StrCat("127.0.0.1:", FreeUdpPort())},
+             {"127.0.0.1:1510", "127.0.0.1:" + natnet}})));
+    ASSERT_NE(cellsim_->channel, nullptr);
+    tracking_ = new Running(StartService(
+        "tracking", absl::StrReplaceAll(LocalConfig("tracking"),
+                                        {{"command_port: 1510",
+                                          "command_port: " + natnet}})));
+    calibration_ = new Running(StartService(
+        "calibration",
+        absl::StrReplaceAll(LocalConfig("calibration"),
+                            {{"visforce-calibration.db", TempDb("cal")}})));
+    planning_ = new Running(StartService(
+        "planning", absl::StrReplaceAll(LocalConfig("planning"),
+                                        {{"127.0.0.1:50053",
+                                          calibration_->endpoints.grpc}})));
+    metrology_ = new Running(StartService(
+        "metrology",
+        absl::StrReplaceAll(LocalConfig("metrology"),
+                            {{"127.0.0.1:50051", tracking_->endpoints.grpc},
+                             {"127.0.0.1:50053", calibration_->endpoints.grpc},
+                             {"visforce-metrology.db", TempDb("met")}})));
+    for (Running* r : {tracking_, calibration_, planning_, metrology_}) {
+      ASSERT_NE(r->channel, nullptr);
+    }
+    ASSERT_TRUE(TrackingSees(*tracking_, "ee_body"));
+    ASSERT_TRUE(WaitFor([] {
+      grpc::ClientContext c;
+      v1::RobotState s;
+      return v1::MotionService::NewStub(motion_->channel)
+                 ->GetState(&c, {}, &s)
+                 .ok() &&
+             s.mode() == v1::MOTION_MODE_IDLE;
+    }));
+  }
+  static void TearDownTestSuite() {
+    StopAll({metrology_, planning_, calibration_, tracking_, cellsim_, motion_});
+  }
+
+  // A loaded machine can make the twin's controller stop RSI (late
+  // replies); each test starts with RSI running, as an operator would
+  // restart it on the pendant.
+  void SetUp() override {
+    auto twin = v1::CellSimService::NewStub(cellsim_->channel);
+    grpc::ClientContext c;
+    v1::SimStatus status;
+    ASSERT_TRUE(twin->GetSimStatus(&c, {}, &status).ok());
+    if (status.rsi_stopped()) {
+      grpc::ClientContext r;
+      ASSERT_TRUE(twin->RestartRsi(&r, {}, &status).ok());
+    }
+    ASSERT_TRUE(WaitFor([] {
+      grpc::ClientContext c;
+      v1::RobotState s;
+      return v1::MotionService::NewStub(motion_->channel)
+                 ->GetState(&c, {}, &s)
+                 .ok() &&
+             s.mode() == v1::MOTION_MODE_IDLE;
+    }));
+  }
+
+  static std::string CoordinatorConfig(const std::string& db) {
+    return absl::StrCat(
+        absl::StrReplaceAll(
+            LocalConfig("coordinator"),
+            {{"127.0.0.1:50051", tracking_->endpoints.grpc},
+             {"127.0.0.1:50053", calibration_->endpoints.grpc},
+             {"127.0.0.1:50054", metrology_->endpoints.grpc},
+             {"127.0.0.1:50055", planning_->endpoints.grpc},
+             {"127.0.0.1:50056", motion_->endpoints.grpc},
+             {"visforce-coordinator.db", db}}),
+        kJobOptions);
+  }
+  static v1::Job CreateAndStart(v1::CoordinatorService::Stub& stub,
+                                const v1::JobSpec& spec) {
+    grpc::ClientContext c;
+    v1::CreateJobRequest create;
+    *create.mutable_spec() = spec;
+    v1::Job job;
+    EXPECT_TRUE(stub.CreateJob(&c, create, &job).ok());
+    grpc::ClientContext s;
+    v1::StartJobRequest start;
+    start.set_job_id(job.id());
+    const grpc::Status st = stub.StartJob(&s, start, &job);
+    EXPECT_TRUE(st.ok()) << st.error_message();
+    return job;
+  }
+  static v1::GroundTruth Truth() {
+    grpc::ClientContext c;
+    v1::GroundTruth t;
+    EXPECT_TRUE(v1::CellSimService::NewStub(cellsim_->channel)
+                    ->GetGroundTruth(&c, {}, &t)
+                    .ok());
+    return t;
+  }
+
+  static Running* motion_;
+  static Running* cellsim_;
+  static Running* tracking_;
+  static Running* calibration_;
+  static Running* planning_;
+  static Running* metrology_;
+};
+Running* CoordinatorTwin::motion_ = nullptr;
+Running* CoordinatorTwin::cellsim_ = nullptr;
+Running* CoordinatorTwin::tracking_ = nullptr;
+Running* CoordinatorTwin::calibration_ = nullptr;
+Running* CoordinatorTwin::planning_ = nullptr;
+Running* CoordinatorTwin::metrology_ = nullptr;
+
+TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
+  Running coordinator =
+      StartService("coordinator", CoordinatorConfig(TempDb("job")));
+  ASSERT_NE(coordinator.channel, nullptr);
+  auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
+  const absl::Time t0 = absl::Now();
+  v1::Job job = CreateAndStart(*stub, TwinSpec());
+  clients::TwinOperator hand(coordinator.channel, cellsim_->channel);
+  absl::StatusOr<v1::Job> ended = hand.Run(job.id(), [&](const v1::JobEvent& e) {
+    if (absl::StrContains(e.message(), " done: ") ||
+        e.job_state() == v1::JOB_STATE_FAILED) {
+      std::printf("[%6.1f s] %s\n", absl::ToDoubleSeconds(absl::Now() - t0),
+                  e.message().c_str());
+    }
+  });
+  ASSERT_TRUE(ended.ok()) << ended.status();
+  job = *ended;
+  // Motion's Approach is not built yet: the job fails there, saying so.
+  EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(job.failure(),
+              HasSubstr("APPROACH: ExecuteTrajectory refused by motion at"));
+  EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
+  for (int i = 0; i < 7; ++i) {
+    EXPECT_EQ(job.steps(i).state(), v1::JOB_STATE_SUCCEEDED)
+        << coordinator::StepName(job.steps(i).kind()) << ": "
+        << job.steps(i).message();
+  }
+  EXPECT_THAT(job.steps(5).message(), HasSubstr("go: predicted pin-tip error"));
+
+  ASSERT_EQ(job.steps(1).produced_size(), 1) << job.failure();
+  // The hand-eye record the job made against the twin's truth.
+  auto calibration = v1::CalibrationService::NewStub(calibration_->channel);
+  grpc::ClientContext c;
+  v1::GetCalibrationRequest get;
+  get.set_id(job.steps(1).produced(0));
+  v1::GetCalibrationResponse record;
+  ASSERT_TRUE(calibration->GetCalibration(&c, get, &record).ok());
+  const v1::GroundTruth truth = Truth();
+  auto estimated = geometry::FromProto(record.record().hand_eye().x_world_base(), "e");
+  auto real = geometry::FromProto(truth.x_world_base(), "t");
+  ASSERT_TRUE(estimated.ok() && real.ok());
+  EXPECT_LT((estimated->translation() - real->translation()).norm(), 0.003);
+  EXPECT_EQ(record.record().created_by(), job.id());
+  std::printf("job %s ended %s in %.1f s: %s\n", job.id().c_str(),
+              coordinator::StateName(job.state()).c_str(),
+              absl::ToDoubleSeconds(absl::Now() - t0), job.failure().c_str());
+  StopAll({&coordinator});
+}
+
+TEST_F(CoordinatorTwin, KilledMidMoveTheRestartMarksTheJobInterruptedAndTheRobotStays) {
+  const std::string db = TempDb("killed");
+  Running coordinator = StartService("coordinator", CoordinatorConfig(db));
+  ASSERT_NE(coordinator.channel, nullptr);
+  auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
+  v1::JobSpec spec = TwinSpec();
+  const v1::Job job = CreateAndStart(*stub, spec);
+  // Wait until the robot is on its way to the second hand-eye pose.
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        grpc::ClientContext c;
+        v1::WatchJobRequest r;
+        r.set_job_id(job.id());
+        c.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::milliseconds(200));
+        auto reader = stub->WatchJob(&c, r);
+        v1::JobEvent e;
+        bool moving = false;
+        while (reader->Read(&e)) {
+          moving = moving || absl::StrContains(e.message(), "pose 2 of");
+        }
+        return moving;
+      },
+      30));
+  coordinator.process->Signal(SIGKILL);
+  ASSERT_TRUE(coordinator.process->Wait(absl::Seconds(10)).ok());
+
+  Running restarted = StartService("coordinator", CoordinatorConfig(db));
+  ASSERT_NE(restarted.channel, nullptr);
+  auto again = v1::CoordinatorService::NewStub(restarted.channel);
+  grpc::ClientContext c;
+  v1::GetJobRequest get;
+  get.set_job_id(job.id());
+  v1::Job after;
+  ASSERT_TRUE(again->GetJob(&c, get, &after).ok());
+  EXPECT_EQ(after.state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(after.failure(), HasSubstr("HAND_EYE: interrupted"));
+  // Motion was told to stop: the twin's robot stays where it is.
+  auto motion = v1::MotionService::NewStub(motion_->channel);
+  ASSERT_TRUE(WaitFor([&] {
+    grpc::ClientContext sc;
+    v1::RobotState s;
+    return motion->GetState(&sc, {}, &s).ok() &&
+           s.mode() != v1::MOTION_MODE_MOVING;
+  }));
+  const v1::GroundTruth t1 = Truth();
+  absl::SleepFor(absl::Seconds(1));  // an observation window, not a wait
+  const v1::GroundTruth t2 = Truth();
+  // The servo settling after the decelerating stop is ~0.1 mrad; a move
+  // (MoveJoints at 0.2 of the speed limits: ~0.2 rad/s) would be far more.
+  for (int i = 0; i < t1.joints().positions_size(); ++i) {
+    EXPECT_NEAR(t1.joints().positions(i), t2.joints().positions(i), 1e-3) << i;
+  }
+  StopAll({&restarted});
+}
+
+}  // namespace
+}  // namespace visforce::testing
