@@ -1,8 +1,8 @@
-add_executable(visforce visforce_cli.cc)
+add_executable(visforce visforce_cli.cc job_commands.cc)
 target_compile_options(visforce PRIVATE ${VISFORCE_WARNINGS})
 target_include_directories(visforce PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(visforce PRIVATE visforce_service_kit_client visforce_service_kit
-  visforce_store
+  visforce_store visforce_coordinator visforce_api_proto
   visforce_health_proto gRPC::grpc++)
 
 # The twin's operator (scripts/demo, e2e tests): acts on a job's prompts

@@ -11,6 +11,8 @@
 //                                           SQLite store, safe while the
 //                                           service runs
 //   visforce store check DB_FILE            integrity check; exit 0 if ok
+//   visforce job run|watch|get|list|abort   an assembly job on the
+//                                           coordinator (clients/job_commands.h)
 //   visforce grpcurl [-plaintext] [-d '{json}' | -d @] [-max-time S]
 //                    ADDRESS (list [SERVICE] | describe SYMBOL | METHOD)
 //                                           the subset of grpcurl's command
@@ -40,6 +42,7 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/support/byte_buffer.h>
 
+#include "clients/job_commands.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/reflection_client.h"
 #include "libs/service_kit/grpc_client_env.h"
@@ -58,6 +61,8 @@ int Usage() {
                "       visforce call HOST:PORT pkg.Service/Method ['{json}' | @FILE]\n"
                "       visforce store backup DB_FILE DEST_FILE\n"
                "       visforce store check DB_FILE\n"
+               "       visforce job [--coordinator=HOST:PORT] "
+               "run|watch|get|list|abort ...\n"
                "       visforce grpcurl [-plaintext] [-d DATA|@] [-max-time S] "
                "ADDRESS (list [SERVICE] | describe SYMBOL | METHOD)\n");
   return 2;
@@ -424,6 +429,9 @@ int Store(const std::string& verb, int argc, char** argv) {
 
 int main(int argc, char** argv) {
   if (argc >= 2 && std::string(argv[1]) == "grpcurl") return Grpcurl(argc, argv);
+  if (argc >= 2 && std::string(argv[1]) == "job") {
+    return visforce::clients::JobCommand(argc, argv);
+  }
   if (argc < 3) return Usage();
   const std::string command = argv[1];
   const std::string address = argv[2];

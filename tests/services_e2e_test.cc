@@ -405,6 +405,21 @@ TEST(Cli, HealthServicesAndCallAgainstARunningService) {
   EXPECT_THAT(out, HasSubstr("Code: NOT_FOUND"));
   EXPECT_THAT(out, HasSubstr("job_id: no job \"job-000042\""));
 
+  // `visforce job`: a spec that is refused, then the jobs and a lookup.
+  const std::string spec = WriteTemp(
+      "cli_spec.json", R"({"hole_names": ["hole_01", "hole_02"], "pin_holes": ["hole_01"]})");
+  std::tie(code, out) =
+      RunCli({"job", "--coordinator=" + address, "run", spec});
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_THAT(out, HasSubstr("CreateJob: INVALID_ARGUMENT: spec.hole_names: 2 "
+                             "holes; a job needs at least 3"));
+  std::tie(code, out) = RunCli({"job", "--coordinator=" + address, "list"});
+  EXPECT_EQ(code, 0) << out;
+  std::tie(code, out) =
+      RunCli({"job", "--coordinator=" + address, "abort", "job-000042"});
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_THAT(out, HasSubstr("AbortJob: NOT_FOUND: job_id: no job"));
+
   // A typo in the request JSON is refused before anything is sent.
   std::tie(code, out) = RunCli({"call", address, "grpc.health.v1.Health/Check",
                                 R"({"servce": "x"})"});
