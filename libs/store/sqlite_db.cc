@@ -2,11 +2,16 @@
 
 #include <sqlite3.h>
 
+#include <limits>
 #include <utility>
 
+#include "absl/strings/escaping.h"
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/strip.h"
 
 namespace visforce::store {
 namespace {
@@ -297,6 +302,26 @@ absl::Status Transaction::Commit() {
   // it in the main file too. A busy checkpoint is caught up by the next.
   if (committed_) db_.Checkpoint().IgnoreError();
   return s;
+}
+
+std::string EncodePageToken(int64_t seq) {
+  return absl::WebSafeBase64Escape(absl::StrCat("v1:", seq));
+}
+
+absl::StatusOr<int64_t> DecodePageToken(absl::string_view token,
+                                        absl::string_view list_rpc) {
+  if (token.empty()) return std::numeric_limits<int64_t>::max();
+  std::string text;
+  int64_t seq = 0;
+  if (!absl::WebSafeBase64Unescape(token, &text) ||
+      !absl::StartsWith(text, "v1:") ||
+      !absl::SimpleAtoi(absl::StripPrefix(text, "v1:"), &seq) || seq <= 0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "page_token: not a token from ", list_rpc,
+        " (pass back next_page_token unchanged, or leave it empty for the "
+        "first page)"));
+  }
+  return seq;
 }
 
 absl::Status BackupFile(const std::string& source, const std::string& dest) {

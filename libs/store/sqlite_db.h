@@ -138,6 +138,13 @@ class Transaction {
   bool committed_ = false;
 };
 
+// Page tokens of a store's List calls: web-safe base64 of "v1:<seq of the
+// last row returned>". Decode gives INT64_MAX for an empty token (the first
+// page) and INVALID_ARGUMENT naming page_token and `list_rpc` otherwise.
+std::string EncodePageToken(int64_t seq);
+absl::StatusOr<int64_t> DecodePageToken(absl::string_view token,
+                                        absl::string_view list_rpc);
+
 // For the operator's `visforce store` command: a consistent copy of the
 // store at `source` (which a service may be using) into `dest`, and an
 // integrity check (PRAGMA integrity_check) of a file. Messages name the

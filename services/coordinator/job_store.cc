@@ -43,26 +43,9 @@ CREATE TABLE records (
 );
 )sql";
 
-constexpr char kTokenPrefix[] = "v1:";
-
 std::string NotFound(absl::string_view id) {
   return absl::StrCat("job_id: no job \"", absl::CHexEscape(id.substr(0, 80)),
                       "\"; see ListJobs");
-}
-
-absl::StatusOr<int64_t> DecodePageToken(absl::string_view token) {
-  if (token.empty()) return std::numeric_limits<int64_t>::max();
-  std::string text;
-  int64_t seq = 0;
-  if (!absl::WebSafeBase64Unescape(token, &text) ||
-      !absl::StartsWith(text, kTokenPrefix) ||
-      !absl::SimpleAtoi(absl::StripPrefix(text, kTokenPrefix), &seq) ||
-      seq <= 0) {
-    return absl::InvalidArgumentError(
-        "page_token: not a token from ListJobs (pass back next_page_token "
-        "unchanged, or leave it empty for the first page)");
-  }
-  return seq;
 }
 
 template <typename M>
@@ -257,7 +240,8 @@ absl::StatusOr<v1::Job> JobStore::GetLocked(absl::string_view id) const {
 
 absl::StatusOr<JobPage> JobStore::List(v1::JobState state, uint32_t page_size,
                                        absl::string_view page_token) const {
-  absl::StatusOr<int64_t> before = DecodePageToken(page_token);
+  absl::StatusOr<int64_t> before =
+      store::DecodePageToken(page_token, "ListJobs");
   if (!before.ok()) return before.status();
   if (page_size == 0) page_size = kDefaultPageSize;
   if (page_size > kMaxPageSize) page_size = kMaxPageSize;
@@ -277,7 +261,7 @@ absl::StatusOr<JobPage> JobStore::List(v1::JobState state, uint32_t page_size,
     if (rc != SQLITE_ROW) return db_->Error(rc, "list jobs");
     if (page.jobs.size() == page_size) {
       page.next_page_token =
-          absl::WebSafeBase64Escape(absl::StrCat(kTokenPrefix, last_seq));
+          store::EncodePageToken(last_seq);
       break;
     }
     absl::StatusOr<v1::Job> job = Parse<v1::Job>(*db_, st.Blob(0), "job");

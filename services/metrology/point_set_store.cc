@@ -32,8 +32,6 @@ CREATE TABLE point_sets (
 );
 )sql";
 
-constexpr char kTokenPrefix[] = "v1:";
-
 absl::StatusOr<v1::PointSet> Parse(const store::SqliteDb& db,
                                    const std::string& blob) {
   v1::PointSet set;
@@ -47,22 +45,6 @@ absl::StatusOr<v1::PointSet> Parse(const store::SqliteDb& db,
 std::string NotFound(absl::string_view name) {
   return absl::StrCat("name: no point set \"", name,
                       "\"; see ListPointSets");
-}
-
-// Page tokens: web-safe base64 of "v1:<seq of the last set returned>".
-absl::StatusOr<int64_t> DecodePageToken(absl::string_view token) {
-  if (token.empty()) return std::numeric_limits<int64_t>::max();
-  std::string text;
-  int64_t seq = 0;
-  if (!absl::WebSafeBase64Unescape(token, &text) ||
-      !absl::StartsWith(text, kTokenPrefix) ||
-      !absl::SimpleAtoi(absl::StripPrefix(text, kTokenPrefix), &seq) ||
-      seq <= 0) {
-    return absl::InvalidArgumentError(
-        "page_token: not a token from ListPointSets (pass back "
-        "next_page_token unchanged, or leave it empty for the first page)");
-  }
-  return seq;
 }
 
 }  // namespace
@@ -178,7 +160,8 @@ absl::Status PointSetStore::Delete(absl::string_view name) {
 
 absl::StatusOr<PointSetPage> PointSetStore::List(
     uint32_t page_size, absl::string_view page_token) const {
-  absl::StatusOr<int64_t> before = DecodePageToken(page_token);
+  absl::StatusOr<int64_t> before =
+      store::DecodePageToken(page_token, "ListPointSets");
   if (!before.ok()) return before.status();
   if (page_size == 0) page_size = kDefaultPageSize;
   if (page_size > kMaxPageSize) page_size = kMaxPageSize;
@@ -198,7 +181,7 @@ absl::StatusOr<PointSetPage> PointSetStore::List(
     if (rc != SQLITE_ROW) return db_->Error(rc, "list point sets");
     if (page.point_sets.size() == page_size) {
       page.next_page_token =
-          absl::WebSafeBase64Escape(absl::StrCat(kTokenPrefix, last_seq));
+          store::EncodePageToken(last_seq);
       break;
     }
     absl::StatusOr<v1::PointSet> set = Parse(*db_, st.Blob(0));
