@@ -12,3 +12,8 @@ visforce_library(visforce_twin_operator
   HEADERS twin_operator.h
   DEPS visforce_api_proto visforce_service_kit gRPC::grpc++ absl::status
        absl::statusor absl::strings)
+
+add_executable(visforce-twin-operator twin_operator_main.cc)
+target_compile_options(visforce-twin-operator PRIVATE ${VISFORCE_WARNINGS})
+target_link_libraries(visforce-twin-operator PRIVATE visforce_twin_operator
+  visforce_coordinator visforce_service_kit absl::time)

@@ -212,18 +212,32 @@ TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
   });
   ASSERT_TRUE(ended.ok()) << ended.status();
   job = *ended;
-  // Motion's Approach is not built yet: the job fails there, saying so.
+  // Everything up to COMPUTE_TARGET succeeds on the twin.
   EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
-  EXPECT_THAT(job.failure(),
-              HasSubstr("APPROACH: ExecuteTrajectory refused by motion at"));
-  EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
-  for (int i = 0; i < 7; ++i) {
+  for (int i = 0; i < 5; ++i) {
     EXPECT_EQ(job.steps(i).state(), v1::JOB_STATE_SUCCEEDED)
         << coordinator::StepName(job.steps(i).kind()) << ": "
         << job.steps(i).message();
   }
-  EXPECT_THAT(job.steps(5).message(), HasSubstr("go: predicted pin-tip error"));
-
+  // The go/no-go decides on the twin's measurement scatter: the pin hole
+  // hole_01's lateral matching error varies run to run (0.5-3 mm seen).
+  // A no-go must refuse before anything moves and say why with the
+  // numbers; a go must end at APPROACH with motion's own message (its
+  // ExecuteTrajectory / Approach are not built yet).
+  if (job.steps(5).state() == v1::JOB_STATE_FAILED) {
+    EXPECT_THAT(job.failure(),
+                HasSubstr("COMPUTE_TARGET: no-go: the pins would not be caught"));
+    EXPECT_THAT(job.failure(), HasSubstr("vs allowed 2.50 mm"));
+    EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_CREATED);  // never planned
+    std::printf("go/no-go said no-go this run\n");
+  } else {
+    EXPECT_THAT(job.steps(5).message(),
+                HasSubstr("go: predicted pin-tip error"));
+    EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_SUCCEEDED);  // PLAN
+    EXPECT_THAT(job.failure(),
+                HasSubstr("APPROACH: ExecuteTrajectory refused by motion at"));
+  }
+  EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
   ASSERT_EQ(job.steps(1).produced_size(), 1) << job.failure();
   // The hand-eye record the job made against the twin's truth.
   auto calibration = v1::CalibrationService::NewStub(calibration_->channel);
