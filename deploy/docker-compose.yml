@@ -93,7 +93,8 @@ services:
   planning:
     <<: *service
     command: ["visforce-planning", "--config=/etc/visforce/${VISFORCE_CONFIG:-cell}/planning.textproto"]
-    depends_on: [calibration]
+    # The tool comes from motion (its one owner).
+    depends_on: [calibration, motion]
     healthcheck:
       test: ["CMD", "visforce", "health", "127.0.0.1:50055"]
       interval: 10s
