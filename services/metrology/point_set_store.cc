@@ -181,15 +181,13 @@ absl::StatusOr<PointSetPage> PointSetStore::List(
     if (rc == SQLITE_DONE) break;
     if (rc != SQLITE_ROW) return db_->Error(rc, "list point sets");
     if (page.point_sets.size() == page_size) {
-      page.next_page_token =
-          store::EncodePageToken(last_seq);
+      page.next_page_token = store::EncodePageToken(last_seq);
       break;
     }
     absl::StatusOr<v1::PointSet> set = Parse(*db_, st.Blob(0));
     if (!set.ok()) return set.status();
     if (!page_bytes.Take(set->ByteSizeLong())) {
-      page.next_page_token =
-          absl::WebSafeBase64Escape(absl::StrCat(kTokenPrefix, last_seq));
+      page.next_page_token = store::EncodePageToken(last_seq);
       break;
     }
     page.point_sets.push_back(*std::move(set));
