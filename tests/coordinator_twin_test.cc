@@ -224,8 +224,9 @@ TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
   // The go/no-go decides on the twin's measurement scatter: the pin hole
   // hole_01's lateral matching error varies run to run (0.5-3 mm seen).
   // A no-go must refuse before anything moves and say why with the
-  // numbers; a go must end at APPROACH with motion's own message (its
-  // ExecuteTrajectory / Approach are not built yet).
+  // numbers; a go must move to the stand-off (motion's ExecuteTrajectory)
+  // and end at APPROACH with motion's own message (its Approach law is not
+  // built yet).
   if (job.steps(5).state() == v1::JOB_STATE_FAILED) {
     EXPECT_THAT(job.failure(),
                 HasSubstr("COMPUTE_TARGET: no-go: the pins would not be caught"));
@@ -237,7 +238,8 @@ TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
                 HasSubstr("go: predicted pin-tip error"));
     EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_SUCCEEDED);  // PLAN
     EXPECT_THAT(job.failure(),
-                HasSubstr("APPROACH: ExecuteTrajectory refused by motion at"));
+                HasSubstr("APPROACH: Approach refused by motion at"));
+    EXPECT_THAT(job.failure(), HasSubstr("PrepareApproach"));
   }
   EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
   ASSERT_EQ(job.steps(1).produced_size(), 1) << job.failure();
