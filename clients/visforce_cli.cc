@@ -447,9 +447,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "cannot read %s\n", json.substr(1).c_str());
         return 2;
       }
-      std::stringstream buffer;
-      buffer << in.rdbuf();
-      json = buffer.str();
+      json = ReadAll(in);
     }
     return Call(address, argv[3], json);
   }

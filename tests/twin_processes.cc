@@ -31,8 +31,11 @@ std::string WriteTempFile(const std::string& name, const std::string& text) {
   return path;
 }
 
-uint16_t FreeUdpPort() {
-  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+namespace {
+
+// A loopback port of `type` (SOCK_DGRAM, SOCK_STREAM) free right now.
+uint16_t FreePort(int type) {
+  const int fd = socket(AF_INET, type, 0);
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
@@ -42,6 +45,11 @@ uint16_t FreeUdpPort() {
   close(fd);
   return ntohs(a.sin_port);
 }
+
+}  // namespace
+
+uint16_t FreeUdpPort() { return FreePort(SOCK_DGRAM); }
+uint16_t FreeTcpPort() { return FreePort(SOCK_STREAM); }
 
 std::string LocalConfig(const std::string& name) {
   return ReadFile(absl::StrCat(VISFORCE_SOURCE_DIR, "/deploy/config/local/",

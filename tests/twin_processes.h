@@ -22,6 +22,8 @@ std::string ReadFile(const std::string& path);
 std::string WriteTempFile(const std::string& name, const std::string& text);
 // A UDP port free right now (bound then released).
 uint16_t FreeUdpPort();
+// A TCP port free right now (bound then released).
+uint16_t FreeTcpPort();
 
 struct Running {
   std::unique_ptr<Subprocess> process;
