@@ -170,6 +170,13 @@ void LockstepMotion::Cycle() {
     contact_mean_.torque += w.torque / static_cast<double>(steps);
     if (w.force.norm() > contact_max_.force.norm()) contact_max_ = w;
   }
+  // motion's watchdog (a timer beside the RSI thread in visforce-motion):
+  // the twin's controller stops sending once it misses its replies, so the
+  // silence must be noticed without a telegram.
+  if (rsi_down_) {
+    const double silent = cell_->time_s() - last_telegram_s_;
+    if (silent > kLinkTimeoutS) control_->LinkLost(silent);
+  }
 }
 
 void LockstepMotion::StepFor(double seconds) {
