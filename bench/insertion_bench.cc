@@ -10,7 +10,7 @@
 //                   [--verbose] [--trace=N (every N-th cycle of trial 0)]
 //                   [--push_n= --max_speed_mps= --shank_speed_mps=
 //                    --lateral_gain= --angular_gain= --tilt_gain=
-//                    --tilt_follow_gain= --guide_radius_m= --follow_lead=
+//                    --pivot_gain= --seat_zone_m= --follow_lead=
 //                    --wrench_filter_s= (InsertParams overrides)]
 //                   [scenario.textproto]
 #include <algorithm>
@@ -59,6 +59,10 @@ int main(int argc, char** argv) {
          tilt_deg = 1.0, twist_deg = 0.25;
   bool verbose = false;
   double trace = 0;  // print every n-th cycle of the first trial
+  double max_s = 120;  // simulated, per trial
+  double hold = 0;     // --hold_below_thresholds=1: the paper's scheme
+  double only = -1;    // --only=N: just trial N of the draw
+  double pins = 1;     // --guide_pins=0: the law not told where the pins are
   visforce::motion::InsertParams params;  // overridable below
   std::string path =
       std::string(VISFORCE_SOURCE_DIR) + "/sim/scenarios/paper_default.textproto";
@@ -76,11 +80,25 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--lateral_gain", &params.lateral_gain_mps_per_n) ||
         Flag(argv[i], "--angular_gain", &params.angular_gain_rad_s_per_nm) ||
         Flag(argv[i], "--tilt_gain", &params.tilt_gain_rad_s_per_nm) ||
-        Flag(argv[i], "--tilt_follow_gain",
-             &params.tilt_follow_gain_rad_s_per_nm) ||
-        Flag(argv[i], "--guide_radius_m", &params.guide_radius_m) ||
+        Flag(argv[i], "--pivot_gain", &params.pivot_gain_rad_s_per_nm) ||
+        Flag(argv[i], "--cone_tilt_gain",
+             &params.cone_tilt_gain_rad_s_per_nm) ||
+        Flag(argv[i], "--pivot_min_push_n", &params.pivot_min_push_n) ||
+        Flag(argv[i], "--seat_zone_m", &params.seat_zone_m) ||
+        Flag(argv[i], "--hold_below_thresholds", &hold) ||
+        Flag(argv[i], "--guide_pins", &pins) ||
+        Flag(argv[i], "--only", &only) ||
         Flag(argv[i], "--follow_lead", &params.follow_lead) ||
-        Flag(argv[i], "--wrench_filter_s", &params.wrench_filter_s)) {
+        Flag(argv[i], "--wrench_filter_s", &params.wrench_filter_s) ||
+        Flag(argv[i], "--force_threshold_n", &params.force_threshold_n) ||
+        Flag(argv[i], "--torque_threshold_nm", &params.torque_threshold_nm) ||
+        Flag(argv[i], "--release_fraction", &params.release_fraction) ||
+        Flag(argv[i], "--follow_force_n", &params.follow_force_n) ||
+        Flag(argv[i], "--axial_gain", &params.axial_gain_mps_per_n) ||
+        Flag(argv[i], "--seat_speed_mps", &params.seat_speed_mps) ||
+        Flag(argv[i], "--seat_axial_gain",
+             &params.seat_axial_gain_mps_per_n) ||
+        Flag(argv[i], "--max_s", &max_s)) {
       continue;
     }
     if (std::strcmp(argv[i], "--verbose") == 0) {
@@ -104,10 +122,16 @@ int main(int argc, char** argv) {
     specs.push_back(visforce::sim::DrawInsertionTrial(
         *scenario, rng, radius_mm * 1e-3, tilt_deg * kDeg, twist_deg * kDeg));
     specs.back().params = params;
+    specs.back().params.hold_below_thresholds = hold != 0;
+    specs.back().guide_pins = pins != 0;
+    specs.back().max_s = max_s;
+  }
+  if (only >= 0 && only < specs.size()) {
+    specs = {specs[static_cast<size_t>(only)]};
   }
   if (trace > 0 && !specs.empty()) {
     auto cycle = std::make_shared<int>(0);
-    specs[0].observer = [cycle, trace](visforce::sim::LockstepMotion& m) {
+    specs[0].observer = [cycle, trace, kDeg](visforce::sim::LockstepMotion& m) {
       static visforce::geometry::Joints last{};
       const auto& s = m.control().snapshot();
       double dq = 0;
@@ -124,7 +148,7 @@ int main(int argc, char** argv) {
           "c %5d %-11s depth %6.2f mm | truth F %6.1f %6.1f %6.1f T %5.2f "
           "%5.2f %5.2f | law F %6.1f %6.1f %6.1f T %5.2f %5.2f %5.2f | V "
           "%6.3f %6.3f %6.3f W %6.4f %6.4f %6.4f | gap %6.2f %6.2f lat %5.2f "
-          "%5.2f\n",
+          "%5.2f tilt %5.2f %5.2f deg\n",
           *cycle - 1, visforce::motion::MotionPhaseName(s.move.phase),
           rec.empty() ? 0 : rec.back().depth_m * 1e3, w.force.x(), w.force.y(),
           w.force.z(), w.torque.x(), w.torque.y(), w.torque.z(), s.F_tool[0],
@@ -136,7 +160,8 @@ int main(int argc, char** argv) {
           rec.empty() ? 0 : rec.back().W_tool[1],
           rec.empty() ? 0 : rec.back().W_tool[2], pins[0].gap_m * 1e3,
           pins[1].gap_m * 1e3, pins[0].lateral_offset_m * 1e3,
-          pins[1].lateral_offset_m * 1e3);
+          pins[1].lateral_offset_m * 1e3, pins[0].tilt_rad / kDeg,
+          pins[1].tilt_rad / kDeg);
     };
   }
   std::vector<visforce::sim::InsertionTrialResult> results(specs.size());

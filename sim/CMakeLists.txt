@@ -98,7 +98,8 @@ visforce_library(visforce_sim_insertion_trial
   SOURCES insertion_trial.cc
   HEADERS insertion_trial.h
   DEPS visforce_sim_lockstep_motion visforce_sim_scenario visforce_motion
-       visforce_kinematics absl::status absl::statusor absl::strings)
+       visforce_kinematics visforce_geometry_proto absl::status
+       absl::statusor absl::strings)
 
 # The control laws (libs/motion) on the lockstep twin, judged by its truth.
 visforce_test(motion_lockstep_test

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "libs/geometry/proto_conversions.h"
 #include "libs/kinematics/kr210.h"
 #include "sim/lockstep_motion.h"
 #include "sim/physics/model_xml.h"
@@ -107,6 +108,30 @@ InsertionTrialSpec DrawInsertionTrial(const Scenario& scenario,
   }
 }
 
+absl::StatusOr<std::vector<Eigen::Vector3d>> NominalGuidePinsInTool(
+    const Scenario& scenario) {
+  absl::StatusOr<Eigen::Isometry3d> X_tool_workpiece = geometry::FromProto(
+      scenario.workpiece().x_tool_workpiece(), "workpiece.X_tool_workpiece",
+      "tool", "workpiece");
+  if (!X_tool_workpiece.ok()) return X_tool_workpiece.status();
+  std::vector<Eigen::Vector3d> pins;
+  for (const Pin& pin : scenario.mount().pins()) {
+    const Hole* hole = nullptr;
+    for (const Hole& h : scenario.workpiece().holes()) {
+      if (h.name() == pin.hole()) hole = &h;
+    }
+    if (hole == nullptr) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "pin hole ", pin.hole(), " is not a workpiece hole"));
+    }
+    absl::StatusOr<Eigen::Vector3d> p =
+        geometry::FromProto(hole->position(), pin.hole());
+    if (!p.ok()) return p.status();
+    pins.push_back(*X_tool_workpiece * *p);
+  }
+  return pins;
+}
+
 absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     const Scenario& scenario_in, const InsertionTrialSpec& spec) {
   Scenario scenario = scenario_in;
@@ -149,8 +174,30 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   absl::StatusOr<Eigen::Isometry3d> X_now = kin->Forward(
       lm.control().snapshot().commanded, options.cell.X_flange_tool);
   if (!X_now.ok()) return X_now.status();
+  absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario);
+  if (!frames.ok()) return frames.status();
   motion::InsertParams params = spec.params;
+  // The payload as sensor's IdentifyPayload finds it for the grasped
+  // workpiece: its centre of mass at the TRUE grasp (the nominal one is off
+  // by the grasp offset: ~0.3-0.6 N·m of gravity torque on 30 kg).
   params.payload = LockstepMotion::PayloadFromScenario(scenario);
+  {
+    const ScenarioFrames& f = *frames;
+    const Eigen::Vector3d p_workpiece_com(
+        scenario.workpiece().p_workpiece_com().x(),
+        scenario.workpiece().p_workpiece_com().y(),
+        scenario.workpiece().p_workpiece_com().z());
+    params.payload.p_sensor_com = f.X_flange_sensor.inverse() *
+                                  f.X_flange_tool *
+                                  lm.cell().errors().X_tool_workpiece *
+                                  p_workpiece_com;
+  }
+  if (spec.guide_pins) {
+    absl::StatusOr<std::vector<Eigen::Vector3d>> pins =
+        NominalGuidePinsInTool(scenario);
+    if (!pins.ok()) return pins.status();
+    params.guide_pins_tool = *pins;
+  }
   params.seat_depth_m = (X_target->translation() - X_now->translation())
                             .dot(X_now->linear().col(2));
   result.seat_depth_m = params.seat_depth_m;

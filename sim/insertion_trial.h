@@ -15,9 +15,11 @@
 #ifndef VISFORCE_SIM_INSERTION_TRIAL_H_
 #define VISFORCE_SIM_INSERTION_TRIAL_H_
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
 #include <random>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "libs/motion/insert.h"
@@ -39,7 +41,11 @@ struct InsertionTrialSpec {
   // Extra distance along the mount normal (0: the first rim this far above
   // its pin tip).
   double start_clearance_m = 0.0002;
-  // Law parameters (payload and seat depth are filled in by the trial).
+  // Give the law the guide pins' nominal positions in the tool frame
+  // (NominalGuidePinsInTool), as the coordinator does from the job's spec.
+  bool guide_pins = true;
+  // Law parameters (payload, seat depth and guide pins are filled in by
+  // the trial).
   motion::InsertParams params;
   double max_s = 60.0;  // simulated
   // Called after every cycle of the law (diagnostics), may be empty.
@@ -68,6 +74,11 @@ struct InsertionTrialResult {
   double seat_depth_m = 0;  // what the law was given
   bool backed_off = false;  // a kBackingOff phase was recorded
 };
+
+// The workpiece holes that take the mount's pins, in the tool frame of the
+// nominal grasp (what the services know; the true grasp differs).
+absl::StatusOr<std::vector<Eigen::Vector3d>> NominalGuidePinsInTool(
+    const Scenario& scenario);
 
 absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     const Scenario& scenario, const InsertionTrialSpec& spec);

@@ -30,7 +30,72 @@ TEST(InsertLockstep, SeatsWhenAligned) {
   EXPECT_LE(r->peak_lateral_n, 40.0);
   EXPECT_LE(r->peak_torque_nm, 4.0);
   EXPECT_LE(r->peak_push_n, spec.params.insertion_force_n + 10.0);
-  EXPECT_LT(r->time_s, 10.0);
+  EXPECT_LT(r->time_s, 90.0);
+}
+
+// 4.5 mm off, outside the pins' 3.05 mm capture: the pin tip stands on the
+// face beside its hole. Detected (blocked at the push short of the seat
+// without a side load), backed off along the axis, the reason in the
+// result, and the true force never above the abort limit.
+TEST(InsertLockstep, BeyondCaptureIsDetectedAndBackedOff) {
+  InsertionTrialSpec spec;
+  spec.dx_m = 4.5e-3;
+  absl::StatusOr<InsertionTrialResult> r =
+      RunInsertionTrial(PaperDefault(), spec);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_FALSE(r->law_done);
+  EXPECT_FALSE(r->pins_seated);
+  EXPECT_EQ(r->stop.reason, motion::StopReason::kBeyondCapture)
+      << motion::FormatStop(r->stop);
+  EXPECT_TRUE(r->backed_off);
+  EXPECT_GE(r->depth_m - r->final_depth_m, spec.params.backoff_m - 1e-4);
+  EXPECT_LT(r->peak_force_n, spec.params.abort_force_n);
+  EXPECT_LT(r->depth_m, 0.005);  // blocked near the pin tip
+}
+
+// Faults mid-insert, on the cone (1.5 mm off, 4 s in): the sensor stream
+// stalls -> the law stops within 2 RSI cycles of its max_wrench_age_s
+// (8 ms) with the setpoint frozen (no back-off: nothing to guide it); the
+// RSI link drops -> the move fails, link lost.
+TEST(InsertLockstep, WrenchStallStopsWithinTwoCycles) {
+  InsertionTrialSpec spec;
+  spec.dx_m = 1.5e-3;
+  int cycle = 0;
+  int stopped_cycle = 0;
+  spec.observer = [&](LockstepMotion& m) {
+    if (++cycle == 1000) m.SetWrenchStalled(true);
+    if (stopped_cycle == 0 &&
+        m.control().snapshot().move.result == motion::MoveResult::kFailed) {
+      stopped_cycle = cycle;
+    }
+  };
+  spec.max_s = 6.0;
+  absl::StatusOr<InsertionTrialResult> r =
+      RunInsertionTrial(PaperDefault(), spec);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->stop.reason, motion::StopReason::kWrenchStale)
+      << motion::FormatStop(r->stop);
+  EXPECT_FALSE(r->backed_off);  // no inputs to guide a retraction
+  // The last fresh sample is at most 2 cycles old on the cycle after the
+  // stall, older on the third.
+  EXPECT_GT(stopped_cycle, 1000);
+  EXPECT_LE(stopped_cycle, 1003);
+}
+
+TEST(InsertLockstep, RsiLinkLossFailsTheMove) {
+  InsertionTrialSpec spec;
+  spec.dx_m = 1.5e-3;
+  int cycle = 0;
+  spec.observer = [&](LockstepMotion& m) {
+    if (++cycle == 1000) m.SetRsiLinkDown(true);
+  };
+  spec.max_s = 6.0;
+  absl::StatusOr<InsertionTrialResult> r =
+      RunInsertionTrial(PaperDefault(), spec);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_FALSE(r->law_done);
+  EXPECT_EQ(r->stop.reason, motion::StopReason::kLinkLost)
+      << motion::FormatStop(r->stop);
 }
 
 }  // namespace

@@ -21,6 +21,15 @@ class InsertLaw : public MotionLaw {
     if (p_.max_stroke_m <= 0) {
       p_.max_stroke_m = p_.seat_depth_m + 2 * p_.seat_depth_tolerance_m;
     }
+    if (p_.guide_pins_tool.size() == 2) {
+      const Eigen::Vector2d a = p_.guide_pins_tool[0].head<2>();
+      const Eigen::Vector2d b = p_.guide_pins_tool[1].head<2>();
+      pins_ = true;
+      pin_mid_ = 0.5 * (a + b);
+      pin_half_span_ = 0.5 * (b - a).norm();
+      pin_axis_ = (b - a).normalized();
+      pin_normal_ = Eigen::Vector2d(-pin_axis_.y(), pin_axis_.x());
+    }
   }
 
   MotionKind kind() const override { return MotionKind::kInsert; }
@@ -54,9 +63,18 @@ class InsertLaw : public MotionLaw {
   Eigen::Vector3d F_ = Eigen::Vector3d::Zero();  // filtered contact wrench
   Eigen::Vector3d T_ = Eigen::Vector3d::Zero();
   double seated_s_ = 0;
+  double seat_from_depth_ = 0;  // depth when the seated dwell began
   double blocked_s_ = 0;
   double progress_depth_ = 0;  // depth at the last progress mark
   double progress_s_ = 0;      // time since it
+  // The guide pins (InsertParams::guide_pins_tool) across z: midpoint,
+  // half their distance, the unit vector from the first to the second and
+  // z x that.
+  bool pins_ = false;
+  Eigen::Vector2d pin_mid_ = Eigen::Vector2d::Zero();
+  double pin_half_span_ = 0;
+  Eigen::Vector2d pin_axis_ = Eigen::Vector2d::UnitX();
+  Eigen::Vector2d pin_normal_ = Eigen::Vector2d::UnitY();
   Eigen::Vector3d v_prev_ = Eigen::Vector3d::Zero();  // last commanded twist
   Eigen::Vector3d omega_prev_ = Eigen::Vector3d::Zero();
 };
@@ -128,64 +146,116 @@ LawStep InsertLaw::Step(const CycleState& s) {
       const bool seat_zone = depth_ >= earliest_seat - p_.seat_zone_m;
       const double gain =
           seat_zone ? p_.seat_axial_gain_mps_per_n : p_.axial_gain_mps_per_n;
-      // Past the lead-in (deeper than its length, or off a cone the law
-      // rode down) the hole slides along the shank: nothing to feel until
-      // the faces meet, so it may go faster.
-      // (and nothing touching for a while: a tilted face brings its second
-      // pin onto its cone later).
-      const bool touching = side > p_.follow_force_n ||
-                            std::hypot(T.x(), T.y()) > p_.follow_torque_nm;
+      const double tilt = std::hypot(T.x(), T.y());
+      const bool touching =
+          side > p_.follow_force_n || tilt > p_.follow_torque_nm ||
+          push > p_.follow_force_n;
       quiet_s_ = touching ? 0 : quiet_s_ + dt;
-      passed_lead_in_ = depth_ >= p_.lead_in_length_m && quiet_s_ >= 0.2;
-      const double cap =
+      // Latched: once past, brushes against the shanks do not slow it.
+      passed_lead_in_ = passed_lead_in_ ||
+                        (depth_ >= p_.lead_in_length_m && quiet_s_ >= 0.2);
+      double cap =
           seat_zone ? p_.seat_speed_mps
                     : (passed_lead_in_ ? p_.shank_speed_mps : p_.max_speed_mps);
-      v.z() = push < p_.follow_force_n && !seat_zone
+      // The load throttles the advance: at the response thresholds the
+      // axis stops, so the compliance across it catches up before a stiff
+      // contact can drive the side load or torque past them.
+      const double load = std::max(side / p_.force_threshold_n,
+                                   torque / p_.torque_threshold_nm);
+      cap *= std::clamp(1.0 - load, 0.0, 1.0);
+      // Before the first push the cap (the admittance's gain is set for
+      // the stiff face, not for the approach to it).
+      v.z() = push_raw < p_.follow_force_n && push < p_.follow_force_n
                   ? cap
                   : std::clamp(gain * (p_.insertion_force_n - push_raw),
                                -p_.backoff_speed_mps, cap);
-      // Compliance across z above the response thresholds.
+      // Compliance across z: an admittance driving the lateral force and
+      // the torque to zero. With the z gain lateral / r^2 (r the pins'
+      // distance from the tool axis) each of two pins on opposite sides
+      // moves along its own side load, independently of the other.
       if (side > p_.force_threshold_n || torque > p_.torque_threshold_nm) {
         complying_ = true;
       } else if (side < p_.release_fraction * p_.force_threshold_n &&
                  torque < p_.release_fraction * p_.torque_threshold_nm) {
         complying_ = false;
       }
-      if (complying_) {
+      if (complying_ || !p_.hold_below_thresholds) {
+        // A side load above half the push is a hole riding a cone, whose
+        // axial stiffness is the contact's times sin^2 of its half-angle
+        // (the lateral axes comply): the tilt may close fast there. A push
+        // without a side load is the face: stiff, the low gain.
+        const double tilt_gain = side > 0.5 * push
+                                     ? p_.cone_tilt_gain_rad_s_per_nm
+                                     : p_.tilt_gain_rad_s_per_nm;
+        omega = Eigen::Vector3d(tilt_gain * T.x(), tilt_gain * T.y(),
+                                p_.angular_gain_rad_s_per_nm * T.z());
         v.x() = p_.lateral_gain_mps_per_n * F.x();
         v.y() = p_.lateral_gain_mps_per_n * F.y();
-        omega = Eigen::Vector3d(p_.tilt_gain_rad_s_per_nm * T.x(),
-                                p_.tilt_gain_rad_s_per_nm * T.y(),
-                                p_.angular_gain_rad_s_per_nm * T.z());
       }
-      // Unload a leading pin: its push on the cone turns the face about an
-      // in-plane axis; turning with that torque brings the lagging pin in
-      // (the tilt closes while the pins are still on their cones).
-      const double tilt = std::hypot(T.x(), T.y());
-      if (!seat_zone && tilt > p_.follow_torque_nm) {
-        omega.x() += p_.tilt_follow_gain_rad_s_per_nm * T.x();
-        omega.y() += p_.tilt_follow_gain_rad_s_per_nm * T.y();
+      if (pins_) {
+        // Each pin's side load from the wrench (the part along the line
+        // through the pins is shared: only their sum is seen), its hole
+        // moved along it, and the motions of the two holes fitted by one
+        // rigid motion of the face.
+        const double t_mid = T.z() - (pin_mid_.x() * F.y() -
+                                      pin_mid_.y() * F.x());
+        const double f_line = F.x() * pin_axis_.x() + F.y() * pin_axis_.y();
+        const double f_across =
+            F.x() * pin_normal_.x() + F.y() * pin_normal_.y();
+        Eigen::Vector2d f[2];
+        f[0] = 0.5 * f_line * pin_axis_ +
+               0.5 * (f_across - t_mid / pin_half_span_) * pin_normal_;
+        f[1] = 0.5 * f_line * pin_axis_ +
+               0.5 * (f_across + t_mid / pin_half_span_) * pin_normal_;
+        Eigen::Vector2d u[2];
+        const double gain = complying_ || !p_.hold_below_thresholds
+                                ? 2 * p_.lateral_gain_mps_per_n
+                                : 0.0;
+        const double lead = p_.follow_lead * std::max(v.z(), 0.0) *
+                            std::tan(p_.lead_in_half_angle_rad);
+        for (int i = 0; i < 2; ++i) {
+          u[i] = gain * f[i];
+          const double n = f[i].norm();
+          if (!seat_zone && n > p_.follow_force_n) u[i] += lead * f[i] / n;
+        }
+        const Eigen::Vector2d v_mid = 0.5 * (u[0] + u[1]);
+        const double w_z =
+            (u[1] - u[0]).dot(pin_normal_) / (2 * pin_half_span_);
+        v.x() = v_mid.x() + w_z * pin_mid_.y();
+        v.y() = v_mid.y() - w_z * pin_mid_.x();
+        omega.z() = w_z;
+      }
+      // A push carried by one point of the face (a corner or one pin, the
+      // face tilted against the mount): turn about that point, so that the
+      // rest of the face comes down while the point keeps its load. The
+      // point follows from the wrench: T_xy = p x F_z for a force on the
+      // face plane.
+      if (p_.pivot_gain_rad_s_per_nm > 0 && push > p_.pivot_min_push_n &&
+          side < push) {
+        const Eigen::Vector3d c(T.y() / push, -T.x() / push, 0);
+        // Near the middle it is the face pressed flat (its pressure's
+        // centre is anywhere in the middle): nothing to turn about.
+        if (c.norm() >= p_.min_pivot_radius_m &&
+            c.norm() <= p_.max_pivot_radius_m) {
+          // The far side comes down at 2 |w| |c|: no faster than the seat
+          // speed, as the face meets the mount there next.
+          const Eigen::Vector3d w = ClampNorm(
+              Eigen::Vector3d(p_.pivot_gain_rad_s_per_nm * T.x(),
+                              p_.pivot_gain_rad_s_per_nm * T.y(), 0),
+              p_.seat_speed_mps / std::max(2 * c.norm(), 1e-3));
+          omega += w;
+          v -= w.cross(c);
+        }
       }
       // Riding a lead-in: slide along the cone (its tangent, from the side
-      // load's direction and the cone's half-angle) at the axial cap, while
-      // an admittance along the side load holds it near follow_force_n.
-      if (side > p_.follow_force_n) {
-        const double beta = p_.lead_in_half_angle_rad;
-        const double excess = push - (p_.insertion_force_n +
-                                      p_.seat_force_tolerance_n);
-        const double scale =
-            std::clamp(1.0 - excess / p_.seat_force_tolerance_n, 0.0, 1.0);
-        const double vt = cap * scale;
-        const Eigen::Vector3d dir(F.x() / side, F.y() / side, 0);
-        const double vn = p_.lateral_gain_mps_per_n * (side - p_.follow_force_n);
-        v.z() = std::max(v.z(), vt * std::cos(beta));
-        const double vl = p_.follow_lead * vt * std::sin(beta) + vn;
-        v.x() += vl * dir.x();
-        v.y() += vl * dir.y();
-        if (p_.guide_radius_m > 0 && std::abs(T.z()) > p_.follow_torque_nm) {
-          omega.z() += std::copysign(vt * std::sin(beta) / p_.guide_radius_m,
-                                     T.z());
-        }
+      // load's direction and the cone's half-angle) at the axial speed.
+      if (!pins_ && p_.follow_lead > 0 && side > p_.follow_force_n &&
+          !seat_zone) {
+        const double vl =
+            p_.follow_lead * std::max(v.z(), 0.0) *
+            std::tan(p_.lead_in_half_angle_rad);
+        v.x() += vl * F.x() / side;
+        v.y() += vl * F.y() / side;
       }
       {
         const Eigen::Vector3d vxy = ClampNorm(Eigen::Vector3d(v.x(), v.y(), 0),
@@ -198,7 +268,19 @@ LawStep InsertLaw::Step(const CycleState& s) {
       const bool at_push =
           std::abs(push - p_.insertion_force_n) <= p_.seat_force_tolerance_n;
       const bool deep_enough = depth_ >= earliest_seat;
-      seated_s_ = at_push && deep_enough ? seated_s_ + dt : 0;
+      // The push spread over the face: its centre of pressure within
+      // seat_cop_radius_m of the tool axis, not on a corner or one pin.
+      const bool spread = tilt <= push * p_.seat_cop_radius_m;
+      // And no progress: the setpoint has not moved on by more than
+      // seat_progress_m since the dwell began (a face still closing its
+      // tilt creeps on at the seat speed).
+      if (!(at_push && deep_enough && spread) ||
+          depth_ - seat_from_depth_ > p_.seat_progress_m) {
+        seated_s_ = 0;
+        seat_from_depth_ = depth_;
+      } else {
+        seated_s_ += dt;
+      }
       const bool blocked = push >= p_.insertion_force_n -
                                        p_.seat_force_tolerance_n &&
                            !deep_enough && side < p_.side_load_n;
@@ -221,7 +303,12 @@ LawStep InsertLaw::Step(const CycleState& s) {
         v = Eigen::Vector3d(0, 0, -p_.backoff_speed_mps);
         omega.setZero();
       } else if (!deep_enough && progress_s_ >= p_.no_progress_s) {
-        Abort({StopReason::kNoProgress, depth_, earliest_seat, -1, s.ipoc});
+        // Stuck before the holes took the pins' cones (the start is at
+        // contact height): a tip outside its lead-in, whatever the side
+        // load; deeper, jammed.
+        Abort({depth_ < p_.lead_in_length_m / 2 ? StopReason::kBeyondCapture
+                                                : StopReason::kNoProgress,
+               depth_, earliest_seat, -1, s.ipoc});
         v = Eigen::Vector3d(0, 0, -p_.backoff_speed_mps);
         omega.setZero();
       }
@@ -308,7 +395,11 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
            {p.lead_in_half_angle_rad, "lead_in_half_angle_rad"},
            {p.follow_force_n, "follow_force_n"},
            {p.follow_torque_nm, "follow_torque_nm"},
-           {p.tilt_follow_gain_rad_s_per_nm, "tilt_follow_gain_rad_s_per_nm"},
+           {p.seat_cop_radius_m, "seat_cop_radius_m"},
+           {p.seat_progress_m, "seat_progress_m"},
+           {p.min_pivot_radius_m, "min_pivot_radius_m"},
+           {p.cone_tilt_gain_rad_s_per_nm, "cone_tilt_gain_rad_s_per_nm"},
+           {p.max_pivot_radius_m, "max_pivot_radius_m"},
            {p.max_lateral_speed_mps, "max_lateral_speed_mps"},
            {p.max_angular_speed_rad_s, "max_angular_speed_rad_s"},
            {p.seat_force_tolerance_n, "seat_force_tolerance_n"},
@@ -327,13 +418,25 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
        }) {
     if (absl::Status s = Positive(v, name); !s.ok()) return s;
   }
-  if (!(p.wrench_filter_s >= 0) || !(p.guide_radius_m >= 0)) {
+  if (!(p.wrench_filter_s >= 0) || !(p.pivot_gain_rad_s_per_nm >= 0) ||
+      !(p.pivot_min_push_n >= 0) || !(p.follow_lead >= 0)) {
     return absl::InvalidArgumentError(
-        "wrench_filter_s and guide_radius_m must be >= 0");
+        "wrench_filter_s, pivot_gain_rad_s_per_nm, pivot_min_push_n and "
+        "follow_lead must be >= 0");
   }
   if (p.release_fraction >= 1) {
     return absl::InvalidArgumentError(absl::StrCat(
         "release_fraction: ", p.release_fraction, " must be below 1"));
+  }
+  if (!p.guide_pins_tool.empty()) {
+    if (p.guide_pins_tool.size() != 2 || !p.guide_pins_tool[0].allFinite() ||
+        !p.guide_pins_tool[1].allFinite() ||
+        (p.guide_pins_tool[1] - p.guide_pins_tool[0]).head<2>().norm() <
+            0.01) {
+      return absl::InvalidArgumentError(
+          "guide_pins_tool: give none or two finite pin positions at least "
+          "10 mm apart across the tool z axis");
+    }
   }
   if (p.insertion_force_n >= p.abort_force_n ||
       p.force_threshold_n >= p.abort_force_n) {

@@ -20,10 +20,11 @@
 //        (phase kBackingOff; the reason is set from the start of it):
 //        kForceLimit / kTorqueLimit — |F| / |T| above abort_force_n /
 //          abort_torque_nm;
-//        kBeyondCapture — the push is reached well short of the seat
-//          (depth below seat_depth_m - seat_depth_tolerance_m) with no
-//          side load: the pin stands on the face outside its lead-in;
-//        kNoProgress — stuck short of the seat with a side load (jammed);
+//        kBeyondCapture — blocked before the holes took the pins' cones:
+//          the push reached short of the seat with no side load, or no
+//          progress for no_progress_s within half the lead-in's length of
+//          the start (the pin's tip stands on the face outside its hole);
+//        kNoProgress — stuck deeper than that, short of the seat (jammed);
 //        kStrokeExceeded — deeper than max_stroke_m;
 //        kTimeExceeded — longer than timeout_s;
 //   failed without backing off (the setpoint freezes: the inputs that would
@@ -32,7 +33,9 @@
 #ifndef VISFORCE_LIBS_MOTION_INSERT_H_
 #define VISFORCE_LIBS_MOTION_INSERT_H_
 
+#include <Eigen/Geometry>
 #include <memory>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "libs/force/payload.h"
@@ -49,7 +52,7 @@ struct InsertParams {
   // (planning's target pose minus the pose at contact), m. Required (> 0).
   double seat_depth_m = 0;
   // How far the real seat may lie from seat_depth_m (target pose error).
-  double seat_depth_tolerance_m = 0.002;
+  double seat_depth_tolerance_m = 0.004;
 
   double insertion_force_n = 10.0;  // axial push
   // Response thresholds (the paper's): comply across z once |F_xy| or |T|
@@ -61,45 +64,69 @@ struct InsertParams {
   double abort_torque_nm = 8.0;
 
   // Axial admittance: v_z = axial_gain * (insertion_force - push), capped
-  // at max_speed_mps; within seat_zone_m of the earliest possible seat
-  // (seat_depth - tolerance) the stiff face may come any moment, so the
-  // gain and cap drop to seat_axial_gain / seat_speed (the face's
-  // stiffness times the loop's delay bounds the overshoot).
-  double max_speed_mps = 0.001;
+  // at max_speed_mps on the lead-in cones; within seat_zone_m of the
+  // earliest possible seat (seat_depth - tolerance; the zone also covers a
+  // face tilted by up to ~1 deg, whose corner meets the mount early) the
+  // gain and cap drop to seat_axial_gain / seat_speed: the stiff face may
+  // come any moment, and its stiffness times the loop's delay bounds the
+  // overshoot (7.7e6 N/m x 8 ms x 0.15 mm/s = 9 N on the twin). The cap
+  // falls linearly with the load max(|F_xy| / force_threshold,
+  // |T| / torque_threshold) to zero at the thresholds.
+  double max_speed_mps = 5e-4;
   double axial_gain_mps_per_n = 1e-4;
   // Past the lead-in (deeper than lead_in_length_m, the pins' cone length,
-  // or off the cone it rode down) the holes slide along the shanks at up to
+  // and nothing felt for 0.2 s) the holes slide along the shanks at up to
   // shank_speed_mps.
   double lead_in_length_m = 0.011;  // the 10 mm cones + 1 mm
-  double shank_speed_mps = 0.005;
-  double seat_zone_m = 0.001;
-  double seat_speed_mps = 1e-4;
-  double seat_axial_gain_mps_per_n = 6e-6;
-  // Compliance across z above the thresholds (per N of lateral force, per
-  // N·m of torque about the tool z and about the face's in-plane axes).
-  double lateral_gain_mps_per_n = 7e-6;
-  double angular_gain_rad_s_per_nm = 3e-5;
-  double tilt_gain_rad_s_per_nm = 3e-4;
-  // Following the lead-in: while a side load above follow_force_n (or a
-  // torque about z above follow_torque_nm) shows a pin riding on its cone,
-  // move across z the way the cone pushes, at the rate its half-angle
-  // makes the hole slide for the axial speed (v_z tan(lead_in_half_angle)),
-  // and turn about z at that rate over guide_radius_m (the pins' distance
-  // from the tool z axis; 0 turns that off). The pins' geometry, not a
-  // gain: the cone guides, the admittance above only removes what is left.
+  double shank_speed_mps = 2e-3;
+  double seat_zone_m = 0.002;
+  double seat_speed_mps = 1.5e-4;
+  double seat_axial_gain_mps_per_n = 8e-6;
+  // Compliance across z: v_xy = lateral_gain F_xy, w_z = angular_gain T_z,
+  // w_xy = tilt_gain T_xy. angular_gain = lateral_gain / r^2 with r the
+  // pins' distance from the tool z axis (0.287 m here) decouples two pins
+  // on opposite sides: each moves along its own side load. The gains are
+  // bounded by the contact's stiffness times the loop's delay (on the
+  // twin 7.7e6 N/m x 8 ms: lateral_gain below ~8e-6).
+  double lateral_gain_mps_per_n = 4e-6;
+  double angular_gain_rad_s_per_nm = 5e-5;
+  double tilt_gain_rad_s_per_nm = 5e-5;
+  // The tilt gain while a hole rides a cone (side load above half the
+  // push): the cone's axial stiffness is the contact's times
+  // sin^2(half-angle), ~12x softer than the face, and the axial push on the
+  // leading pin's cone turns the face level before the other pin arrives.
+  double cone_tilt_gain_rad_s_per_nm = 1e-3;
+  // The paper's scheme: across z, hold position while |F_xy| and |T| stay
+  // under the response thresholds, comply above them (until both fall
+  // below release_fraction of them). false: comply at every load (see
+  // docs/ARCHITECTURE.md §motion for why that is the default: one pin's
+  // 10 N on its cone is already 2.9 N·m about the tool axis).
+  bool hold_below_thresholds = false;
+  // A push carried by one point of the face (push above pivot_min_push_n,
+  // side load below the push): turn about that point at pivot_gain times
+  // the tilt torque, so the rest of the face comes down while the point
+  // keeps its load. 0 turns it off. The point must lie between
+  // min_pivot_radius_m (nearer, it is the face pressed flat) and
+  // max_pivot_radius_m of the tool axis.
+  double pivot_gain_rad_s_per_nm = 3e-4;
+  double pivot_min_push_n = 2.0;
+  double min_pivot_radius_m = 0.25;
+  double max_pivot_radius_m = 0.5;
+  // The two guide pins' positions in the tool frame (the workpiece holes
+  // that take them), m; or none. With them each pin's side load is taken
+  // from the wrench (the force across the line through the pins and the
+  // torque about z; along that line only their sum is seen), each hole
+  // complies along its own pin's load (2 * lateral_gain per N, plus the
+  // lead-in's rate below), and one rigid motion of the face fits the two.
+  // Without them the face complies about the tool axis (the gains above).
+  std::vector<Eigen::Vector3d> guide_pins_tool;
+  // Riding a lead-in: while the side load exceeds follow_force_n, move
+  // along it at follow_lead * v_z * tan(lead_in_half_angle), the rate at
+  // which the cone moves the hole (0 turns that off).
   double lead_in_half_angle_rad = 0.2915;  // atan(3.0 / 10.0): the Ø7 pins
   double follow_force_n = 3.0;
-  // On the cones (before lead_in_length_m), a torque about an in-plane
-  // axis above follow_torque_nm turns the face with it at this gain: the
-  // cone is soft against it (its axial stiffness times the pins' radius
-  // squared), so the tilt closes before the shanks would wedge it.
-  double tilt_follow_gain_rad_s_per_nm = 1e-3;
-  // >1 leads the cone: the hole moves across faster than the cone
-  // requires, so it leaves the cone's foot inside the clearance rather than
-  // on the shank's edge.
-  double follow_lead = 1.3;
+  double follow_lead = 1.0;
   double follow_torque_nm = 0.5;
-  double guide_radius_m = 0.0;
   double max_lateral_speed_mps = 0.002;
   double max_angular_speed_rad_s = 0.01;
   // Bounds on the commanded twist's change: the sensor also weighs the
@@ -109,8 +136,14 @@ struct InsertParams {
   double max_angular_acceleration_rad_s2 = 1.0;
 
   // Seated: push within seat_force_tolerance_n of the insertion force, at
-  // least seat_depth - tolerance deep, for seat_dwell_s.
-  double seat_force_tolerance_n = 3.0;
+  // least seat_depth - tolerance deep, the push spread over the face (its
+  // centre of pressure, |T_xy| / push, within seat_cop_radius_m of the tool
+  // axis: not on a corner or one pin), without progress, for seat_dwell_s.
+  double seat_force_tolerance_n = 2.0;
+  double seat_cop_radius_m = 0.25;
+  // ... and no progress: the setpoint moves on by less than this over the
+  // dwell.
+  double seat_progress_m = 1e-5;
   double seat_dwell_s = 0.2;
   // Blocked short of the seat (push reached, depth below seat_depth -
   // tolerance) for blocked_dwell_s: beyond capture if |F_xy| stays under

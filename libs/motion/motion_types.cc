@@ -157,14 +157,15 @@ std::string FormatStop(const StopDetail& s) {
       break;
     case StopReason::kNoProgress:
       what = absl::StrFormat(
-          "stuck at depth %.2f mm, short of the seat at %.2f mm, with a side "
-          "load: jammed",
+          "stuck at depth %.2f mm, short of the seat at %.2f mm, on the "
+          "pins: jammed",
           s.value * 1e3, s.limit * 1e3);
       break;
     case StopReason::kBeyondCapture:
       what = absl::StrFormat(
-          "blocked at depth %.2f mm, short of the seat at %.2f mm, without "
-          "side load: the pin stands outside its lead-in (beyond capture)",
+          "blocked at depth %.2f mm, short of the seat at %.2f mm, before "
+          "the holes took the pins' lead-ins: a pin stands outside its "
+          "lead-in (beyond capture)",
           s.value * 1e3, s.limit * 1e3);
       break;
     case StopReason::kToolMismatch:
