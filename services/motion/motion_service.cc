@@ -953,6 +953,13 @@ absl::Status MotionServiceImpl::DoInsert(
   set(request.abort_force_n(), &params.abort_force_n);
   set(request.abort_torque_nm(), &params.abort_torque_nm);
   set(request.max_speed_mps(), &params.max_speed_mps);
+  params.hold_below_thresholds = request.hold_below_thresholds();
+  for (int i = 0; i < request.guide_pins_tool_size(); ++i) {
+    absl::StatusOr<Eigen::Vector3d> p = geometry::FromProto(
+        request.guide_pins_tool(i), absl::StrCat("guide_pins_tool[", i, "]"));
+    if (!p.ok()) return p.status();
+    params.guide_pins_tool.push_back(*p);
+  }
   absl::StatusOr<force::Payload> payload = GetPayload();
   if (!payload.ok()) return payload.status();
   params.payload = *payload;
