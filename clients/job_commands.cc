@@ -30,7 +30,8 @@ int JobUsage() {
                "       visforce job watch JOB_ID [FROM_SEQ]\n"
                "       visforce job get JOB_ID\n"
                "       visforce job list [STATE]\n"
-               "       visforce job abort JOB_ID [REASON]\n");
+               "       visforce job abort JOB_ID [REASON]\n"
+               "       visforce job report JOB_ID [--html FILE] [--json FILE]\n");
   return 2;
 }
 
@@ -138,6 +139,51 @@ int Run(CoordinatorService::Stub& stub, const std::string& spec_path,
   return Watch(stub, job.id(), 0, /*ask=*/true);
 }
 
+bool WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << text;
+  out.close();
+  if (!out) {
+    std::fprintf(stderr, "cannot write %s\n", path.c_str());
+    return false;
+  }
+  std::printf("wrote %s\n", path.c_str());
+  return true;
+}
+
+// report JOB_ID [--html FILE] [--json FILE]: no file named = the JSON on
+// stdout.
+int Report(CoordinatorService::Stub& stub, const std::vector<std::string>& args) {
+  std::string html_file, json_file;
+  for (size_t i = 2; i < args.size(); i += 2) {
+    if (i + 1 >= args.size()) return JobUsage();
+    if (args[i] == "--html") {
+      html_file = args[i + 1];
+    } else if (args[i] == "--json") {
+      json_file = args[i + 1];
+    } else {
+      return JobUsage();
+    }
+  }
+  v1::GetJobReportRequest request;
+  request.set_job_id(args[1]);
+  if (html_file.empty()) request.set_format(v1::REPORT_FORMAT_JSON);
+  grpc::ClientContext c;
+  v1::JobReport report;
+  grpc::Status s = stub.GetJobReport(&c, request, &report);
+  if (!s.ok()) return Failed(s, "GetJobReport");
+  if (html_file.empty() && json_file.empty()) {
+    std::fputs(report.json().c_str(), stdout);
+    return 0;
+  }
+  if (!html_file.empty() && !WriteFile(html_file, report.html())) return 1;
+  if (!json_file.empty() && !WriteFile(json_file, report.json())) return 1;
+  if (!report.path().empty()) {
+    std::printf("the coordinator keeps it at %s\n", report.path().c_str());
+  }
+  return 0;
+}
+
 }  // namespace
 
 int JobCommand(int argc, char** argv) {
@@ -208,6 +254,7 @@ int JobCommand(int argc, char** argv) {
                 job.failure().c_str());
     return 0;
   }
+  if (verb == "report" && args.size() >= 2) return Report(*stub, args);
   return JobUsage();
 }
 

@@ -9,6 +9,8 @@
 //   visforce job get JOB_ID                the job as proto JSON
 //   visforce job list [STATE]              newest first, one line each
 //   visforce job abort JOB_ID [REASON]     stops the robot, ends the job
+//   visforce job report JOB_ID [--html FILE] [--json FILE]
+//       GetJobReport into the files; the JSON on stdout if none is named
 // The coordinator defaults to 127.0.0.1:50050.
 #ifndef VISFORCE_CLIENTS_JOB_COMMANDS_H_
 #define VISFORCE_CLIENTS_JOB_COMMANDS_H_

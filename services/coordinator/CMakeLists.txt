@@ -8,11 +8,11 @@ visforce_library(visforce_job_store
        absl::synchronization absl::time)
 
 visforce_library(visforce_coordinator_service
-  SOURCES coordinator_service.cc job_runner.cc cell_services.cc
-  HEADERS coordinator_service.h job_runner.h cell_services.h
+  SOURCES coordinator_service.cc job_runner.cc cell_services.cc job_reports.cc
+  HEADERS coordinator_service.h job_runner.h cell_services.h job_reports.h
   DEPS visforce_job_store visforce_coordinator visforce_service_options_proto
        visforce_api_proto visforce_service_kit visforce_geometry_proto
-       gRPC::grpc++ absl::synchronization absl::time)
+       gRPC::grpc++ spdlog::spdlog absl::synchronization absl::time)
 
 add_executable(visforce-coordinator main.cc)
 target_compile_options(visforce-coordinator PRIVATE ${VISFORCE_WARNINGS})

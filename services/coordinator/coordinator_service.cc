@@ -7,8 +7,10 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/escaping.h"
 #include "libs/coordinator/job_machine.h"
+#include "libs/coordinator/job_report.h"
 #include "libs/service_kit/config.h"
 #include "libs/service_kit/status.h"
+#include "services/coordinator/job_reports.h"
 
 namespace visforce::coordinator {
 namespace {
@@ -263,6 +265,35 @@ grpc::Status CoordinatorServiceImpl::ConfirmOperatorStep(
         "e.g. STEP_KIND_FASTEN)"));
   }
   return Reply(runner_.Confirm(*request), response);
+}
+
+grpc::Status CoordinatorServiceImpl::GetJobReport(
+    grpc::ServerContext*, const v1::GetJobReportRequest* request,
+    v1::JobReport* response) {
+  if (auto s = CheckJobId(request->job_id()); !s.ok()) {
+    return service_kit::ToGrpcStatus(s);
+  }
+  if (!v1::ReportFormat_IsValid(request->format())) {
+    return service_kit::ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat(
+        "format: ", request->format(),
+        " is not a ReportFormat; REPORT_FORMAT_JSON, REPORT_FORMAT_HTML or "
+        "unspecified for both")));
+  }
+  absl::StatusOr<v1::Job> job = runner_.Get(request->job_id());
+  if (!job.ok()) return service_kit::ToGrpcStatus(job.status());
+  absl::StatusOr<JobRecord> record = LoadJobRecord(*store_, *job);
+  if (!record.ok()) return service_kit::ToGrpcStatus(record.status());
+  JobReport report = BuildJobReport(*record);
+  if (request->format() != v1::REPORT_FORMAT_HTML) {
+    response->set_json(std::move(report.json));
+  }
+  if (request->format() != v1::REPORT_FORMAT_JSON) {
+    response->set_html(std::move(report.html));
+  }
+  if (!options_.report_dir().empty() && IsFinal(job->state())) {
+    response->set_path(ReportPath(options_.report_dir(), job->id()));
+  }
+  return grpc::Status::OK;
 }
 
 absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(

@@ -63,6 +63,9 @@ class CoordinatorServiceImpl final : public visforce::v1::CoordinatorService::Se
   grpc::Status ConfirmOperatorStep(grpc::ServerContext* context,
                                    const v1::ConfirmOperatorStepRequest* request,
                                    v1::Job* response) override;
+  grpc::Status GetJobReport(grpc::ServerContext* context,
+                            const v1::GetJobReportRequest* request,
+                            v1::JobReport* response) override;
 
   JobStore& store() { return *store_; }
 

@@ -7,6 +7,8 @@
 
 #include <atomic>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -295,6 +297,7 @@ class CoordinatorTest : public ::testing::Test {
     db_ = db;
     CoordinatorOptions o = DefaultOptions();
     o.set_database_path(db);
+    o.set_report_dir(db + "_reports");
     o.mutable_hand_eye_poses()->set_count(4);
     ASSERT_TRUE(ValidateOptions(o).ok());
     auto store = JobStore::Open(db);
@@ -469,6 +472,50 @@ TEST_F(CoordinatorTest, RunsTheWholeJobToSeatedWithItsRecord) {
   EXPECT_THAT(metrics, HasSubstr("visforce_coordinator_current_job_state 0"));
   EXPECT_THAT(metrics, HasSubstr(
       "visforce_coordinator_step_duration_seconds_count{step=\"INSERT\"} 1"));
+}
+
+TEST_F(CoordinatorTest, TheReportIsServedAndWrittenWhenTheJobEnds) {
+  v1::Job job;
+  ASSERT_TRUE(Create(Spec(), &job).ok());
+  auto report = [&](const std::string& id, v1::ReportFormat format,
+                    v1::JobReport* out) {
+    grpc::ClientContext c;
+    v1::GetJobReportRequest r;
+    r.set_job_id(id);
+    r.set_format(format);
+    return stub_->GetJobReport(&c, r, out);
+  };
+  // Not started: reported as it stands, no file yet.
+  v1::JobReport created;
+  ASSERT_TRUE(report(job.id(), v1::REPORT_FORMAT_UNSPECIFIED, &created).ok());
+  EXPECT_THAT(created.html(), HasSubstr("The job has not ended (CREATED)"));
+  EXPECT_EQ(created.path(), "");
+  ASSERT_TRUE(Start(job.id(), &job).ok());
+  StartOperator(job.id());
+  StopOperator();
+  v1::JobReport both;
+  ASSERT_TRUE(report(job.id(), v1::REPORT_FORMAT_UNSPECIFIED, &both).ok());
+  EXPECT_THAT(both.json(), HasSubstr("\"state\":\"SUCCEEDED\""));
+  EXPECT_THAT(both.json(), HasSubstr("\"record_id\":\"hand_eye-000007\""));
+  EXPECT_THAT(both.html(), HasSubstr("<svg id=\"fig11a_force\""));
+  EXPECT_THAT(both.html(), HasSubstr("Insertion: seated."));
+  // The file written when the job ended is the report served now.
+  EXPECT_EQ(both.path(), db_ + "_reports/job-000001.html");
+  std::ifstream file(both.path());
+  const std::string written((std::istreambuf_iterator<char>(file)),
+                            std::istreambuf_iterator<char>());
+  EXPECT_EQ(written, both.html());
+  v1::JobReport json_only;
+  ASSERT_TRUE(report(job.id(), v1::REPORT_FORMAT_JSON, &json_only).ok());
+  EXPECT_EQ(json_only.json(), both.json());
+  EXPECT_EQ(json_only.html(), "");
+  v1::JobReport none;
+  grpc::Status s = report("job-999999", v1::REPORT_FORMAT_HTML, &none);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_THAT(s.error_message(), HasSubstr("job-999999"));
+  s = report(job.id(), static_cast<v1::ReportFormat>(7), &none);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("format: 7"));
 }
 
 TEST_F(CoordinatorTest, BadRequestsGetClearErrors) {

@@ -4,11 +4,14 @@
 #include <map>
 #include <utility>
 
+#include <spdlog/spdlog.h>
+
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "libs/coordinator/go_no_go.h"
 #include "libs/geometry/proto_conversions.h"
+#include "services/coordinator/job_reports.h"
 
 namespace visforce::coordinator {
 namespace {
@@ -81,7 +84,7 @@ absl::StatusOr<std::vector<v1::Job>> JobRunner::Recover() {
                            " was interrupted"));
     for (const v1::Job& job : *jobs) {
       if (jobs_total_) jobs_total_->With({{"result", "failed"}}).Increment();
-      (void)job;
+      WriteReport(job);
     }
   }
   return jobs;
@@ -117,7 +120,20 @@ std::string JobRunner::StopRobot(const std::string& why) {
   return "robot stopped";
 }
 
+void JobRunner::WriteReport(const v1::Job& job) {
+  if (options_.report_dir().empty()) return;
+  absl::StatusOr<std::string> path =
+      WriteJobReport(store_, job, options_.report_dir());
+  if (!path.ok()) {
+    spdlog::warn("job {}: report not written: {}", job.id(),
+                 std::string(path.status().message()));
+    return;
+  }
+  spdlog::info("job {} {}: report {}", job.id(), StateName(job.state()), *path);
+}
+
 void JobRunner::Finished(const v1::Job& job) {
+  WriteReport(job);
   if (current_state_) current_state_->Set(0);
   if (!jobs_total_) return;
   const char* result = job.state() == v1::JOB_STATE_SUCCEEDED ? "succeeded"
@@ -249,6 +265,7 @@ absl::StatusOr<v1::Job> JobRunner::Abort(const std::string& job_id,
     absl::StatusOr<v1::JobEvent> e = m.Abort(reason, absl::Now());
     if (!e.ok()) return e.status();
     if (auto s = store_.Commit(*job, {*e}); !s.ok()) return s.status();
+    WriteReport(*job);
     return job;
   }
   {

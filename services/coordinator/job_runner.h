@@ -4,7 +4,8 @@
 // store before the worker acts on it; every measurement and result a step
 // uses is stored as a record of the job ("hand_eye", "probe_tip",
 // "workpiece_points", "mount_points", "registration", "target",
-// "go_no_go", "plan", "approach", "insert").
+// "go_no_go", "plan", "approach", "insert"). When a job ends its report is
+// written to options.report_dir (job_reports.h), if one is set.
 //
 // Faults: a failed call fails its step with the service's message (which
 // names it), and the robot is stopped (motion Stop) before the job is
@@ -103,6 +104,9 @@ class JobRunner {
   absl::StatusOr<v1::HandEyeSample> SampleHere();
   absl::StatusOr<v1::GetPoseResponse> EeBodyPose();
   void Finished(const v1::Job& job) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The report of an ended job into report_dir (a failure is logged: the
+  // job's record stays in the store and GetJobReport still builds it).
+  void WriteReport(const v1::Job& job);
   std::string StopRobot(const std::string& why);
 
   const CoordinatorOptions options_;

@@ -254,18 +254,22 @@ absl::StatusOr<JobPage> JobStore::List(v1::JobState state, uint32_t page_size,
   st.Bind(2, static_cast<int64_t>(state));
   st.Bind(3, static_cast<int64_t>(page_size) + 1);
   JobPage page;
+  store::PageBytes page_bytes;
   int64_t last_seq = 0;
   for (;;) {
     const int rc = st.Step();
     if (rc == SQLITE_DONE) break;
     if (rc != SQLITE_ROW) return db_->Error(rc, "list jobs");
     if (page.jobs.size() == page_size) {
-      page.next_page_token =
-          store::EncodePageToken(last_seq);
+      page.next_page_token = store::EncodePageToken(last_seq);
       break;
     }
     absl::StatusOr<v1::Job> job = Parse<v1::Job>(*db_, st.Blob(0), "job");
     if (!job.ok()) return job.status();
+    if (!page_bytes.Take(job->ByteSizeLong())) {
+      page.next_page_token = store::EncodePageToken(last_seq);
+      break;
+    }
     page.jobs.push_back(*std::move(job));
     last_seq = st.Int(1);
   }

@@ -77,7 +77,8 @@ class JobStore {
   // NOT_FOUND naming job_id (and saying where to look).
   absl::StatusOr<v1::Job> Get(absl::string_view id) const;
   // Newest first; `state` UNSPECIFIED = all. page_size 0 = 50, at most
-  // 1000; page_token "" or a next_page_token (else INVALID_ARGUMENT).
+  // 1000, and a page stops before store::PageBytes::kMaxPageBytes;
+  // page_token "" or a next_page_token (else INVALID_ARGUMENT).
   absl::StatusOr<JobPage> List(v1::JobState state, uint32_t page_size,
                                absl::string_view page_token) const;
   // Events of `id` with seq >= from_seq, in order.

@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <set>
+#include <string>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -119,6 +121,44 @@ TEST(JobStore, ListsNewestFirstByPageAndState) {
   EXPECT_EQ(running->jobs[0].id(), "job-000002");
   EXPECT_EQ((*store)->List(v1::JOB_STATE_UNSPECIFIED, 0, "junk").status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+// 100 jobs of 256 holes with 64-byte names, every hole a pin (~34 kB each)
+// would have been one ~3.4 MB page at page_size 1000; pages stop before
+// 1 MiB and every job still comes back once.
+TEST(JobStore, PagesStopBefore1MiB) {
+  auto store = JobStore::Open(Path("big_pages"));
+  ASSERT_TRUE(store.ok());
+  v1::JobSpec big;
+  for (int i = 0; i < kMaxHoles; ++i) {
+    const std::string name = absl::StrCat(std::string(kMaxNameLength - 4, 'h'),
+                                          absl::Dec(i, absl::kZeroPad4));
+    big.add_hole_names(name);
+    big.add_pin_holes(name);
+  }
+  ASSERT_TRUE(ValidateSpec(big).ok());
+  constexpr int kJobs = 100;
+  for (int i = 0; i < kJobs; ++i) {
+    ASSERT_TRUE((*store)->Create(big, "", kT0).ok());
+  }
+  std::set<std::string> ids;
+  std::string token;
+  int pages = 0;
+  do {
+    auto page = (*store)->List(v1::JOB_STATE_UNSPECIFIED, 1000, token);
+    ASSERT_TRUE(page.ok()) << page.status();
+    ASSERT_FALSE(page->jobs.empty());
+    size_t bytes = 0;
+    for (const v1::Job& job : page->jobs) {
+      bytes += job.ByteSizeLong();
+      EXPECT_TRUE(ids.insert(job.id()).second) << job.id();
+    }
+    EXPECT_LE(bytes, store::PageBytes::kMaxPageBytes);
+    token = page->next_page_token;
+    ++pages;
+  } while (!token.empty());
+  EXPECT_EQ(ids.size(), static_cast<size_t>(kJobs));
+  EXPECT_GE(pages, 4);
 }
 
 TEST(JobStore, RestartMarksRunningJobsInterruptedWithTheirStep) {
