@@ -114,3 +114,19 @@ visforce_test(coordinator_twin_test
 add_dependencies(coordinator_twin_test
   visforce-cellsim visforce-tracking visforce-calibration visforce-metrology
   visforce-planning visforce-motion visforce-coordinator)
+
+# The job report in headless Chromium (Debian's chromium): the DOM's SVG
+# curves, no console messages, a screenshot kept in build/test-artifacts/.
+visforce_library(visforce_tests_browser
+  SOURCES browser.cc
+  HEADERS browser.h
+  DEPS visforce_tests_subprocess absl::status absl::statusor absl::strings)
+
+visforce_test(job_report_browser_test
+  SOURCES job_report_browser_test.cc
+  DEPS visforce_tests_browser visforce_coordinator visforce_sim_insertion_trial
+       visforce_sim_scenario visforce_motion absl::strings absl::str_format
+  LABELS e2e)
+target_compile_definitions(job_report_browser_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  VISFORCE_ARTIFACT_DIR="${CMAKE_BINARY_DIR}/test-artifacts")
