@@ -198,7 +198,7 @@ TEST(PrometheusE2E, ScrapesTheSuiteOnTheTwinAndAnswersTheDashboard) {
           << r.struct_value().fields().at("name").string_value();
     }
   }
-  EXPECT_EQ(alert_rules, 8);
+  EXPECT_EQ(alert_rules, 9);
   // Every series an alert reads exists (a renamed metric would leave its
   // alert silent for ever; promtool's unit tests cannot see that).
   const std::string alerts = ReadFile(source + "alerts.yml");

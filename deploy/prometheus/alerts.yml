@@ -64,3 +64,10 @@ groups:
         annotations:
           summary: "{{ $value | printf \"%.0f\" }} tracker frames missing in 1 min"
           description: "More than 0.1 s of NatNet frames per minute were lost (frame-number gaps)."
+
+      - alert: VisforceJobFailed
+        expr: increase(visforce_coordinator_jobs_total{result="failed"}[10m]) > 0
+        labels: {severity: warning}
+        annotations:
+          summary: "An assembly job failed ({{ $value | printf \"%.0f\" }} in 10 min)"
+          description: "visforce-coordinator ended a job FAILED (the robot was stopped): `visforce job list FAILED` names it, and its report (`visforce job report JOB_ID`, or report_dir) says at which step and why."

@@ -129,3 +129,27 @@ tests:
             exp_annotations:
               summary: "120 tracker frames missing in 1 min"
               description: "More than 0.1 s of NatNet frames per minute were lost (frame-number gaps)."
+
+  # One job fails at 60 s: the alert fires at once and clears 10 min later.
+  - name: job failed
+    interval: 15s
+    input_series:
+      - series: 'visforce_coordinator_jobs_total{job="visforce-coordinator", result="failed"}'
+        values: '0x3 1x60'
+      - series: 'visforce_coordinator_jobs_total{job="visforce-coordinator", result="succeeded"}'
+        values: '0+1x63'
+    alert_rule_test:
+      - eval_time: 45s
+        alertname: VisforceJobFailed
+        exp_alerts: []
+      - eval_time: 2m
+        alertname: VisforceJobFailed
+        exp_alerts:
+          - exp_labels: {severity: warning, job: visforce-coordinator, result: failed}
+            exp_annotations:
+              summary: "An assembly job failed (1 in 10 min)"
+              description: "visforce-coordinator ended a job FAILED (the robot was stopped): `visforce job list FAILED` names it, and its report (`visforce job report JOB_ID`, or report_dir) says at which step and why."
+      - eval_time: 12m
+        alertname: VisforceJobFailed
+        exp_alerts: []
+
