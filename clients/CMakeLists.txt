@@ -17,3 +17,6 @@ add_executable(visforce-twin-operator twin_operator_main.cc)
 target_compile_options(visforce-twin-operator PRIVATE ${VISFORCE_WARNINGS})
 target_link_libraries(visforce-twin-operator PRIVATE visforce_twin_operator
   visforce_coordinator visforce_service_kit absl::time)
+
+# The MES's Python client (clients/python/mes_client.py) and its stubs.
+add_subdirectory(python)

@@ -130,3 +130,17 @@ visforce_test(job_report_browser_test
 target_compile_definitions(job_report_browser_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   VISFORCE_ARTIFACT_DIR="${CMAKE_BINARY_DIR}/test-artifacts")
+
+# The MES's Python client against the twin (needs the generated stubs).
+visforce_test(mes_client_twin_test
+  SOURCES mes_client_twin_test.cc
+  DEPS visforce_tests_twin_processes visforce_tests_browser visforce_coordinator
+       visforce_api_proto gRPC::grpc++ absl::strings
+  LABELS e2e)
+target_compile_definitions(mes_client_twin_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  VISFORCE_PYTHON_STUBS_DIR="${CMAKE_BINARY_DIR}/clients/python"
+  VISFORCE_ARTIFACT_DIR="${CMAKE_BINARY_DIR}/test-artifacts")
+add_dependencies(mes_client_twin_test visforce_python_stubs
+  visforce-cellsim visforce-tracking visforce-calibration visforce-metrology
+  visforce-planning visforce-motion visforce-coordinator)

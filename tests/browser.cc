@@ -67,7 +67,7 @@ absl::StatusOr<RenderedPage> RenderInChromium(
   }
   if (!screenshot_path.empty()) {
     absl::StatusOr<std::pair<std::string, std::string>> shot = RunChromium(
-        {"--window-size=1000,2400", absl::StrCat("--screenshot=", screenshot_path)},
+        {"--window-size=1000,3600", absl::StrCat("--screenshot=", screenshot_path)},
         url);
     if (!shot.ok()) return shot.status();
     for (absl::string_view line : absl::StrSplit(shot->second, '\n')) {

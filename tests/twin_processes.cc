@@ -11,8 +11,10 @@
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_replace.h"
 #include "libs/service_kit/client/http_get.h"
 #include "libs/service_kit/grpc_client_env.h"
+#include "visforce/v1/motion.grpc.pb.h"
 #include "visforce/v1/tracking.grpc.pb.h"
 
 namespace visforce::testing {
@@ -108,6 +110,102 @@ double ServiceMetric(const Running& service, const std::string& series) {
                                            service.endpoints.metrics_port,
                                            "/metrics");
   return body.ok() ? MetricValue(*body, series) : -1;
+}
+
+std::string TempPath(const std::string& name) {
+  const std::string path =
+      absl::StrCat(::testing::TempDir(), "/", getpid(), "_", name);
+  for (const char* suffix : {"", "-wal", "-shm"}) {
+    std::remove((path + suffix).c_str());
+  }
+  return path;
+}
+
+namespace {
+
+bool MotionIdle(const Running& motion) {
+  grpc::ClientContext c;
+  v1::RobotState s;
+  return v1::MotionService::NewStub(motion.channel)->GetState(&c, {}, &s).ok() &&
+         s.mode() == v1::MOTION_MODE_IDLE;
+}
+
+}  // namespace
+
+bool Twin::ok() const {
+  for (const Running* r :
+       {&motion, &cellsim, &tracking, &calibration, &planning, &metrology}) {
+    if (r->channel == nullptr) return false;
+  }
+  return true;
+}
+
+std::string Twin::CoordinatorConfig(const std::string& db,
+                                    const std::string& report_dir,
+                                    const std::string& extra) const {
+  return absl::StrCat(
+      absl::StrReplaceAll(LocalConfig("coordinator"),
+                          {{"127.0.0.1:50051", tracking.endpoints.grpc},
+                           {"127.0.0.1:50053", calibration.endpoints.grpc},
+                           {"127.0.0.1:50054", metrology.endpoints.grpc},
+                           {"127.0.0.1:50055", planning.endpoints.grpc},
+                           {"127.0.0.1:50056", motion.endpoints.grpc},
+                           {"\"visforce-coordinator.db\"",
+                            absl::StrCat("\"", db, "\"")},
+                           {"\"visforce-reports\"",
+                            absl::StrCat("\"", report_dir, "\"")}}),
+      "\n", extra);
+}
+
+void Twin::Stop() {
+  StopAll({&metrology, &planning, &calibration, &tracking, &cellsim, &motion});
+}
+
+std::unique_ptr<Twin> StartTwin(const std::string& tag) {
+  auto twin = std::make_unique<Twin>();
+  twin->motion = StartService(
+      "motion", absl::StrReplaceAll(LocalConfig("motion"),
+                                    {{"127.0.0.1:49152", "127.0.0.1:0"}}));
+  if (twin->motion.channel == nullptr) return twin;
+  grpc::ClientContext c;
+  v1::RobotState state;
+  EXPECT_TRUE(v1::MotionService::NewStub(twin->motion.channel)
+                  ->GetState(&c, {}, &state)
+                  .ok());
+  const std::string natnet = absl::StrCat(FreeUdpPort());
+  twin->cellsim = StartService(
+      "cellsim",
+      absl::StrReplaceAll(
+          LocalConfig("cellsim"),
+          {{"127.0.0.1:49152", state.rsi().listen_address()},
+           {"127.0.0.1:49153", absl::StrCat("127.0.0.1:", FreeUdpPort())},
+           {"127.0.0.1:1510", "127.0.0.1:" + natnet}}));
+  if (twin->cellsim.channel == nullptr) return twin;
+  twin->tracking = StartService(
+      "tracking", absl::StrReplaceAll(LocalConfig("tracking"),
+                                      {{"command_port: 1510",
+                                        "command_port: " + natnet}}));
+  twin->calibration = StartService(
+      "calibration",
+      absl::StrReplaceAll(LocalConfig("calibration"),
+                          {{"visforce-calibration.db",
+                            TempPath(tag + "_cal.db")}}));
+  twin->planning = StartService(
+      "planning", absl::StrReplaceAll(LocalConfig("planning"),
+                                      {{"127.0.0.1:50053",
+                                        twin->calibration.endpoints.grpc},
+                                       {"127.0.0.1:50056",
+                                        twin->motion.endpoints.grpc}}));
+  twin->metrology = StartService(
+      "metrology",
+      absl::StrReplaceAll(LocalConfig("metrology"),
+                          {{"127.0.0.1:50051", twin->tracking.endpoints.grpc},
+                           {"127.0.0.1:50053", twin->calibration.endpoints.grpc},
+                           {"visforce-metrology.db", TempPath(tag + "_met.db")}}));
+  if (!twin->ok()) return twin;
+  EXPECT_TRUE(TrackingSees(twin->tracking, "ee_body"));
+  EXPECT_TRUE(WaitFor([&] { return MotionIdle(twin->motion); }));
+  return twin;
 }
 
 }  // namespace visforce::testing

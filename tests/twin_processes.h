@@ -55,6 +55,42 @@ bool WaitFor(F f, double seconds = 10) {
 // True once `tracking` lists `body` as tracked (within 10 s).
 bool TrackingSees(const Running& tracking, const std::string& body);
 
+// A path in the test's temporary directory, "<pid>_<name>", with any file
+// (and SQLite -wal/-shm) of that name removed.
+std::string TempPath(const std::string& name);
+
+// The suite on the cell twin, wired as on a cell: motion first (cellsim's
+// RSI connects to it), cellsim, tracking on cellsim's NatNet, calibration
+// and metrology with fresh stores, planning; started once tracking sees
+// ee_body and motion is idle. Every process is checked (ASSERT in the
+// caller: ok()).
+struct Twin {
+  Running motion, cellsim, tracking, calibration, planning, metrology;
+  bool ok() const;
+  // deploy/config/local/coordinator.textproto pointed at these services,
+  // with its job store at `db`, reports into `report_dir`, then `extra`.
+  std::string CoordinatorConfig(const std::string& db,
+                                const std::string& report_dir,
+                                const std::string& extra = "") const;
+  // StopAll, in the reverse order.
+  void Stop();
+};
+// `tag` names the stores (TempPath).
+std::unique_ptr<Twin> StartTwin(const std::string& tag);
+
+// Coordinator options for a job on the twin, shortened where a step can be
+// without faking it: a 20 s pivot recording cap (metrology stops earlier
+// once coverage and precision suffice), a 0.5 s dwell per hole, moves at
+// half speed. As in production: 12 hand-eye poses.
+inline constexpr char kTwinJobOptions[] = R"pb(
+call_timeout_s: 20
+long_call_timeout_s: 120
+hand_eye_poses { count: 12 }
+move_speed_fraction: 0.5
+probe_calibration { duration { seconds: 20 } }
+dwell { dwell { nanos: 500000000 } radius_m: 0.0002 timeout { seconds: 30 } }
+)pb";
+
 // The value of one series in a Prometheus text exposition (-1 if absent).
 double MetricValue(const std::string& body, const std::string& series);
 // That of a running service's /metrics (-1 if absent or unreachable).

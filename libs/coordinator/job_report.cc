@@ -546,9 +546,9 @@ JobReport BuildJobReport(const JobRecord& r) {
     if (r.hand_eye_solve.has_value()) {
       double worst = 0;
       for (const auto& res : r.hand_eye_solve->residuals()) {
-        worst = std::max(worst, res.translation_m());
+        if (!res.outlier()) worst = std::max(worst, res.translation_m());
       }
-      html += Row({"largest sample residual [mm]", F3(Mm(worst))});
+      html += Row({"largest residual of a kept sample [mm]", F3(Mm(worst))});
       html += Row({"noise scale", F2(r.hand_eye_solve->diagnostics().noise_scale())});
       j.Num("largest_sample_residual_m", worst)
           .Num("noise_scale", r.hand_eye_solve->diagnostics().noise_scale());
