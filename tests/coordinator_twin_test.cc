@@ -34,26 +34,8 @@ namespace {
 using ::testing::HasSubstr;
 
 std::string TempDb(const std::string& name) {
-  const std::string path =
-      absl::StrCat(::testing::TempDir(), "/", getpid(), "_job_", name, ".db");
-  for (const char* suffix : {"", "-wal", "-shm"}) {
-    std::remove((path + suffix).c_str());
-  }
-  return path;
+  return TempPath(absl::StrCat("job_", name, ".db"));
 }
-
-// Shortened where a step can be without faking it: a 20 s pivot recording
-// cap (metrology stops earlier once coverage and precision suffice), a
-// 0.5 s dwell per hole, moves at half speed. As in production: 12 hand-eye
-// poses, the 8 holes of the paper.
-constexpr char kJobOptions[] = R"pb(
-call_timeout_s: 20
-long_call_timeout_s: 120
-hand_eye_poses { count: 12 }
-move_speed_fraction: 0.5
-probe_calibration { duration { seconds: 20 } }
-dwell { dwell { nanos: 500000000 } radius_m: 0.0002 timeout { seconds: 30 } }
-)pb";
 
 v1::JobSpec TwinSpec() {
   v1::JobSpec spec;
@@ -68,62 +50,49 @@ v1::JobSpec TwinSpec() {
   return spec;
 }
 
+// The joints of the twin's robot (truth) do not change over an observation
+// window once motion is not moving: a stopped robot.
+void ExpectRobotStill(Running& motion, Running& cellsim) {
+  auto stub = v1::MotionService::NewStub(motion.channel);
+  ASSERT_TRUE(WaitFor([&] {
+    grpc::ClientContext c;
+    v1::RobotState s;
+    return stub->GetState(&c, {}, &s).ok() &&
+           s.mode() != v1::MOTION_MODE_MOVING;
+  }));
+  auto twin = v1::CellSimService::NewStub(cellsim.channel);
+  v1::GroundTruth t1, t2;
+  grpc::ClientContext c1, c2;
+  ASSERT_TRUE(twin->GetGroundTruth(&c1, {}, &t1).ok());
+  absl::SleepFor(absl::Seconds(1));  // an observation window, not a wait
+  ASSERT_TRUE(twin->GetGroundTruth(&c2, {}, &t2).ok());
+  for (int i = 0; i < t1.joints().positions_size(); ++i) {
+    EXPECT_NEAR(t1.joints().positions(i), t2.joints().positions(i), 1e-3) << i;
+  }
+}
+
+v1::JobReport Report(v1::CoordinatorService::Stub& stub, const std::string& id) {
+  grpc::ClientContext c;
+  v1::GetJobReportRequest r;
+  r.set_job_id(id);
+  v1::JobReport report;
+  const grpc::Status s = stub.GetJobReport(&c, r, &report);
+  EXPECT_TRUE(s.ok()) << s.error_message();
+  return report;
+}
+
 class CoordinatorTwin : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    motion_ = new Running(StartService(
-        "motion", absl::StrReplaceAll(LocalConfig("motion"),
-                                      {{"127.0.0.1:49152", "127.0.0.1:0"}})));
-    ASSERT_NE(motion_->channel, nullptr);
-    grpc::ClientContext c;
-    v1::RobotState state;
-    ASSERT_TRUE(v1::MotionService::NewStub(motion_->channel)
-                    ->GetState(&c, {}, &state)
-                    .ok());
-    const std::string natnet = absl::StrCat(FreeUdpPort());
-    cellsim_ = new Running(StartService(
-        "cellsim",
-        absl::StrReplaceAll(
-            LocalConfig("cellsim"),
-            {{"127.0.0.1:49152", state.rsi().listen_address()},
-             {"127.0.0.1:49153", absl::StrCat("127.0.0.1:", FreeUdpPort())},
-             {"127.0.0.1:1510", "127.0.0.1:" + natnet}})));
-    ASSERT_NE(cellsim_->channel, nullptr);
-    tracking_ = new Running(StartService(
-        "tracking", absl::StrReplaceAll(LocalConfig("tracking"),
-                                        {{"command_port: 1510",
-                                          "command_port: " + natnet}})));
-    calibration_ = new Running(StartService(
-        "calibration",
-        absl::StrReplaceAll(LocalConfig("calibration"),
-                            {{"visforce-calibration.db", TempDb("cal")}})));
-    planning_ = new Running(StartService(
-        "planning", absl::StrReplaceAll(LocalConfig("planning"),
-                                        {{"127.0.0.1:50053",
-                                          calibration_->endpoints.grpc},
-                                         {"127.0.0.1:50056",
-                                          motion_->endpoints.grpc}})));
-    metrology_ = new Running(StartService(
-        "metrology",
-        absl::StrReplaceAll(LocalConfig("metrology"),
-                            {{"127.0.0.1:50051", tracking_->endpoints.grpc},
-                             {"127.0.0.1:50053", calibration_->endpoints.grpc},
-                             {"visforce-metrology.db", TempDb("met")}})));
-    for (Running* r : {tracking_, calibration_, planning_, metrology_}) {
-      ASSERT_NE(r->channel, nullptr);
-    }
-    ASSERT_TRUE(TrackingSees(*tracking_, "ee_body"));
-    ASSERT_TRUE(WaitFor([] {
-      grpc::ClientContext c;
-      v1::RobotState s;
-      return v1::MotionService::NewStub(motion_->channel)
-                 ->GetState(&c, {}, &s)
-                 .ok() &&
-             s.mode() == v1::MOTION_MODE_IDLE;
-    }));
+    twin_ = StartTwin("coordinator_twin").release();
+    ASSERT_TRUE(twin_->ok());
+    motion_ = &twin_->motion;
+    cellsim_ = &twin_->cellsim;
+    calibration_ = &twin_->calibration;
   }
   static void TearDownTestSuite() {
-    StopAll({metrology_, planning_, calibration_, tracking_, cellsim_, motion_});
+    twin_->Stop();
+    delete twin_;
   }
 
   // A loaded machine can make the twin's controller stop RSI (late
@@ -149,16 +118,7 @@ class CoordinatorTwin : public ::testing::Test {
   }
 
   static std::string CoordinatorConfig(const std::string& db) {
-    return absl::StrCat(
-        absl::StrReplaceAll(
-            LocalConfig("coordinator"),
-            {{"127.0.0.1:50051", tracking_->endpoints.grpc},
-             {"127.0.0.1:50053", calibration_->endpoints.grpc},
-             {"127.0.0.1:50054", metrology_->endpoints.grpc},
-             {"127.0.0.1:50055", planning_->endpoints.grpc},
-             {"127.0.0.1:50056", motion_->endpoints.grpc},
-             {"visforce-coordinator.db", db}}),
-        kJobOptions);
+    return twin_->CoordinatorConfig(db, db + "_reports", kTwinJobOptions);
   }
   static v1::Job CreateAndStart(v1::CoordinatorService::Stub& stub,
                                 const v1::JobSpec& spec) {
@@ -183,19 +143,15 @@ class CoordinatorTwin : public ::testing::Test {
     return t;
   }
 
+  static Twin* twin_;
   static Running* motion_;
   static Running* cellsim_;
-  static Running* tracking_;
   static Running* calibration_;
-  static Running* planning_;
-  static Running* metrology_;
 };
+Twin* CoordinatorTwin::twin_ = nullptr;
 Running* CoordinatorTwin::motion_ = nullptr;
 Running* CoordinatorTwin::cellsim_ = nullptr;
-Running* CoordinatorTwin::tracking_ = nullptr;
 Running* CoordinatorTwin::calibration_ = nullptr;
-Running* CoordinatorTwin::planning_ = nullptr;
-Running* CoordinatorTwin::metrology_ = nullptr;
 
 TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
   Running coordinator =
@@ -299,6 +255,8 @@ TEST_F(CoordinatorTwin, KilledMidMoveTheRestartMarksTheJobInterruptedAndTheRobot
   ASSERT_TRUE(again->GetJob(&c, get, &after).ok());
   EXPECT_EQ(after.state(), v1::JOB_STATE_FAILED);
   EXPECT_THAT(after.failure(), HasSubstr("HAND_EYE: interrupted"));
+  EXPECT_THAT(Report(*again, job.id()).html(),
+              HasSubstr("Failed at HAND_EYE: interrupted"));
   // Motion was told to stop: the twin's robot stays where it is.
   auto motion = v1::MotionService::NewStub(motion_->channel);
   ASSERT_TRUE(WaitFor([&] {
@@ -316,6 +274,87 @@ TEST_F(CoordinatorTwin, KilledMidMoveTheRestartMarksTheJobInterruptedAndTheRobot
     EXPECT_NEAR(t1.joints().positions(i), t2.joints().positions(i), 1e-3) << i;
   }
   StopAll({&restarted});
+}
+
+TEST_F(CoordinatorTwin, AServiceDownAtStartFailsTheJobAtItsStepNamingIt) {
+  const std::string dead = absl::StrCat("127.0.0.1:", FreeTcpPort());
+  Running coordinator = StartService(
+      "coordinator",
+      absl::StrReplaceAll(CoordinatorConfig(TempDb("down")),
+                          {{twin_->tracking.endpoints.grpc, dead}}));
+  ASSERT_NE(coordinator.channel, nullptr);
+  auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
+  const v1::Job job = CreateAndStart(*stub, TwinSpec());
+  clients::TwinOperator hand(coordinator.channel, cellsim_->channel);
+  absl::StatusOr<v1::Job> ended = hand.Run(job.id());
+  ASSERT_TRUE(ended.ok()) << ended.status();
+  EXPECT_EQ(ended->state(), v1::JOB_STATE_FAILED);
+  EXPECT_EQ(ended->steps(0).state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(ended->failure(),
+              HasSubstr(absl::StrCat("CHECK_TRACKER: tracking at ", dead,
+                                     " (tracking_address) is unreachable")));
+  EXPECT_THAT(ended->failure(), HasSubstr("robot stopped"));
+  EXPECT_THAT(Report(*stub, job.id()).html(),
+              HasSubstr("Failed at CHECK_TRACKER: tracking at"));
+  StopAll({&coordinator});
+}
+
+// Metrology killed (-9) while MEASURE_WORKPIECE waits for the third hole:
+// the step fails naming metrology, the robot is stopped (and stays: twin
+// truth), the record up to there is kept.
+TEST_F(CoordinatorTwin, AServiceKilledMidStepFailsItStopsTheRobotKeepsTheRecord) {
+  Running metrology = StartService(
+      "metrology",
+      absl::StrReplaceAll(
+          LocalConfig("metrology"),
+          {{"127.0.0.1:50051", twin_->tracking.endpoints.grpc},
+           {"127.0.0.1:50053", calibration_->endpoints.grpc},
+           {"visforce-metrology.db", TempPath("killed_met.db")}}));
+  ASSERT_NE(metrology.channel, nullptr);
+  Running coordinator = StartService(
+      "coordinator",
+      absl::StrReplaceAll(CoordinatorConfig(TempDb("metrology_killed")),
+                          {{twin_->metrology.endpoints.grpc,
+                            metrology.endpoints.grpc}}));
+  ASSERT_NE(coordinator.channel, nullptr);
+  auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
+  const v1::Job job = CreateAndStart(*stub, TwinSpec());
+  clients::TwinOperator hand(coordinator.channel, cellsim_->channel);
+  bool killed = false;
+  std::string last;
+  absl::StatusOr<v1::Job> ended = hand.Run(job.id(), [&](const v1::JobEvent& e) {
+    last = e.message();
+    if (!killed && e.step() == v1::STEP_KIND_MEASURE_WORKPIECE &&
+        e.job_state() == v1::JOB_STATE_WAITING_FOR_OPERATOR &&
+        absl::StrContains(e.message(), "\"hole_03\"")) {
+      metrology.process->Signal(SIGKILL);
+      killed = true;
+    }
+  });
+  ASSERT_TRUE(killed) << "the job never waited at hole_03; its last event: "
+                      << last;
+  ASSERT_TRUE(metrology.process->Wait(absl::Seconds(10)).ok());
+  // The job may have ended before the hand's last act errs; the record is
+  // what counts.
+  grpc::ClientContext c;
+  v1::GetJobRequest get;
+  get.set_job_id(job.id());
+  v1::Job after;
+  ASSERT_TRUE(stub->GetJob(&c, get, &after).ok());
+  EXPECT_EQ(after.state(), v1::JOB_STATE_FAILED) << (ended.ok() ? "" : ended.status().ToString());
+  EXPECT_EQ(after.steps(3).state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(after.failure(), HasSubstr(absl::StrCat(
+                                   "MEASURE_WORKPIECE: metrology at ",
+                                   metrology.endpoints.grpc)));
+  EXPECT_THAT(after.failure(), HasSubstr("robot stopped"));
+  ExpectRobotStill(*motion_, *cellsim_);
+  // Kept: the hand-eye and probe records of the steps before, in the report.
+  const v1::JobReport report = Report(*stub, job.id());
+  EXPECT_THAT(report.json(), HasSubstr(absl::StrCat("\"record_id\":\"",
+                                                    after.steps(1).produced(0),
+                                                    "\"")));
+  EXPECT_THAT(report.html(), HasSubstr("Failed at MEASURE_WORKPIECE: metrology at"));
+  StopAll({&coordinator});
 }
 
 }  // namespace

@@ -478,6 +478,14 @@ TEST(Cli, HealthServicesAndCallAgainstARunningService) {
       RunCli({"job", "--coordinator=" + address, "abort", "job-000042"});
   EXPECT_EQ(code, 1) << out;
   EXPECT_THAT(out, HasSubstr("AbortJob: NOT_FOUND: job_id: no job"));
+  std::tie(code, out) =
+      RunCli({"job", "--coordinator=" + address, "report", "job-000042"});
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_THAT(out, HasSubstr("GetJobReport: NOT_FOUND: job_id: no job"));
+  std::tie(code, out) = RunCli(
+      {"job", "--coordinator=" + address, "report", "job-000042", "--pdf", "x"});
+  EXPECT_EQ(code, 2) << out;
+  EXPECT_THAT(out, HasSubstr("visforce job report JOB_ID [--html FILE]"));
 
   // A typo in the request JSON is refused before anything is sent.
   std::tie(code, out) = RunCli({"call", address, "grpc.health.v1.Health/Check",

@@ -328,7 +328,9 @@ absl::StatusOr<v1::JobEvent> JobMachine::End(v1::JobState state,
 
 absl::StatusOr<v1::JobEvent> JobMachine::FailStep(absl::string_view message,
                                                   absl::Time now) {
-  if (job_->state() != v1::JOB_STATE_RUNNING || Current() == nullptr) {
+  if ((job_->state() != v1::JOB_STATE_RUNNING &&
+       job_->state() != v1::JOB_STATE_WAITING_FOR_OPERATOR) ||
+      Current() == nullptr) {
     return NotNow(*job_, "fail a step");
   }
   return End(v1::JOB_STATE_FAILED, message, now);

@@ -83,7 +83,9 @@ class JobMachine {
   absl::StatusOr<v1::JobEvent> FinishStep(absl::string_view message,
                                           const std::vector<std::string>& produced,
                                           absl::Time now);
-  // The running step failed: the job fails, failure "STEP: message".
+  // The running or waiting step failed (a service the step waits on can
+  // fail while the operator is prompted): the job fails, failure
+  // "STEP: message".
   absl::StatusOr<v1::JobEvent> FailStep(absl::string_view message,
                                         absl::Time now);
   absl::StatusOr<v1::JobEvent> Abort(absl::string_view reason, absl::Time now);

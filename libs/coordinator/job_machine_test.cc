@@ -137,6 +137,17 @@ TEST(JobMachine, FailAbortAndInterruptNameTheStep) {
             "CHECK_TRACKER: tracking at 127.0.0.1:1 is unreachable");
   EXPECT_FALSE(m.FailStep("twice", kT0).ok());
 
+  // A step fails while it waits for the operator (metrology lost while a
+  // hole is prompted): the job fails, not left waiting.
+  job = NewJob("job-000004", Spec(), kT0);
+  ASSERT_TRUE(m.Start(kT0).ok());
+  ASSERT_TRUE(m.BeginStep(v1::STEP_KIND_CHECK_TRACKER, kT0).ok());
+  ASSERT_TRUE(m.WaitForOperator("put the probe in hole_03", kT0).ok());
+  ASSERT_TRUE(m.FailStep("metrology at 127.0.0.1:1 is unreachable", kT0).ok());
+  EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  EXPECT_EQ(job.steps(0).state(), v1::JOB_STATE_FAILED);
+  EXPECT_EQ(job.operator_prompt(), "");
+
   job = NewJob("job-000002", Spec(), kT0);
   ASSERT_TRUE(m.Start(kT0).ok());
   ASSERT_TRUE(m.BeginStep(v1::STEP_KIND_CHECK_TRACKER, kT0).ok());

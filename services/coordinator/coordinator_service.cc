@@ -1,6 +1,7 @@
 #include "services/coordinator/coordinator_service.h"
 
 #include <cmath>
+#include <filesystem>
 #include <string>
 #include <utility>
 
@@ -291,7 +292,9 @@ grpc::Status CoordinatorServiceImpl::GetJobReport(
     response->set_html(std::move(report.html));
   }
   if (!options_.report_dir().empty() && IsFinal(job->state())) {
-    response->set_path(ReportPath(options_.report_dir(), job->id()));
+    const std::string path = ReportPath(options_.report_dir(), job->id());
+    std::error_code ec;
+    if (std::filesystem::exists(path, ec)) response->set_path(path);
   }
   return grpc::Status::OK;
 }
