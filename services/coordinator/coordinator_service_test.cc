@@ -43,6 +43,7 @@ class FakeCell : public CellServices {
   int fail_move_at = -1;             // ... at this move (0-based)
   double registration_rms_m = 0.0004;
   bool block_measure = false;        // MeasurePointSet blocks (abort test)
+  int measure_lost_at = -1;          // metrology lost at this prompt (0-based)
   absl::Status approach_error;       // e.g. motion's UNIMPLEMENTED
 
   std::atomic<int> moves{0}, stops{0}, executes{0}, approaches{0},
@@ -142,6 +143,11 @@ class FakeCell : public CellServices {
       v1::MeasurePointSetEvent prompt;
       prompt.set_prompt(absl::StrCat("probe into ", name));
       on_event(prompt);
+      if (want == measure_lost_at) {
+        return absl::UnavailableError(
+            "metrology at x (metrology_address) is unreachable "
+            "(MeasurePointSet): Socket closed");
+      }
       ++want;
       absl::MutexLock lock(&mu_);
       measuring_ = true;
@@ -605,6 +611,30 @@ TEST_F(CoordinatorTest, AServiceLostMidStepFailsItStopsTheRobotKeepsTheRecord) {
   const auto events = Watch(job.id());
   EXPECT_THAT(events.back().message(), HasSubstr("HAND_EYE: motion at"));
   EXPECT_THAT(events[events.size() - 2].message(), HasSubstr("pose 3 of 4"));
+}
+
+// Metrology lost while the job waits for the operator at a hole: the job
+// fails (it is not left waiting), the robot is stopped, a new job starts.
+TEST_F(CoordinatorTest, AServiceLostWhileTheOperatorIsPromptedFailsTheJob) {
+  cell_->measure_lost_at = 2;
+  v1::Job job;
+  ASSERT_TRUE(Create(Spec(), &job).ok());
+  ASSERT_TRUE(Start(job.id(), &job).ok());
+  StartOperator(job.id());
+  StopOperator();
+  job = Get(job.id());
+  EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  EXPECT_EQ(job.operator_prompt(), "");
+  EXPECT_EQ(job.steps(3).state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(job.failure(),
+              HasSubstr("MEASURE_WORKPIECE: metrology at x (metrology_address) "
+                        "is unreachable"));
+  EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
+  EXPECT_EQ(cell_->stops, 1);
+  cell_->measure_lost_at = -1;
+  v1::Job next;
+  ASSERT_TRUE(Create(Spec(), &next).ok());
+  EXPECT_TRUE(Start(next.id(), &next).ok());
 }
 
 TEST_F(CoordinatorTest, GoNoGoRefusesToMoveWithTheNumbers) {
