@@ -15,7 +15,7 @@
 namespace visforce::coordinator {
 namespace {
 
-// The record `name` parsed as T: nullopt-like false if absent.
+// The record `name` parsed into `out`: true, or false if the job has none.
 template <typename T>
 absl::StatusOr<bool> Load(const JobStore& store, const std::string& job_id,
                           const char* name, T* out) {
