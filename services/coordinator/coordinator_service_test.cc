@@ -7,6 +7,8 @@
 
 #include <atomic>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -41,6 +43,7 @@ class FakeCell : public CellServices {
   int fail_move_at = -1;             // ... at this move (0-based)
   double registration_rms_m = 0.0004;
   bool block_measure = false;        // MeasurePointSet blocks (abort test)
+  int measure_lost_at = -1;          // metrology lost at this prompt (0-based)
   absl::Status approach_error;       // e.g. motion's UNIMPLEMENTED
 
   std::atomic<int> moves{0}, stops{0}, executes{0}, approaches{0},
@@ -140,6 +143,11 @@ class FakeCell : public CellServices {
       v1::MeasurePointSetEvent prompt;
       prompt.set_prompt(absl::StrCat("probe into ", name));
       on_event(prompt);
+      if (want == measure_lost_at) {
+        return absl::UnavailableError(
+            "metrology at x (metrology_address) is unreachable "
+            "(MeasurePointSet): Socket closed");
+      }
       ++want;
       absl::MutexLock lock(&mu_);
       measuring_ = true;
@@ -295,6 +303,7 @@ class CoordinatorTest : public ::testing::Test {
     db_ = db;
     CoordinatorOptions o = DefaultOptions();
     o.set_database_path(db);
+    o.set_report_dir(db + "_reports");
     o.mutable_hand_eye_poses()->set_count(4);
     ASSERT_TRUE(ValidateOptions(o).ok());
     auto store = JobStore::Open(db);
@@ -471,6 +480,50 @@ TEST_F(CoordinatorTest, RunsTheWholeJobToSeatedWithItsRecord) {
       "visforce_coordinator_step_duration_seconds_count{step=\"INSERT\"} 1"));
 }
 
+TEST_F(CoordinatorTest, TheReportIsServedAndWrittenWhenTheJobEnds) {
+  v1::Job job;
+  ASSERT_TRUE(Create(Spec(), &job).ok());
+  auto report = [&](const std::string& id, v1::ReportFormat format,
+                    v1::JobReport* out) {
+    grpc::ClientContext c;
+    v1::GetJobReportRequest r;
+    r.set_job_id(id);
+    r.set_format(format);
+    return stub_->GetJobReport(&c, r, out);
+  };
+  // Not started: reported as it stands, no file yet.
+  v1::JobReport created;
+  ASSERT_TRUE(report(job.id(), v1::REPORT_FORMAT_UNSPECIFIED, &created).ok());
+  EXPECT_THAT(created.html(), HasSubstr("The job has not ended (CREATED)"));
+  EXPECT_EQ(created.path(), "");
+  ASSERT_TRUE(Start(job.id(), &job).ok());
+  StartOperator(job.id());
+  StopOperator();
+  v1::JobReport both;
+  ASSERT_TRUE(report(job.id(), v1::REPORT_FORMAT_UNSPECIFIED, &both).ok());
+  EXPECT_THAT(both.json(), HasSubstr("\"state\":\"SUCCEEDED\""));
+  EXPECT_THAT(both.json(), HasSubstr("\"record_id\":\"hand_eye-000007\""));
+  EXPECT_THAT(both.html(), HasSubstr("<svg id=\"fig11a_force\""));
+  EXPECT_THAT(both.html(), HasSubstr("Insertion: seated."));
+  // The file written when the job ended is the report served now.
+  EXPECT_EQ(both.path(), db_ + "_reports/job-000001.html");
+  std::ifstream file(both.path());
+  const std::string written((std::istreambuf_iterator<char>(file)),
+                            std::istreambuf_iterator<char>());
+  EXPECT_EQ(written, both.html());
+  v1::JobReport json_only;
+  ASSERT_TRUE(report(job.id(), v1::REPORT_FORMAT_JSON, &json_only).ok());
+  EXPECT_EQ(json_only.json(), both.json());
+  EXPECT_EQ(json_only.html(), "");
+  v1::JobReport none;
+  grpc::Status s = report("job-999999", v1::REPORT_FORMAT_HTML, &none);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_THAT(s.error_message(), HasSubstr("job-999999"));
+  s = report(job.id(), static_cast<v1::ReportFormat>(7), &none);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("format: 7"));
+}
+
 TEST_F(CoordinatorTest, BadRequestsGetClearErrors) {
   v1::Job job;
   grpc::Status s = Start("job-000042", &job);
@@ -558,6 +611,30 @@ TEST_F(CoordinatorTest, AServiceLostMidStepFailsItStopsTheRobotKeepsTheRecord) {
   const auto events = Watch(job.id());
   EXPECT_THAT(events.back().message(), HasSubstr("HAND_EYE: motion at"));
   EXPECT_THAT(events[events.size() - 2].message(), HasSubstr("pose 3 of 4"));
+}
+
+// Metrology lost while the job waits for the operator at a hole: the job
+// fails (it is not left waiting), the robot is stopped, a new job starts.
+TEST_F(CoordinatorTest, AServiceLostWhileTheOperatorIsPromptedFailsTheJob) {
+  cell_->measure_lost_at = 2;
+  v1::Job job;
+  ASSERT_TRUE(Create(Spec(), &job).ok());
+  ASSERT_TRUE(Start(job.id(), &job).ok());
+  StartOperator(job.id());
+  StopOperator();
+  job = Get(job.id());
+  EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  EXPECT_EQ(job.operator_prompt(), "");
+  EXPECT_EQ(job.steps(3).state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(job.failure(),
+              HasSubstr("MEASURE_WORKPIECE: metrology at x (metrology_address) "
+                        "is unreachable"));
+  EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
+  EXPECT_EQ(cell_->stops, 1);
+  cell_->measure_lost_at = -1;
+  v1::Job next;
+  ASSERT_TRUE(Create(Spec(), &next).ok());
+  EXPECT_TRUE(Start(next.id(), &next).ok());
 }
 
 TEST_F(CoordinatorTest, GoNoGoRefusesToMoveWithTheNumbers) {
