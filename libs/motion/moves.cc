@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 #include <utility>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "libs/geometry/rotation.h"
+#include "libs/motion/cartesian.h"
 #include "libs/motion/path_law.h"
 #include "libs/motion/rsi_control.h"
 
@@ -85,6 +88,142 @@ double MaxDifference(const Joints& a, const Joints& b, int* axis) {
     }
   }
   return worst;
+}
+
+
+// A normalized trapezoid s(t): 0 -> 1 over duration_s, accelerating for
+// ramp_s at both ends.
+struct Trapezoid {
+  double duration_s = 0;
+  double ramp_s = 0;
+  double At(double t) const {
+    if (duration_s <= 0) return 1.0;
+    const double vp = 1.0 / (duration_s - ramp_s);
+    const double a = vp / ramp_s;
+    if (t <= 0) return 0;
+    if (t >= duration_s) return 1.0;
+    if (t < ramp_s) return 0.5 * a * t * t;
+    if (t <= duration_s - ramp_s) return 0.5 * a * ramp_s * ramp_s + vp * (t - ramp_s);
+    const double r = duration_s - t;
+    return 1.0 - 0.5 * a * r * r;
+  }
+};
+
+// The shortest trapezoid covering `distance` at peak speed `speed` with
+// acceleration speed / kLinearRampS (a triangle when it is short).
+Trapezoid ShortestTrapezoid(double distance, double speed) {
+  Trapezoid t;
+  if (distance <= 0) return t;
+  const double a = speed / kLinearRampS;
+  if (distance >= speed * kLinearRampS) {
+    t.ramp_s = kLinearRampS;
+    t.duration_s = distance / speed + kLinearRampS;
+  } else {
+    t.ramp_s = std::sqrt(distance / a);
+    t.duration_s = 2 * t.ramp_s;
+  }
+  return t;
+}
+
+std::string Millimetres(const Eigen::Vector3d& p) {
+  return absl::StrFormat("(%.1f, %.1f, %.1f) mm", p.x() * 1e3, p.y() * 1e3,
+                         p.z() * 1e3);
+}
+
+struct LinearPath {
+  std::vector<Joints> joints;  // [0] = the start
+  double duration_s = 0;
+  // The fastest axis step over its max speed (> 1: too fast), and its axis.
+  double speed_ratio = 0;
+  int speed_axis = 0;
+  // Too short to reach its peak speed: the peak goes with sqrt(speed).
+  bool triangle = false;
+};
+
+// A cycle's step larger than this is a jump of the IK solution, not motion.
+constexpr double kBranchJumpRad = 5.0 * kinematics::kDegToRad;
+
+// The tool line from X_start to X_target sampled every cycle_s, each point
+// solved nearest the previous one; InvalidArgument naming the first point
+// that is unreachable, beyond a joint range, near a singularity or where
+// the solution jumps.
+absl::StatusOr<LinearPath> PlanLinearPath(
+    const kinematics::Kr210Kinematics& kin, const CellModel& cell,
+    const Joints& q_start, const Eigen::Isometry3d& X_start,
+    const Eigen::Isometry3d& X_target, double v_mps, double w_rad_s,
+    double cycle_s) {
+  const Eigen::Vector3d dp = X_target.translation() - X_start.translation();
+  const Eigen::Vector3d dr =
+      geometry::LogSO3(X_start.linear().transpose() * X_target.linear());
+  const Trapezoid by_length = ShortestTrapezoid(dp.norm(), v_mps);
+  const Trapezoid by_angle = ShortestTrapezoid(dr.norm(), w_rad_s);
+  const Trapezoid profile =
+      by_length.duration_s >= by_angle.duration_s ? by_length : by_angle;
+  if (profile.duration_s > kMaxPathDurationS) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "the linear move would take %.0f s, longer than %.0f s: raise the "
+        "speeds",
+        profile.duration_s, kMaxPathDurationS));
+  }
+  const int n = static_cast<int>(std::ceil(profile.duration_s / cycle_s - 1e-9));
+  LinearPath out;
+  out.duration_s = profile.duration_s;
+  out.triangle = profile.ramp_s < kLinearRampS;
+  out.joints.reserve(n + 1);
+  out.joints.push_back(q_start);
+  const kinematics::Kr210Parameters& p = kin.parameters();
+  for (int k = 1; k <= n; ++k) {
+    const double t = std::min(k * cycle_s, profile.duration_s);
+    const double s = profile.At(t);
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    X.translation() = X_start.translation() + s * dp;
+    X.linear() = X_start.linear() * geometry::ExpSO3(s * dr);
+    const auto where = [&] {
+      return absl::StrFormat("at t = %.3f s (%.1f%% along, tool at %s)", t,
+                             100 * s, Millimetres(X.translation()));
+    };
+    Joints q{};
+    if (!SolveNear(kin, cell, X, out.joints.back(), &q, /*iterations=*/8)) {
+      kinematics::IkOptions ik;
+      ik.X_flange_tool = cell.X_flange_tool;
+      const absl::Status reach = kin.CheckReachable(X, ik);
+      return absl::InvalidArgumentError(absl::StrCat(
+          "the linear path is unreachable ", where(), ": ",
+          reach.ok() ? "not without changing the arm's configuration"
+                     : reach.message()));
+    }
+    for (int i = 0; i < kNumJoints; ++i) {
+      const auto& l = p.limits[i];
+      if (q[i] < l.lower_rad - trajectory::kLimitSlackRad ||
+          q[i] > l.upper_rad + trajectory::kLimitSlackRad) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "the linear path crosses a joint limit %s: A%d %.3f deg is "
+            "outside its range [%.3f, %.3f] deg",
+            where(), i + 1, q[i] * kRadToDeg, l.lower_rad * kRadToDeg,
+            l.upper_rad * kRadToDeg));
+      }
+      const double step = std::abs(q[i] - out.joints.back()[i]);
+      if (step > kBranchJumpRad) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "the linear path's joint solution jumps %s: A%d by %.1f deg in "
+            "one cycle (a change of arm configuration near a singularity)",
+            where(), i + 1, step * kRadToDeg));
+      }
+      const double ratio = step / cycle_s / l.max_speed_rad_s;
+      if (ratio > out.speed_ratio) {
+        out.speed_ratio = ratio;
+        out.speed_axis = i;
+      }
+    }
+    if (const Singularity sing = CheckSingularity(p, cell, q);
+        sing != Singularity::kNone) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "the linear path comes near a singularity ", where(), ": ",
+          SingularityName(sing), ", joints ", JointsToString(q)));
+    }
+    out.joints.push_back(q);
+  }
+  return out;
 }
 
 }  // namespace
@@ -196,12 +335,74 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareMoveJoints(
 
 absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareMoveLinear(
     const CellModel& cell, const ControlSnapshot& snapshot,
-    const Eigen::Isometry3d& /*X_base_tool_target*/, double /*v_max_mps*/,
-    double /*w_max_rad_s*/) {
+    const Eigen::Isometry3d& X_base_tool_target, double v_max_mps,
+    double w_max_rad_s) {
+  if (snapshot.mode == ControlMode::kNoSession ||
+      snapshot.mode == ControlMode::kMoving ||
+      snapshot.mode == ControlMode::kStopping) {
+    return CheckReadyForCommand(cell, snapshot);
+  }
+  if (!(std::isfinite(v_max_mps) && v_max_mps > 0 &&
+        v_max_mps <= kMaxLinearSpeedMps)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("max_linear_speed_mps: ", v_max_mps, " is outside (0, ",
+                     kMaxLinearSpeedMps, "] m/s"));
+  }
+  if (!(std::isfinite(w_max_rad_s) && w_max_rad_s > 0 &&
+        w_max_rad_s <= kMaxAngularSpeedRadS)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("max_angular_speed_radps: ", w_max_rad_s,
+                     " is outside (0, ", kMaxAngularSpeedRadS, "] rad/s"));
+  }
+  if (absl::Status s = geometry::CheckRotation(X_base_tool_target.linear(),
+                                               "X_base_tool_target");
+      !s.ok() || !X_base_tool_target.translation().allFinite()) {
+    return absl::InvalidArgumentError(
+        s.ok() ? "X_base_tool_target: the translation is not finite"
+               : s.message());
+  }
   if (absl::Status s = CheckReadyForCommand(cell, snapshot); !s.ok()) {
     return s;
   }
-  return absl::UnimplementedError("MoveLinear is not implemented yet");
+  if (absl::Status s = CheckToolForCommand(snapshot); !s.ok()) return s;
+  absl::StatusOr<kinematics::Kr210Kinematics> kin =
+      kinematics::Kr210Kinematics::Create(cell.kinematics);
+  if (!kin.ok()) return kin.status();
+  absl::StatusOr<Eigen::Isometry3d> start =
+      kin->Forward(snapshot.commanded, cell.X_flange_tool);
+  if (!start.ok()) return start.status();
+  // The KR210's joint speeds bound the profile: plan, find the fastest axis
+  // against its limit, slow everything by that ratio and plan again.
+  double v = v_max_mps, w = w_max_rad_s;
+  for (int attempt = 0;; ++attempt) {
+    absl::StatusOr<LinearPath> path =
+        PlanLinearPath(*kin, cell, snapshot.commanded, *start,
+                       X_base_tool_target, v, w, snapshot.cycle_s);
+    if (!path.ok()) return path.status();
+    if (path->speed_ratio <= 1.0) {
+      if (absl::Status s = CheckPath(path->joints, snapshot.cycle_s,
+                                     cell.kinematics, "the linear path");
+          !s.ok()) {
+        return s;
+      }
+      const double duration = path->duration_s;
+      return std::make_unique<PathLaw>(MotionKind::kLinear,
+                                       /*cartesian=*/true,
+                                       std::move(path->joints), duration);
+    }
+    if (attempt == 8) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "the linear path cannot be slowed to the KR210's joint speeds "
+          "(still %.2f times A%d's limit): it passes too close to a "
+          "singularity",
+          path->speed_ratio, path->speed_axis + 1));
+    }
+    const double slower =
+        path->triangle ? path->speed_ratio * path->speed_ratio
+                       : path->speed_ratio;
+    v /= slower * 1.01;
+    w /= slower * 1.01;
+  }
 }
 
 absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareTrajectory(

@@ -48,6 +48,9 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareMoveJoints(
 // than the KR210 allows along the path).
 inline constexpr double kDefaultLinearSpeedMps = 0.25;
 inline constexpr double kDefaultAngularSpeedRadS = 0.5;
+// The most a request may ask for (the KR210's TCP can do about 2 m/s).
+inline constexpr double kMaxLinearSpeedMps = 2.0;
+inline constexpr double kMaxAngularSpeedRadS = 3.0;
 // Along the path, accelerations are speed / kLinearRampS.
 inline constexpr double kLinearRampS = 0.4;
 
