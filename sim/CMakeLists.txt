@@ -100,6 +100,20 @@ visforce_library(visforce_sim_insertion_trial
   DEPS visforce_sim_lockstep_motion visforce_sim_scenario visforce_motion
        visforce_kinematics absl::status absl::statusor absl::strings)
 
+# One visually guided approach on the lockstep twin against its truth.
+visforce_library(visforce_sim_approach_trial
+  SOURCES approach_trial.cc
+  HEADERS approach_trial.h
+  DEPS visforce_sim_lockstep_motion visforce_sim_scenario visforce_motion
+       visforce_geometry absl::status absl::statusor absl::strings)
+
+# MoveLinear and Approach on the lockstep twin, judged by its truth.
+visforce_test(approach_lockstep_test
+  SOURCES approach_lockstep_test.cc
+  DEPS visforce_sim_approach_trial visforce_sim_scenario visforce_motion)
+target_compile_definitions(approach_lockstep_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 # The control laws (libs/motion) on the lockstep twin, judged by its truth.
 visforce_test(motion_lockstep_test
   SOURCES motion_lockstep_test.cc

@@ -1,37 +1,60 @@
 // The visually guided approach (beyond the paper, which runs it open loop):
 // from a stand-off in front of the mount, move the tool towards the
 // assembled pose, closing the loop on the tracked ee_body so that the
-// robot's own absolute error (and the hand-eye's) is corrected by the
-// tracker, until the workpiece touches a pin.
+// robot's own absolute error is corrected by the tracker, until the
+// workpiece touches a pin. (An error of the hand-eye's X_world_base cancels
+// when the target comes from the same tracker's view of the mount; one of
+// X_tool_eebody does not, and is what is left, with the tracker's bias.)
 //
-// Each cycle with a tracker frame the law maps the tracked ee_body through
-// the hand-eye into a tool pose in base,
+// Each new tracker frame the law maps the tracked ee_body through the
+// hand-eye into a tool pose in base,
 //   X_base_tool_tracked = X_world_base^-1 · X_world_eebody · X_tool_eebody^-1,
-// compares it with the robot's own FK at the frame's time (AIPos history,
-// matched by the frame's age) and low-pass filters the difference
-//   C = X_base_tool_tracked · X_base_tool_fk^-1      (where the robot really
-//                                                     is vs where it thinks)
-// with time constant correction_time_constant_s. The setpoint then moves
-// towards C^-1 · X_base_tool_target in the robot's own (FK) space: along
-// the target's tool z at max_speed_mps, slowing to slow_speed_mps within
-// slow_distance_m of the target (accelerations bounded by
-// max_acceleration_mps2), while the lateral and rotational error close at
-// guidance_gain_per_s (rate-limited to max_lateral_speed_mps /
-// max_angular_speed_rad_s). Joints by differential IK from the previous
-// setpoint each cycle.
+// compares it with the robot's own FK at the frame's exposure (the FK of
+// AIPos kept for the last 64 cycles, matched by the frame's age) and
+// low-pass filters the difference at the tool (where the robot really is
+// vs where it thinks it is)
+//   c_p = p_tracked - p_fk,   c_r = log(R_tracked · R_fk^T)   (in "base")
+// with time constant correction_time_constant_s. (Taken at the tool, not
+// as X_tracked · X_fk^-1 about the base origin: that would turn the tracked
+// body's orientation noise into millimetres of translation, 2.5 m away.)
+// Until the first frame the setpoint holds. The setpoint then moves, in the
+// robot's own (FK) space, towards the goal p = p_target - c_p,
+// R = exp(-c_r) R_target: along the goal's tool z at max_speed_mps,
+// braking at max_acceleration_mps2 to slow_speed_mps at slow_distance_m
+// from the target and slow_speed_mps from there on, while the lateral and
+// rotational error close at guidance_gain_per_s (rate-limited to
+// max_lateral_speed_mps / max_angular_speed_rad_s, both scaled by
+// slow_speed / max_speed in the slow zone: a pin's cone turns a lateral
+// motion into contact force just as an axial one, and a turn about the tool
+// moves holes half a metre away). Joints by differential IK from the
+// previous setpoint each cycle. Without closed_loop the correction is zero
+// (the robot's FK alone: the paper's open loop).
+//
+// The slow speed is set by the cell's stiffness, not by taste: the robot
+// holds the payload through ~7.7e6 N/m, and the law sees a contact only
+// through the F/T sensor, a cycle or more after it happens, while the
+// servo runs ~8 ms behind the setpoint; at 1 mm/s the impact on a pin's
+// cone peaks at 20-65 N on the twin (sim/approach_lockstep_test); at
+// 2 mm/s open-loop trials peaked at 35-74 N with 38 N·m.
 //
 // Ends
 //   done   (phase kContact) — the gravity-compensated contact |F| exceeds
-//          contact_force_n: the setpoint freezes on the cycle that sees it;
+//          contact_force_n: the setpoint freezes on the cycle that sees it
+//          (Insert takes over from there);
 //   failed — kNoContact: the setpoint reached the target plus overtravel_m
 //          along the axis without contact;
-//          kTrackingStale: no valid tracker frame for longer than
-//          max_tracking_gap_s (the setpoint freezes: halt);
+//          kTrackingStale: the newest valid tracker frame older than
+//          max_tracking_gap_s (or none that long since the start): the
+//          setpoint freezes (halt);
 //          kWrenchStale: wrench older than max_wrench_age_s (or none);
 //          kForceLimit / kTorqueLimit: |F| / |T| above the abort limits;
 //          kWorkspaceLimit: the tracker disagrees with the robot by more
-//          than max_correction_m (a wrong hand-eye or body);
-//          kTimeExceeded: longer than timeout_s; kSingularity.
+//          than max_correction_m at the tool (a wrong hand-eye or body);
+//          kTimeExceeded: longer than timeout_s; kSingularity: the
+//          differential IK fails or the setpoint comes near a singular
+//          configuration (cartesian.h).
+// Every failure freezes the setpoint where it is (no back-off: the
+// workpiece has not entered the pins).
 #ifndef VISFORCE_LIBS_MOTION_APPROACH_H_
 #define VISFORCE_LIBS_MOTION_APPROACH_H_
 
@@ -47,7 +70,8 @@
 namespace visforce::motion {
 
 struct ApproachParams {
-  // The assembled pose of the tool (planning's ComputeTargetPose), base.
+  // The assembled (seated) pose of the tool (planning's ComputeTargetPose),
+  // base: the approach runs along its tool z; contact comes before it.
   Eigen::Isometry3d X_base_tool_target = Eigen::Isometry3d::Identity();
   // Hand-eye calibration (calibration service): robot base in tracker
   // world, and the ee_body marker body in the tool frame.
@@ -61,8 +85,9 @@ struct ApproachParams {
 
   double contact_force_n = 30.0;  // the paper's switching threshold
   double max_speed_mps = 0.02;
-  double slow_speed_mps = 0.002;
+  double slow_speed_mps = 0.001;
   double slow_distance_m = 0.030;  // covers the pins' length + uncertainty
+  // (the slow speed: see the note on the cell's stiffness above)
   double max_acceleration_mps2 = 0.05;
   double guidance_gain_per_s = 4.0;
   double max_lateral_speed_mps = 0.005;
@@ -72,7 +97,9 @@ struct ApproachParams {
   double max_tracking_gap_s = 0.050;
   double max_wrench_age_s = 0.008;  // two 4 ms RSI cycles
   double abort_force_n = 150.0;
-  double abort_torque_nm = 20.0;
+  // The pins sit ~0.45 m from the tool origin in the shipped cell: the
+  // switch at 30 N is already ~14 N·m there.
+  double abort_torque_nm = 60.0;
   double overtravel_m = 0.002;
   double timeout_s = 60.0;
 };

@@ -1,0 +1,184 @@
+// MoveLinear and the visually guided Approach (libs/motion) on the lockstep
+// twin, judged by its truth: the tool on its line, the pins' lateral error
+// at contact open vs closed loop with the robot's absolute error on
+// (sim/approach_trial.h), contact detected within 2 cycles of the true
+// force crossing, and a halt when the tracker loses the body.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "libs/motion/moves.h"
+#include "sim/approach_trial.h"
+#include "sim/lockstep_motion.h"
+#include "sim/scenario_loader.h"
+
+namespace visforce::sim {
+namespace {
+
+Scenario PaperDefault() {
+  absl::StatusOr<Scenario> s = LoadScenarioFile(
+      VISFORCE_SOURCE_DIR "/sim/scenarios/paper_default.textproto");
+  EXPECT_TRUE(s.ok()) << s.status();
+  return *s;
+}
+
+// The commanded joints' FK stays on the straight line every cycle, and the
+// robot (its encoders, through the same model) follows it.
+TEST(MoveLinearLockstep, TheToolMovesOnTheLine) {
+  const Scenario scenario = PaperDefault();
+  motion::RsiControlOptions options;
+  options.cell = LockstepMotion::CellModelFromScenario(scenario);
+  auto lm = LockstepMotion::Create(scenario, options);
+  ASSERT_TRUE(lm.ok()) << lm.status();
+  (*lm)->StepFor(0.02);
+  motion::RsiControl& control = (*lm)->control();
+  const auto kin = *kinematics::Kr210Kinematics::Create(options.cell.kinematics);
+  const auto fk = [&](const geometry::Joints& q) {
+    return *kin.Forward(q, options.cell.X_flange_tool);
+  };
+  const Eigen::Isometry3d X0 = fk(control.snapshot().commanded);
+  Eigen::Isometry3d X1 = X0;
+  X1.translation() += Eigen::Vector3d(-0.10, 0.08, 0.06);
+  X1.linear() = X0.linear() * Eigen::AngleAxisd(
+                                  5 * kinematics::kDegToRad,
+                                  Eigen::Vector3d::UnitX())
+                                  .toRotationMatrix();
+  auto law = motion::PrepareMoveLinear(control.cell(), control.snapshot(), X1,
+                                       0.1, 0.5);
+  ASSERT_TRUE(law.ok()) << law.status();
+  const double L = (X1.translation() - X0.translation()).norm();
+  const Eigen::Vector3d u = (X1.translation() - X0.translation()) / L;
+  const auto off_line = [&](const Eigen::Isometry3d& X) {
+    const Eigen::Vector3d d = X.translation() - X0.translation();
+    return (d - d.dot(u) * u).norm();
+  };
+  double worst_commanded = 0, worst_measured = 0;
+  int cycles = 0;
+  (*lm)->SetObserver([&](LockstepMotion& m) {
+    ++cycles;
+    worst_commanded =
+        std::max(worst_commanded, off_line(fk(m.control().snapshot().commanded)));
+    worst_measured =
+        std::max(worst_measured, off_line(fk(m.control().snapshot().measured)));
+  });
+  ASSERT_NE((*lm)->Start(*std::move(law)), 0u);
+  ASSERT_TRUE((*lm)->RunUntilEnded(10));
+  const motion::MoveSnapshot& move = control.snapshot().move;
+  EXPECT_EQ(move.result, motion::MoveResult::kDone)
+      << motion::FormatStop(move.stop);
+  EXPECT_GT(cycles, 300);
+  EXPECT_LT(worst_commanded, 1e-6);
+  EXPECT_LT(worst_measured, 0.2e-3);  // servo lag and encoder noise
+  const Eigen::Isometry3d end = fk(control.snapshot().measured);
+  EXPECT_LT((end.translation() - X1.translation()).norm(), 0.2e-3);
+  std::printf("MoveLinear %.0f mm: %d cycles, commanded off the line %.2g m, "
+              "measured %.3f mm\n",
+              L * 1e3, cycles, worst_commanded, worst_measured * 1e3);
+}
+
+// The comparison: from 50 mm in front of the true at-contact pose,
+// with the robot's absolute error (seeded per trial), open loop vs closed
+// loop lateral pin error at contact.
+TEST(ApproachLockstep, ClosedLoopBeatsOpenLoopWellInsideTheCaptureRadius) {
+  const Scenario scenario = PaperDefault();
+  constexpr double kCaptureRadiusM = 3.05e-3;
+  std::vector<double> open, closed;
+  for (uint64_t seed : {11, 12, 13}) {
+    for (bool closed_loop : {false, true}) {
+      ApproachTrialSpec spec;
+      spec.seed = seed;
+      spec.closed_loop = closed_loop;
+      absl::StatusOr<ApproachTrialResult> r = RunApproachTrial(scenario, spec);
+      ASSERT_TRUE(r.ok()) << r.status();
+      EXPECT_EQ(r->move.result, motion::MoveResult::kDone)
+          << "seed " << seed << (closed_loop ? " closed: " : " open: ")
+          << motion::FormatStop(r->move.stop);
+      EXPECT_EQ(r->move.phase, motion::MotionPhase::kContact);
+      EXPECT_LT(r->peak_force_n, 80.0);  // Insert's abort limit
+      (closed_loop ? closed : open).push_back(r->end_pin_error_m);
+      std::printf("seed %d %s loop: pin error %.3f mm at contact (%.3f mm at "
+                  "the stand-off), %.2f s, peak |F| %.1f N\n",
+                  static_cast<int>(seed), closed_loop ? "closed" : "open  ",
+                  r->end_pin_error_m * 1e3, r->start_pin_error_m * 1e3,
+                  r->time_s, r->peak_force_n);
+    }
+  }
+  const auto mean = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return s / v.size();
+  };
+  const double worst_closed = *std::max_element(closed.begin(), closed.end());
+  std::printf("open loop mean %.3f mm, closed loop mean %.3f mm (worst %.3f "
+              "mm): %.1fx better\n",
+              mean(open) * 1e3, mean(closed) * 1e3, worst_closed * 1e3,
+              mean(open) / mean(closed));
+  EXPECT_LT(worst_closed, kCaptureRadiusM / 3);
+  EXPECT_LT(mean(closed), mean(open) / 2);
+}
+
+// The law ends within 2 cycles of the F/T sensor's reports crossing the
+// threshold (raw, less the reading at rest: independent of the law's
+// gravity compensation), and the robot stops there. The contact at the
+// pins leads the sensor's reports by a few cycles on the twin (see
+// ApproachTrialResult::sensor_crossed_cycle): printed.
+TEST(ApproachLockstep, ContactIsDetectedWithinTwoCycles) {
+  ApproachTrialSpec spec;
+  spec.seed = 21;
+  spec.standoff_m = 0.001;
+  absl::StatusOr<ApproachTrialResult> r =
+      RunApproachTrial(PaperDefault(), spec);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->move.result, motion::MoveResult::kDone)
+      << motion::FormatStop(r->move.stop);
+  ASSERT_GE(r->sensor_crossed_cycle, 0);
+  EXPECT_LE(r->end_cycle - r->sensor_crossed_cycle, 2);
+  EXPECT_GE(r->end_cycle - r->sensor_crossed_cycle, 0);
+  // Stopped: the setpoint froze at 1 mm/s; 8 ms of servo lag is 8 um.
+  EXPECT_LT(r->coast_m, 0.02e-3);
+  std::printf("contact: at the pins at cycle %lld, in the sensor at %lld, "
+              "the law ended at %lld; the tool moved %.1f um after, peak "
+              "|F| %.1f N\n",
+              static_cast<long long>(r->force_crossed_cycle),
+              static_cast<long long>(r->sensor_crossed_cycle),
+              static_cast<long long>(r->end_cycle), r->coast_m * 1e6,
+              r->peak_force_n);
+}
+
+// The tracker loses ee_body mid-approach: the law halts within the gap
+// (the setpoint stops), and the true robot stops.
+TEST(ApproachLockstep, TrackerLostHalts) {
+  ApproachTrialSpec spec;
+  spec.seed = 31;
+  constexpr double kLostAtS = 1.0;
+  spec.observer = [&](LockstepMotion& m, double t) {
+    if (t >= kLostAtS && t < kLostAtS + 0.004) {
+      ASSERT_TRUE(m.cell().tracker().SetBodyHidden("ee_body", true).ok());
+    }
+  };
+  absl::StatusOr<ApproachTrialResult> r =
+      RunApproachTrial(PaperDefault(), spec);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->move.result, motion::MoveResult::kFailed);
+  EXPECT_EQ(r->move.stop.reason, motion::StopReason::kTrackingStale)
+      << motion::FormatStop(r->move.stop);
+  // Lost at 1.0 s: the last frame was exposed before that; halted once its
+  // age passed the gap (plus the tracker's latency and one cycle).
+  const double gap = spec.params.max_tracking_gap_s;
+  EXPECT_GT(r->time_s, kLostAtS + gap - 0.01);
+  EXPECT_LT(r->time_s, kLostAtS + gap + 0.02);
+  EXPECT_GT(r->move.stop.value, gap);
+  EXPECT_EQ(r->setpoint_moved_rad, 0.0);  // frozen
+  // Truth: the robot stops (at 20 mm/s, 8 ms of servo lag is 0.16 mm).
+  EXPECT_LT(r->coast_m, 0.16e-3);
+  std::printf("tracker lost at %.3f s: halted at %.3f s (%s); the tool moved "
+              "%.1f um after\n",
+              kLostAtS, r->time_s, motion::FormatStop(r->move.stop).c_str(),
+              r->coast_m * 1e6);
+}
+
+}  // namespace
+}  // namespace visforce::sim
