@@ -3,10 +3,11 @@
 // coordinator, with the twin's operator (clients/twin_operator.h) acting on
 // the prompts. Judged against the twin's ground truth.
 //
-// Until motion's Approach / Insert land, a job that reaches APPROACH fails
-// there with motion's own UNIMPLEMENTED message; this test asserts exactly
-// that, and everything before it (hand-eye against the true X_world_base,
-// holes measured, go/no-go, plan).
+// The job does not identify the payload yet, so a job that reaches APPROACH
+// fails there with motion's refusal (no payload model in sensor to
+// compensate gravity with); this test asserts exactly that, and everything
+// before it (hand-eye against the true X_world_base, holes measured,
+// go/no-go, plan).
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -225,8 +226,7 @@ TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
   // hole_01's lateral matching error varies run to run (0.5-3 mm seen).
   // A no-go must refuse before anything moves and say why with the
   // numbers; a go must move to the stand-off (motion's ExecuteTrajectory)
-  // and end at APPROACH with motion's own message (its Approach law is not
-  // built yet).
+  // and end at APPROACH with motion's own message (no payload model).
   if (job.steps(5).state() == v1::JOB_STATE_FAILED) {
     EXPECT_THAT(job.failure(),
                 HasSubstr("COMPUTE_TARGET: no-go: the pins would not be caught"));
@@ -239,7 +239,7 @@ TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
     EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_SUCCEEDED);  // PLAN
     EXPECT_THAT(job.failure(),
                 HasSubstr("APPROACH: Approach refused by motion at"));
-    EXPECT_THAT(job.failure(), HasSubstr("PrepareApproach"));
+    EXPECT_THAT(job.failure(), HasSubstr("has no payload model"));
   }
   EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
   ASSERT_EQ(job.steps(1).produced_size(), 1) << job.failure();

@@ -167,6 +167,8 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
   service->streams_ = std::make_unique<DeviceStreams>(streams, metrics);
   service->sensor_stub_ = v1::SensorService::NewStub(
       service_kit::CreateClientChannel(options.sensor_address()));
+  service->calibration_stub_ = v1::CalibrationService::NewStub(
+      service_kit::CreateClientChannel(options.calibration_address()));
   const service_kit::HostPort& listen = parsed.rsi_listen;
   drivers::rsi::RsiServerOptions rsi;
   rsi.bind_host = listen.host;
@@ -915,6 +917,192 @@ absl::StatusOr<force::Payload> MotionServiceImpl::GetPayload() {
   return force::Payload{p.mass_kg(), *com, *bias};
 }
 
+uint64_t MotionServiceImpl::RecordCursor() {
+  absl::MutexLock lock(&mu_);
+  return records_base_ + records_.size();
+}
+
+MoveSnapshot MotionServiceImpl::StreamRecords(
+    uint64_t id, uint64_t cursor, absl::string_view what,
+    grpc::ServerContext* context,
+    absl::FunctionRef<void(const MotionRecord&)> emit) {
+  std::optional<MoveSnapshot> ended;
+  bool cancelled = false;
+  while (!ended.has_value()) {
+    std::vector<MotionRecord> batch;
+    std::string stop_note;
+    {
+      absl::MutexLock lock(&mu_);
+      auto news = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+        const std::optional<MoveSnapshot> m = FindMoveLocked(id);
+        return records_base_ + records_.size() > cursor || !m.has_value() ||
+               m->result != MoveResult::kRunning;
+      };
+      mu_.AwaitWithTimeout(absl::Condition(&news), absl::Milliseconds(50));
+      cursor = std::max(cursor, records_base_);
+      for (; cursor < records_base_ + records_.size(); ++cursor) {
+        const MotionRecord& r = records_[cursor - records_base_];
+        if (r.move_id == id) batch.push_back(r);
+      }
+      const std::optional<MoveSnapshot> m = FindMoveLocked(id);
+      if (!m.has_value() || m->result != MoveResult::kRunning) {
+        // The publisher drained the records before it published the end.
+        ended = m.value_or(MoveSnapshot{});
+      } else if (!cancelled && (context->IsCancelled() || stop_)) {
+        cancelled = true;
+        stop_note = stop_ ? "visforce-motion is shutting down"
+                          : absl::StrCat("the ", what, " caller went away");
+      }
+    }
+    if (!stop_note.empty()) RequestStop(std::move(stop_note));
+    if (cancelled) continue;
+    for (const MotionRecord& r : batch) emit(r);
+  }
+  return *ended;
+}
+
+absl::StatusOr<MotionServiceImpl::HandEye> MotionServiceImpl::GetHandEye(
+    const std::string& id) {
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(2));
+  v1::GetCalibrationRequest request;
+  if (id.empty()) {
+    request.set_kind(v1::CALIBRATION_KIND_HAND_EYE);
+  } else {
+    request.set_id(id);
+  }
+  v1::GetCalibrationResponse response;
+  const grpc::Status s =
+      calibration_stub_->GetCalibration(&context, request, &response);
+  const std::string& where = options_.calibration_address();
+  if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
+    if (!id.empty()) {
+      return absl::NotFoundError(
+          absl::StrCat("hand_eye_calibration_id \"", id, "\": calibration at ",
+                       where, " has no such record (", s.error_message(),
+                       ")"));
+    }
+    return absl::FailedPreconditionError(
+        absl::StrCat("calibration at ", where,
+                     " has no active hand-eye to close the loop through: run "
+                     "CalibrationService/SolveHandEye (or ActivateCalibration) "
+                     "first"));
+  }
+  if (!s.ok()) {
+    return absl::UnavailableError(absl::StrCat(
+        "calibration at ", where, ": GetCalibration failed: ",
+        s.error_message()));
+  }
+  if (!response.record().has_hand_eye()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "hand_eye_calibration_id \"", id, "\": record ",
+        response.record().id(), " is not a hand-eye calibration"));
+  }
+  const v1::HandEyeCalibration& h = response.record().hand_eye();
+  absl::StatusOr<Eigen::Isometry3d> wb = geometry::FromProto(
+      h.x_world_base(), "hand_eye.X_world_base", "world", "base");
+  if (!wb.ok()) return wb.status();
+  absl::StatusOr<Eigen::Isometry3d> te = geometry::FromProto(
+      h.x_tool_eebody(), "hand_eye.X_tool_eebody", "tool",
+      options_.guidance_body());
+  if (!te.ok()) return te.status();
+  return HandEye{*wb, *te};
+}
+
+grpc::Status MotionServiceImpl::Approach(
+    grpc::ServerContext* context, const v1::ApproachRequest* request,
+    grpc::ServerWriter<v1::ApproachEvent>* writer) {
+  return service_kit::ToGrpcStatus(DoApproach(*request, context, writer));
+}
+
+absl::Status MotionServiceImpl::DoApproach(
+    const v1::ApproachRequest& request, grpc::ServerContext* context,
+    grpc::ServerWriter<v1::ApproachEvent>* writer) {
+  if (!request.has_x_base_tool_target()) {
+    return absl::InvalidArgumentError(
+        "X_base_tool_target: required (the assembled tool pose in base, "
+        "planning's ComputeTargetPose; the approach runs along its tool z)");
+  }
+  absl::StatusOr<Eigen::Isometry3d> target = geometry::FromProto(
+      request.x_base_tool_target(), "X_base_tool_target", "base", "tool");
+  if (!target.ok()) return target.status();
+  if (!request.guidance_body().empty() &&
+      request.guidance_body() != options_.guidance_body()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "guidance_body: \"", request.guidance_body(), "\"; motion follows \"",
+        options_.guidance_body(),
+        "\" (its guidance_body option, subscribed at start-up)"));
+  }
+  ApproachParams params;
+  params.X_base_tool_target = *target;
+  if (request.contact_force_n() != 0) {
+    params.contact_force_n = request.contact_force_n();
+  }
+  if (request.max_speed_mps() != 0) {
+    params.max_speed_mps = request.max_speed_mps();
+    params.slow_speed_mps =
+        std::min(params.slow_speed_mps, request.max_speed_mps());
+  }
+  absl::StatusOr<double> gap = service_kit::RequestSeconds(
+      request.max_tracking_gap(), "max_tracking_gap",
+      params.max_tracking_gap_s, cycle_s_, 1.0);
+  if (!gap.ok()) return gap.status();
+  params.max_tracking_gap_s = *gap;
+  absl::StatusOr<HandEye> hand_eye =
+      GetHandEye(request.hand_eye_calibration_id());
+  if (!hand_eye.ok()) return hand_eye.status();
+  params.X_world_base = hand_eye->X_world_base;
+  params.X_tool_eebody = hand_eye->X_tool_eebody;
+  absl::StatusOr<force::Payload> payload = GetPayload();
+  if (!payload.ok()) return payload.status();
+  params.payload = *payload;
+  const uint64_t cursor = RecordCursor();
+  absl::StatusOr<uint64_t> id =
+      StartLaw([&](const ControlSnapshot& s)
+                   -> absl::StatusOr<std::unique_ptr<MotionLaw>> {
+        if (absl::Status tool = CheckToolForCommand(s); !tool.ok()) {
+          return tool;
+        }
+        return PrepareApproach(control_->cell(), s, params);
+      });
+  if (!id.ok()) return id.status();
+  const auto event = [](const MotionRecord& r) {
+    v1::ApproachEvent e;
+    e.set_remaining_m(r.remaining_m);
+    e.set_lateral_error_m(r.lateral_error_m);
+    geometry::Wrench F;
+    F.force = ToVector3d(r.F_tool);
+    F.torque = ToVector3d(r.T_tool);
+    *e.mutable_f_tool() = geometry::ToProto(F, "tool");
+    return e;
+  };
+  std::optional<MotionRecord> last;
+  const MoveSnapshot ended =
+      StreamRecords(*id, cursor, "Approach", context,
+                    [&](const MotionRecord& r) {
+                      last = r;
+                      writer->Write(event(r));
+                    });
+  const bool done = ended.result == MoveResult::kDone;
+  (done ? moves_done_total_ : moves_failed_total_).Increment();
+  // The last event: the state at the end, contact set when it ended on it.
+  v1::ApproachEvent final_event = last.has_value() ? event(*last)
+                                                   : v1::ApproachEvent();
+  *final_event.mutable_state() = State();
+  final_event.set_contact(done);
+  if (!context->IsCancelled()) writer->Write(final_event);
+  if (done) return absl::OkStatus();
+  std::string message;
+  {
+    absl::MutexLock lock(&mu_);
+    message = MoveMessageLocked(ended);
+  }
+  return absl::AbortedError(absl::StrFormat(
+      "Approach %d stopped before contact: %s (after %.3f s)", *id, message,
+      static_cast<double>(ended.cycles) * cycle_s_));
+}
+
 grpc::Status MotionServiceImpl::Insert(
     grpc::ServerContext* context, const v1::InsertRequest* request,
     grpc::ServerWriter<v1::InsertEvent>* writer) {
@@ -956,11 +1144,7 @@ absl::Status MotionServiceImpl::DoInsert(
   absl::StatusOr<force::Payload> payload = GetPayload();
   if (!payload.ok()) return payload.status();
   params.payload = *payload;
-  uint64_t cursor = 0;
-  {
-    absl::MutexLock lock(&mu_);
-    cursor = records_base_ + records_.size();
-  }
+  const uint64_t cursor = RecordCursor();
   absl::StatusOr<uint64_t> id =
       StartLaw([&](const ControlSnapshot& s)
                    -> absl::StatusOr<std::unique_ptr<MotionLaw>> {
@@ -970,55 +1154,24 @@ absl::Status MotionServiceImpl::DoInsert(
         return PrepareInsert(control_->cell(), s, params);
       });
   if (!id.ok()) return id.status();
-  // Stream the move's records until it ends (stopping it if the caller
-  // goes away), then the result.
-  std::optional<MoveSnapshot> ended;
-  bool cancelled = false;
-  while (!ended.has_value()) {
-    std::vector<MotionRecord> batch;
-    std::string stop_note;
-    {
-      absl::MutexLock lock(&mu_);
-      auto news = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-        const std::optional<MoveSnapshot> m = FindMoveLocked(*id);
-        return records_base_ + records_.size() > cursor || !m.has_value() ||
-               m->result != MoveResult::kRunning;
-      };
-      mu_.AwaitWithTimeout(absl::Condition(&news), absl::Milliseconds(50));
-      cursor = std::max(cursor, records_base_);
-      for (; cursor < records_base_ + records_.size(); ++cursor) {
-        const MotionRecord& r = records_[cursor - records_base_];
-        if (r.move_id == *id) batch.push_back(r);
-      }
-      const std::optional<MoveSnapshot> m = FindMoveLocked(*id);
-      if (!m.has_value() || m->result != MoveResult::kRunning) {
-        // The publisher drained the records before it published the end.
-        ended = m.value_or(MoveSnapshot{});
-      } else if (!cancelled && (context->IsCancelled() || stop_)) {
-        cancelled = true;
-        stop_note = stop_ ? "visforce-motion is shutting down"
-                          : "the Insert caller went away";
-      }
-    }
-    if (!stop_note.empty()) RequestStop(std::move(stop_note));
-    for (const MotionRecord& r : batch) {
-      v1::InsertEvent e;
-      geometry::Wrench F;
-      F.force = ToVector3d(r.F_tool);
-      F.torque = ToVector3d(r.T_tool);
-      *e.mutable_f_tool() = geometry::ToProto(F, "tool");
-      geometry::Twist V;
-      V.linear = ToVector3d(r.V_tool);
-      V.angular = ToVector3d(r.W_tool);
-      *e.mutable_v_tool() = geometry::ToProto(V, "tool");
-      e.set_depth_m(r.depth_m);
-      e.set_seated(r.seated);
-      e.set_phase(MotionPhaseName(r.phase));
-      e.set_wrench_age_s(r.wrench_age_s);
-      e.mutable_time()->set_source_sequence(r.ipoc);
-      if (!cancelled) writer->Write(e);
-    }
-  }
+  const std::optional<MoveSnapshot> ended =
+      StreamRecords(*id, cursor, "Insert", context, [&](const MotionRecord& r) {
+        v1::InsertEvent e;
+        geometry::Wrench F;
+        F.force = ToVector3d(r.F_tool);
+        F.torque = ToVector3d(r.T_tool);
+        *e.mutable_f_tool() = geometry::ToProto(F, "tool");
+        geometry::Twist V;
+        V.linear = ToVector3d(r.V_tool);
+        V.angular = ToVector3d(r.W_tool);
+        *e.mutable_v_tool() = geometry::ToProto(V, "tool");
+        e.set_depth_m(r.depth_m);
+        e.set_seated(r.seated);
+        e.set_phase(MotionPhaseName(r.phase));
+        e.set_wrench_age_s(r.wrench_age_s);
+        e.mutable_time()->set_source_sequence(r.ipoc);
+        writer->Write(e);
+      });
   (ended->result == MoveResult::kDone ? moves_done_total_ : moves_failed_total_)
       .Increment();
   if (ended->result == MoveResult::kDone) return absl::OkStatus();
@@ -1066,17 +1219,7 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
       service_kit::OwningInstance<std::unique_ptr<MotionServiceImpl>>>(
       *std::move(service));
   const std::string name = visforce::v1::MotionService::service_full_name();
-  std::map<std::string, std::string> unimplemented;
-  for (const auto& [method, why] : {
-           std::pair{"Approach",
-                     "it needs the guided-approach law (libs/motion "
-                     "PrepareApproach); tracking's poses already stream into "
-                     "the RSI cycle"},
-       }) {
-    unimplemented[absl::StrCat("/", name, "/", method)] =
-        absl::StrCat(name, "/", method, " is not built yet: ", why);
-  }
-  host.AddService(instance->service.get(), name, unimplemented);
+  host.AddService(instance->service.get(), name);
   host.OnShutdown([s = instance->service.get()] { s->Shutdown(); });
   spdlog::info(
       "RSI: answering the controller on {} (cycle {} ms, Sen Type "

@@ -37,6 +37,7 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "libs/drivers/rsi/rsi_server.h"
+#include "libs/motion/approach.h"
 #include "libs/motion/insert.h"
 #include "libs/motion/moves.h"
 #include "libs/motion/rsi_control.h"
@@ -50,6 +51,7 @@
 #include "libs/service_kit/service_main.h"
 #include "services/motion/device_streams.h"
 #include "services/motion/motion_options.pb.h"
+#include "visforce/v1/calibration.grpc.pb.h"
 #include "visforce/v1/motion.grpc.pb.h"
 #include "visforce/v1/sensor.grpc.pb.h"
 
@@ -125,6 +127,9 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   grpc::Status ExecuteTrajectory(grpc::ServerContext* context,
                                  const v1::ExecuteTrajectoryRequest* request,
                                  v1::MoveResult* response) override;
+  grpc::Status Approach(grpc::ServerContext* context,
+                        const v1::ApproachRequest* request,
+                        grpc::ServerWriter<v1::ApproachEvent>* writer) override;
   grpc::Status Insert(grpc::ServerContext* context,
                       const v1::InsertRequest* request,
                       grpc::ServerWriter<v1::InsertEvent>* writer) override;
@@ -148,11 +153,32 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   absl::Status DoExecuteTrajectory(const v1::ExecuteTrajectoryRequest& request,
                                    grpc::ServerContext* context,
                                    v1::MoveResult* response);
+  absl::Status DoApproach(const v1::ApproachRequest& request,
+                          grpc::ServerContext* context,
+                          grpc::ServerWriter<v1::ApproachEvent>* writer);
   absl::Status DoInsert(const v1::InsertRequest& request,
                         grpc::ServerContext* context,
                         grpc::ServerWriter<v1::InsertEvent>* writer);
   // The payload model from sensor's GetPayload (at command time).
   absl::StatusOr<force::Payload> GetPayload();
+  // The hand-eye (X_world_base, X_tool_eebody) of calibration record `id`,
+  // or the active one when `id` is empty (at command time).
+  struct HandEye {
+    Eigen::Isometry3d X_world_base;
+    Eigen::Isometry3d X_tool_eebody;
+  };
+  absl::StatusOr<HandEye> GetHandEye(const std::string& id);
+  // The index the next record will have (take it before starting a law
+  // whose records are to be streamed).
+  uint64_t RecordCursor() ABSL_LOCKS_EXCLUDED(mu_);
+  // Hands move `id`'s records from `cursor` on to `emit` until the move
+  // ends, stopping it if the caller goes away (nothing more is emitted
+  // then; `what` names the RPC in the stop note); returns how it ended.
+  MoveSnapshot StreamRecords(
+      uint64_t id, uint64_t cursor, absl::string_view what,
+      grpc::ServerContext* context,
+      absl::FunctionRef<void(const MotionRecord&)> emit)
+      ABSL_LOCKS_EXCLUDED(mu_);
   // Prepares a law from the published state (`prepare` gets it), starts it
   // on the RSI thread and returns its move id; FailedPrecondition when RSI
   // is not connected or the RSI thread refused it (naming why).
@@ -202,6 +228,7 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
   std::string rsi_listen_address_;  // set once in Start
   std::unique_ptr<DeviceStreams> streams_;
   std::unique_ptr<v1::SensorService::Stub> sensor_stub_;
+  std::unique_ptr<v1::CalibrationService::Stub> calibration_stub_;
   std::atomic<bool> stop_{false};
   std::thread publisher_;
 

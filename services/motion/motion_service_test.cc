@@ -58,6 +58,7 @@ class MotionServiceTest : public ::testing::Test {
     // streams retry in the background.
     options.set_sensor_address("127.0.0.1:1");
     options.set_tracking_address("127.0.0.1:1");
+    options.set_calibration_address("127.0.0.1:1");
     Configure(options);
     absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
     ASSERT_TRUE(parsed.ok()) << parsed.status();
@@ -318,7 +319,6 @@ class MotionServiceScenarioToolTest : public MotionServiceTest {
 };
 
 // With motion's tool equal to the controller's the check passes.
-// (MoveLinear's motion itself waits for libs/motion PrepareMoveLinear.)
 TEST_F(MotionServiceScenarioToolTest,
        TheRightToolPassesAndBadRequestsAreNamed) {
   ASSERT_TRUE(WaitFor([&] { return State().tool_check().checked(); }));
@@ -340,6 +340,68 @@ TEST_F(MotionServiceScenarioToolTest,
   EXPECT_EQ(short_trajectory.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(short_trajectory.error_message(),
               HasSubstr("trajectory.points: 1 given"));
+}
+
+// A 20 mm line through the service on the twin's KR C4 (the tool pose the
+// controller reports, RIst, is the judge).
+TEST_F(MotionServiceScenarioToolTest, MoveLinearArrivesOnTheLine) {
+  ASSERT_TRUE(WaitFor([&] { return State().tool_check().ok(); }));
+  const v1::RobotState start = State();
+  v1::MoveLinearRequest request;
+  *request.mutable_x_base_tool_target() = start.x_base_tool();
+  const double z0 = start.x_base_tool().position().z();
+  request.mutable_x_base_tool_target()->mutable_position()->set_z(z0 + 0.02);
+  request.set_max_linear_speed_mps(0.1);
+  grpc::ClientContext c;
+  v1::MoveResult r;
+  const grpc::Status moved = stub_->MoveLinear(&c, request, &r);
+  ASSERT_TRUE(moved.ok()) << moved.error_message();
+  const v1::Pose& end = r.final_state().x_base_tool();
+  EXPECT_NEAR(end.position().z(), z0 + 0.02, 0.2e-3);
+  EXPECT_NEAR(end.position().x(), start.x_base_tool().position().x(), 0.2e-3);
+  EXPECT_NEAR(end.position().y(), start.x_base_tool().position().y(), 0.2e-3);
+  // 20 mm at 0.1 m/s: 0.2 s + the 0.4 s ramp, and the settling.
+  EXPECT_GT(r.duration_s(), 0.5);
+  // Faster than the service allows: refused, naming the field.
+  request.set_max_linear_speed_mps(5);
+  grpc::ClientContext c2;
+  const grpc::Status fast = stub_->MoveLinear(&c2, request, &r);
+  EXPECT_EQ(fast.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(fast.error_message(), HasSubstr("max_linear_speed_mps: 5"));
+}
+
+TEST_F(MotionServiceScenarioToolTest, BadApproachesAreRefusedBeforeAnythingMoves) {
+  ASSERT_TRUE(WaitFor([&] { return State().tool_check().ok(); }));
+  const auto approach = [&](const v1::ApproachRequest& request) {
+    grpc::ClientContext c;
+    auto reader = stub_->Approach(&c, request);
+    v1::ApproachEvent e;
+    EXPECT_FALSE(reader->Read(&e));
+    return reader->Finish();
+  };
+  v1::ApproachRequest request;
+  grpc::Status s = approach(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("X_base_tool_target: required"));
+  *request.mutable_x_base_tool_target() = State().x_base_tool();
+  request.set_guidance_body("probe_body");
+  s = approach(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("motion follows \"ee_body\""));
+  request.clear_guidance_body();
+  request.mutable_max_tracking_gap()->set_seconds(-1);
+  s = approach(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("max_tracking_gap"));
+  request.clear_max_tracking_gap();
+  // No calibration service in this test: no hand-eye to close the loop.
+  s = approach(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_THAT(s.error_message(),
+              HasSubstr("calibration at 127.0.0.1:1: GetCalibration failed"));
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(kuka_->robot().actual[i], kInitial[i], 1e-12);
+  }
 }
 
 TEST_F(MotionServiceScenarioToolTest, BadInsertsAreRefusedBeforeAnythingMoves) {
