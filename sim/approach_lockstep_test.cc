@@ -35,16 +35,16 @@ TEST(MoveLinearLockstep, TheToolMovesOnTheLine) {
   ASSERT_TRUE(lm.ok()) << lm.status();
   (*lm)->StepFor(0.02);
   motion::RsiControl& control = (*lm)->control();
-  const auto kin = *kinematics::Kr210Kinematics::Create(options.cell.kinematics);
+  const auto kin =
+      *kinematics::Kr210Kinematics::Create(options.cell.kinematics);
   const auto fk = [&](const geometry::Joints& q) {
     return *kin.Forward(q, options.cell.X_flange_tool);
   };
   const Eigen::Isometry3d X0 = fk(control.snapshot().commanded);
   Eigen::Isometry3d X1 = X0;
   X1.translation() += Eigen::Vector3d(-0.10, 0.08, 0.06);
-  X1.linear() = X0.linear() * Eigen::AngleAxisd(
-                                  5 * kinematics::kDegToRad,
-                                  Eigen::Vector3d::UnitX())
+  X1.linear() = X0.linear() * Eigen::AngleAxisd(5 * kinematics::kDegToRad,
+                                                Eigen::Vector3d::UnitX())
                                   .toRotationMatrix();
   auto law = motion::PrepareMoveLinear(control.cell(), control.snapshot(), X1,
                                        0.1, 0.5);
@@ -59,8 +59,8 @@ TEST(MoveLinearLockstep, TheToolMovesOnTheLine) {
   int cycles = 0;
   (*lm)->SetObserver([&](LockstepMotion& m) {
     ++cycles;
-    worst_commanded =
-        std::max(worst_commanded, off_line(fk(m.control().snapshot().commanded)));
+    worst_commanded = std::max(worst_commanded,
+                               off_line(fk(m.control().snapshot().commanded)));
     worst_measured =
         std::max(worst_measured, off_line(fk(m.control().snapshot().measured)));
   });
@@ -74,9 +74,10 @@ TEST(MoveLinearLockstep, TheToolMovesOnTheLine) {
   EXPECT_LT(worst_measured, 0.2e-3);  // servo lag and encoder noise
   const Eigen::Isometry3d end = fk(control.snapshot().measured);
   EXPECT_LT((end.translation() - X1.translation()).norm(), 0.2e-3);
-  std::printf("MoveLinear %.0f mm: %d cycles, commanded off the line %.2g m, "
-              "measured %.3f mm\n",
-              L * 1e3, cycles, worst_commanded, worst_measured * 1e3);
+  std::printf(
+      "MoveLinear %.0f mm: %d cycles, commanded off the line %.2g m, "
+      "measured %.3f mm\n",
+      L * 1e3, cycles, worst_commanded, worst_measured * 1e3);
 }
 
 // The comparison: from 50 mm in front of the true at-contact pose,
@@ -99,11 +100,12 @@ TEST(ApproachLockstep, ClosedLoopBeatsOpenLoopWellInsideTheCaptureRadius) {
       EXPECT_EQ(r->move.phase, motion::MotionPhase::kContact);
       EXPECT_LT(r->peak_force_n, 80.0);  // Insert's abort limit
       (closed_loop ? closed : open).push_back(r->end_pin_error_m);
-      std::printf("seed %d %s loop: pin error %.3f mm at contact (%.3f mm at "
-                  "the stand-off), %.2f s, peak |F| %.1f N\n",
-                  static_cast<int>(seed), closed_loop ? "closed" : "open  ",
-                  r->end_pin_error_m * 1e3, r->start_pin_error_m * 1e3,
-                  r->time_s, r->peak_force_n);
+      std::printf(
+          "seed %d %s loop: pin error %.3f mm at contact (%.3f mm at "
+          "the stand-off), %.2f s, peak |F| %.1f N\n",
+          static_cast<int>(seed), closed_loop ? "closed" : "open  ",
+          r->end_pin_error_m * 1e3, r->start_pin_error_m * 1e3, r->time_s,
+          r->peak_force_n);
     }
   }
   const auto mean = [](const std::vector<double>& v) {
@@ -112,10 +114,11 @@ TEST(ApproachLockstep, ClosedLoopBeatsOpenLoopWellInsideTheCaptureRadius) {
     return s / v.size();
   };
   const double worst_closed = *std::max_element(closed.begin(), closed.end());
-  std::printf("open loop mean %.3f mm, closed loop mean %.3f mm (worst %.3f "
-              "mm): %.1fx better\n",
-              mean(open) * 1e3, mean(closed) * 1e3, worst_closed * 1e3,
-              mean(open) / mean(closed));
+  std::printf(
+      "open loop mean %.3f mm, closed loop mean %.3f mm (worst %.3f "
+      "mm): %.1fx better\n",
+      mean(open) * 1e3, mean(closed) * 1e3, worst_closed * 1e3,
+      mean(open) / mean(closed));
   EXPECT_LT(worst_closed, kCaptureRadiusM / 3);
   EXPECT_LT(mean(closed), mean(open) / 2);
 }
@@ -139,13 +142,13 @@ TEST(ApproachLockstep, ContactIsDetectedWithinTwoCycles) {
   EXPECT_GE(r->end_cycle - r->sensor_crossed_cycle, 0);
   // Stopped: the setpoint froze at 1 mm/s; 8 ms of servo lag is 8 um.
   EXPECT_LT(r->coast_m, 0.02e-3);
-  std::printf("contact: at the pins at cycle %lld, in the sensor at %lld, "
-              "the law ended at %lld; the tool moved %.1f um after, peak "
-              "|F| %.1f N\n",
-              static_cast<long long>(r->force_crossed_cycle),
-              static_cast<long long>(r->sensor_crossed_cycle),
-              static_cast<long long>(r->end_cycle), r->coast_m * 1e6,
-              r->peak_force_n);
+  std::printf(
+      "contact: at the pins at cycle %lld, in the sensor at %lld, "
+      "the law ended at %lld; the tool moved %.1f um after, peak "
+      "|F| %.1f N\n",
+      static_cast<long long>(r->force_crossed_cycle),
+      static_cast<long long>(r->sensor_crossed_cycle),
+      static_cast<long long>(r->end_cycle), r->coast_m * 1e6, r->peak_force_n);
 }
 
 // The tracker loses ee_body mid-approach: the law halts within the gap
@@ -174,10 +177,11 @@ TEST(ApproachLockstep, TrackerLostHalts) {
   EXPECT_EQ(r->setpoint_moved_rad, 0.0);  // frozen
   // Truth: the robot stops (at 20 mm/s, 8 ms of servo lag is 0.16 mm).
   EXPECT_LT(r->coast_m, 0.16e-3);
-  std::printf("tracker lost at %.3f s: halted at %.3f s (%s); the tool moved "
-              "%.1f um after\n",
-              kLostAtS, r->time_s, motion::FormatStop(r->move.stop).c_str(),
-              r->coast_m * 1e6);
+  std::printf(
+      "tracker lost at %.3f s: halted at %.3f s (%s); the tool moved "
+      "%.1f um after\n",
+      kLostAtS, r->time_s, motion::FormatStop(r->move.stop).c_str(),
+      r->coast_m * 1e6);
 }
 
 }  // namespace

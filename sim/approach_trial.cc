@@ -63,8 +63,8 @@ absl::StatusOr<ApproachTrialResult> RunApproachTrial(
   Eigen::Isometry3d standoff = Eigen::Isometry3d::Identity();
   standoff.translation().z() =
       -(pin_height + spec.start_clearance_m + spec.standoff_m);
-  if (absl::Status s = lm.MoveTrueWorkpieceTo(
-          seated->X_mount_workpiece * standoff, 0.1);
+  if (absl::Status s =
+          lm.MoveTrueWorkpieceTo(seated->X_mount_workpiece * standoff, 0.1);
       !s.ok()) {
     return s;
   }
@@ -72,12 +72,12 @@ absl::StatusOr<ApproachTrialResult> RunApproachTrial(
 
   // What the services would give the law.
   std::mt19937_64 rng(scenario.seed() ^ 0x48616e64457965ULL);
-  const Eigen::Isometry3d X_world_base_est = Perturbed(
-      frames->X_world_base, spec.hand_eye_error_m, spec.hand_eye_error_rad,
-      rng);
-  const Eigen::Isometry3d X_tool_eebody_est = Perturbed(
-      frames->X_tool_eebody, spec.hand_eye_error_m, spec.hand_eye_error_rad,
-      rng);
+  const Eigen::Isometry3d X_world_base_est =
+      Perturbed(frames->X_world_base, spec.hand_eye_error_m,
+                spec.hand_eye_error_rad, rng);
+  const Eigen::Isometry3d X_tool_eebody_est =
+      Perturbed(frames->X_tool_eebody, spec.hand_eye_error_m,
+                spec.hand_eye_error_rad, rng);
   const Eigen::Isometry3d X_world_tool_seated =
       frames->X_world_mount * seated->X_mount_workpiece *
       lm.cell().errors().X_tool_workpiece.inverse();
@@ -120,10 +120,10 @@ absl::StatusOr<ApproachTrialResult> RunApproachTrial(
     if (spec.observer) spec.observer(m, m.cell().time_s() - t0);
   });
   if (lm.Start(*std::move(law)) == 0) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "the approach was refused at start: ",
-        motion::StartRefusalName(
-            lm.control().snapshot().last_command.refusal)));
+    return absl::FailedPreconditionError(
+        absl::StrCat("the approach was refused at start: ",
+                     motion::StartRefusalName(
+                         lm.control().snapshot().last_command.refusal)));
   }
   lm.RunUntilEnded(spec.max_s);
   lm.SetObserver(nullptr);

@@ -84,10 +84,10 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   // The wrench: present and fresh, or stop where we are.
   const std::optional<WrenchInput>& w = s.inputs->wrench;
   if (!w.has_value() || !(w->age_s <= p_.max_wrench_age_s)) {
-    return Halt(out, StopReason::kWrenchStale,
-                w.has_value() ? w->age_s
-                              : std::numeric_limits<double>::infinity(),
-                p_.max_wrench_age_s, s.ipoc);
+    return Halt(
+        out, StopReason::kWrenchStale,
+        w.has_value() ? w->age_s : std::numeric_limits<double>::infinity(),
+        p_.max_wrench_age_s, s.ipoc);
   }
   const geometry::Wrench c = ContactWrenchInTool(
       *s.kinematics, *s.cell, p_.payload, s.measured, w->F_sensor);
@@ -123,8 +123,7 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   }
   if (time_s_ > p_.timeout_s) {
     r.phase = phase_;
-    return Halt(out, StopReason::kTimeExceeded, time_s_, p_.timeout_s,
-                s.ipoc);
+    return Halt(out, StopReason::kTimeExceeded, time_s_, p_.timeout_s, s.ipoc);
   }
 
   // Guidance: the tracked tool against the robot's own FK at the frame's
@@ -220,12 +219,13 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   // holes half a metre away, so the lateral and angular limits slow down
   // with the axial speed (what is left to correct there is mostly the
   // tracker's noise).
-  const double zone = beyond_slow > 0 ? 1.0 : p_.slow_speed_mps / p_.max_speed_mps;
+  const double zone =
+      beyond_slow > 0 ? 1.0 : p_.slow_speed_mps / p_.max_speed_mps;
   const Eigen::Vector3d v_lateral_goal = ClampNorm(
       p_.guidance_gain_per_s * e_lateral, zone * p_.max_lateral_speed_mps);
   v_lateral_ += ClampNorm(v_lateral_goal - v_lateral_, a * dt);
-  const Eigen::Vector3d w_base = ClampNorm(
-      p_.guidance_gain_per_s * e_rotation, zone * p_.max_angular_speed_rad_s);
+  const Eigen::Vector3d w_base = ClampNorm(p_.guidance_gain_per_s * e_rotation,
+                                           zone * p_.max_angular_speed_rad_s);
   const Eigen::Vector3d v_base = v_axial_ * z + v_lateral_;
 
   const Eigen::Matrix3d Rt = X_sp_.linear().transpose();
@@ -305,8 +305,7 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
         " N must be below abort_force_n (", p.abort_force_n, " N)"));
   }
   if (!(p.payload.mass_kg >= 0) || !p.payload.p_sensor_com.allFinite() ||
-      !p.payload.bias.force.allFinite() ||
-      !p.payload.bias.torque.allFinite()) {
+      !p.payload.bias.force.allFinite() || !p.payload.bias.torque.allFinite()) {
     return absl::InvalidArgumentError(
         "payload: mass must be >= 0 and every value finite");
   }
@@ -319,8 +318,7 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
   if (!kin.ok()) return kin.status();
   kinematics::IkOptions ik;
   ik.X_flange_tool = cell.X_flange_tool;
-  if (absl::Status s = kin->CheckReachable(p.X_base_tool_target, ik);
-      !s.ok()) {
+  if (absl::Status s = kin->CheckReachable(p.X_base_tool_target, ik); !s.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat("X_base_tool_target is unreachable: ", s.message()));
   }

@@ -90,7 +90,6 @@ double MaxDifference(const Joints& a, const Joints& b, int* axis) {
   return worst;
 }
 
-
 // A normalized trapezoid s(t): 0 -> 1 over duration_s, accelerating for
 // ramp_s at both ends.
 struct Trapezoid {
@@ -103,7 +102,8 @@ struct Trapezoid {
     if (t <= 0) return 0;
     if (t >= duration_s) return 1.0;
     if (t < ramp_s) return 0.5 * a * t * t;
-    if (t <= duration_s - ramp_s) return 0.5 * a * ramp_s * ramp_s + vp * (t - ramp_s);
+    if (t <= duration_s - ramp_s)
+      return 0.5 * a * ramp_s * ramp_s + vp * (t - ramp_s);
     const double r = duration_s - t;
     return 1.0 - 0.5 * a * r * r;
   }
@@ -165,7 +165,8 @@ absl::StatusOr<LinearPath> PlanLinearPath(
         "speeds",
         profile.duration_s, kMaxPathDurationS));
   }
-  const int n = static_cast<int>(std::ceil(profile.duration_s / cycle_s - 1e-9));
+  const int n =
+      static_cast<int>(std::ceil(profile.duration_s / cycle_s - 1e-9));
   LinearPath out;
   out.duration_s = profile.duration_s;
   out.triangle = profile.ramp_s < kLinearRampS;
@@ -397,9 +398,8 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareMoveLinear(
           "singularity",
           path->speed_ratio, path->speed_axis + 1));
     }
-    const double slower =
-        path->triangle ? path->speed_ratio * path->speed_ratio
-                       : path->speed_ratio;
+    const double slower = path->triangle ? path->speed_ratio * path->speed_ratio
+                                         : path->speed_ratio;
     v /= slower * 1.01;
     w /= slower * 1.01;
   }

@@ -13,8 +13,8 @@
 namespace visforce::motion {
 namespace {
 
-using ::testing::HasSubstr;
 using kinematics::kDegToRad;
+using ::testing::HasSubstr;
 
 // The scenario's robot.initial_joints (the stand-off region of the cell).
 constexpr Joints kInitial = {-0.2256025, -1.2373490, 2.0653887,
@@ -60,10 +60,10 @@ TEST_F(MoveLinearTest, TheToolStaysOnTheLineWithASynchronizedTrapezoid) {
   const Eigen::Isometry3d X0 = Fk(kInitial);
   Eigen::Isometry3d X1 = X0;
   X1.translation() += Eigen::Vector3d(0.12, -0.05, 0.09);  // 158 mm
-  X1.linear() = X0.linear() *
-                Eigen::AngleAxisd(8 * kDegToRad,
-                                  Eigen::Vector3d(1, 2, 0).normalized())
-                    .toRotationMatrix();
+  X1.linear() =
+      X0.linear() *
+      Eigen::AngleAxisd(8 * kDegToRad, Eigen::Vector3d(1, 2, 0).normalized())
+          .toRotationMatrix();
   const double v = 0.1, w = 0.5;
   const PathLaw& law = Plan(X1, v, w);
   EXPECT_EQ(law.kind(), MotionKind::kLinear);
@@ -72,12 +72,12 @@ TEST_F(MoveLinearTest, TheToolStaysOnTheLineWithASynchronizedTrapezoid) {
   const double L = (X1.translation() - X0.translation()).norm();
   // Length dominates: L / v + the ramp.
   EXPECT_NEAR(law.planned_duration_s(), L / v + kLinearRampS, 1e-9);
-  EXPECT_EQ(path.size(),
-            static_cast<size_t>(std::ceil(law.planned_duration_s() / 0.004)) +
-                1);
+  EXPECT_EQ(
+      path.size(),
+      static_cast<size_t>(std::ceil(law.planned_duration_s() / 0.004)) + 1);
   const Eigen::Vector3d u = (X1.translation() - X0.translation()) / L;
-  const double angle = Eigen::AngleAxisd(X0.linear().transpose() *
-                                         X1.linear()).angle();
+  const double angle =
+      Eigen::AngleAxisd(X0.linear().transpose() * X1.linear()).angle();
   double prev_s = 0, peak_speed = 0, peak_accel = 0, prev_speed = 0;
   for (size_t k = 0; k < path.size(); ++k) {
     const Eigen::Isometry3d X = Fk(path[k]);
@@ -86,15 +86,15 @@ TEST_F(MoveLinearTest, TheToolStaysOnTheLineWithASynchronizedTrapezoid) {
     // On the line (independent of the planner: FK of its joints).
     EXPECT_LT((d - s * L * u).norm(), 1e-7) << "cycle " << k;
     // The rotation synchronized with the length.
-    const double a = Eigen::AngleAxisd(X0.linear().transpose() *
-                                       X.linear()).angle();
+    const double a =
+        Eigen::AngleAxisd(X0.linear().transpose() * X.linear()).angle();
     EXPECT_NEAR(a, s * angle, 1e-6) << "cycle " << k;
     EXPECT_GE(s, prev_s - 1e-12);
     if (k > 0) {
       const double speed = (s - prev_s) * L / 0.004;
       peak_speed = std::max(peak_speed, speed);
-      if (k > 1) peak_accel = std::max(peak_accel,
-                                       std::abs(speed - prev_speed) / 0.004);
+      if (k > 1)
+        peak_accel = std::max(peak_accel, std::abs(speed - prev_speed) / 0.004);
       prev_speed = speed;
     }
     prev_s = s;
@@ -135,9 +135,9 @@ TEST_F(MoveLinearTest, SlowsToTheJointSpeedsWhenAskedForMore) {
   double worst = 0;
   for (size_t k = 1; k < law.path().size(); ++k) {
     for (int i = 0; i < 6; ++i) {
-      worst = std::max(worst, std::abs(law.path()[k][i] -
-                                       law.path()[k - 1][i]) /
-                                  0.004 / p.limits[i].max_speed_rad_s);
+      worst =
+          std::max(worst, std::abs(law.path()[k][i] - law.path()[k - 1][i]) /
+                              0.004 / p.limits[i].max_speed_rad_s);
     }
   }
   EXPECT_LE(worst, 1.0);
@@ -175,12 +175,14 @@ TEST_F(MoveLinearTest, RefusesAPathThroughTheWristSingularity) {
 
 TEST_F(MoveLinearTest, RefusesBadSpeedsAndAFailingToolCheck) {
   const Eigen::Isometry3d X = Fk(kInitial);
-  for (const auto& [v, w] : {std::pair{0.0, 0.5}, {-1.0, 0.5}, {3.0, 0.5},
-                             {0.25, 0.0}, {0.25, NAN}}) {
-    EXPECT_EQ(PrepareMoveLinear(cell_, IdleAt(kInitial), X, v, w)
-                  .status()
-                  .code(),
-              absl::StatusCode::kInvalidArgument)
+  for (const auto& [v, w] : {std::pair{0.0, 0.5},
+                             {-1.0, 0.5},
+                             {3.0, 0.5},
+                             {0.25, 0.0},
+                             {0.25, NAN}}) {
+    EXPECT_EQ(
+        PrepareMoveLinear(cell_, IdleAt(kInitial), X, v, w).status().code(),
+        absl::StatusCode::kInvalidArgument)
         << v << " " << w;
   }
   ControlSnapshot s = IdleAt(kInitial);

@@ -855,10 +855,7 @@ absl::Status MotionServiceImpl::DoMoveLinear(
                        ? kDefaultAngularSpeedRadS
                        : request.max_angular_speed_radps();
   absl::StatusOr<uint64_t> id =
-      StartLaw([&](const ControlSnapshot& s)
-                   -> absl::StatusOr<std::unique_ptr<MotionLaw>> {
-        // Checked here too, so a wrong tool is named before anything else.
-        if (absl::Status tool = CheckToolForCommand(s); !tool.ok()) return tool;
+      StartCartesianLaw([&](const ControlSnapshot& s) {
         return PrepareMoveLinear(control_->cell(), s, *target, v, w);
       });
   if (!id.ok()) return id.status();
@@ -915,6 +912,18 @@ absl::StatusOr<force::Payload> MotionServiceImpl::GetPayload() {
       geometry::FromProto(p.bias(), "payload.bias", "sensor");
   if (!bias.ok()) return bias.status();
   return force::Payload{p.mass_kg(), *com, *bias};
+}
+
+absl::StatusOr<uint64_t> MotionServiceImpl::StartCartesianLaw(
+    absl::FunctionRef<
+        absl::StatusOr<std::unique_ptr<MotionLaw>>(const ControlSnapshot&)>
+        prepare) {
+  return StartLaw([&](const ControlSnapshot& s)
+                      -> absl::StatusOr<std::unique_ptr<MotionLaw>> {
+    // Checked first, so a wrong tool is named before anything else.
+    if (absl::Status tool = CheckToolForCommand(s); !tool.ok()) return tool;
+    return prepare(s);
+  });
 }
 
 uint64_t MotionServiceImpl::RecordCursor() {
@@ -980,8 +989,7 @@ absl::StatusOr<MotionServiceImpl::HandEye> MotionServiceImpl::GetHandEye(
     if (!id.empty()) {
       return absl::NotFoundError(
           absl::StrCat("hand_eye_calibration_id \"", id, "\": calibration at ",
-                       where, " has no such record (", s.error_message(),
-                       ")"));
+                       where, " has no such record (", s.error_message(), ")"));
     }
     return absl::FailedPreconditionError(
         absl::StrCat("calibration at ", where,
@@ -990,22 +998,22 @@ absl::StatusOr<MotionServiceImpl::HandEye> MotionServiceImpl::GetHandEye(
                      "first"));
   }
   if (!s.ok()) {
-    return absl::UnavailableError(absl::StrCat(
-        "calibration at ", where, ": GetCalibration failed: ",
-        s.error_message()));
+    return absl::UnavailableError(
+        absl::StrCat("calibration at ", where,
+                     ": GetCalibration failed: ", s.error_message()));
   }
   if (!response.record().has_hand_eye()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "hand_eye_calibration_id \"", id, "\": record ",
-        response.record().id(), " is not a hand-eye calibration"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("hand_eye_calibration_id \"", id, "\": record ",
+                     response.record().id(), " is not a hand-eye calibration"));
   }
   const v1::HandEyeCalibration& h = response.record().hand_eye();
   absl::StatusOr<Eigen::Isometry3d> wb = geometry::FromProto(
       h.x_world_base(), "hand_eye.X_world_base", "world", "base");
   if (!wb.ok()) return wb.status();
-  absl::StatusOr<Eigen::Isometry3d> te = geometry::FromProto(
-      h.x_tool_eebody(), "hand_eye.X_tool_eebody", "tool",
-      options_.guidance_body());
+  absl::StatusOr<Eigen::Isometry3d> te =
+      geometry::FromProto(h.x_tool_eebody(), "hand_eye.X_tool_eebody", "tool",
+                          options_.guidance_body());
   if (!te.ok()) return te.status();
   return HandEye{*wb, *te};
 }
@@ -1029,10 +1037,10 @@ absl::Status MotionServiceImpl::DoApproach(
   if (!target.ok()) return target.status();
   if (!request.guidance_body().empty() &&
       request.guidance_body() != options_.guidance_body()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "guidance_body: \"", request.guidance_body(), "\"; motion follows \"",
-        options_.guidance_body(),
-        "\" (its guidance_body option, subscribed at start-up)"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("guidance_body: \"", request.guidance_body(),
+                     "\"; motion follows \"", options_.guidance_body(),
+                     "\" (its guidance_body option, subscribed at start-up)"));
   }
   ApproachParams params;
   params.X_base_tool_target = *target;
@@ -1045,8 +1053,8 @@ absl::Status MotionServiceImpl::DoApproach(
         std::min(params.slow_speed_mps, request.max_speed_mps());
   }
   absl::StatusOr<double> gap = service_kit::RequestSeconds(
-      request.max_tracking_gap(), "max_tracking_gap",
-      params.max_tracking_gap_s, cycle_s_, 1.0);
+      request.max_tracking_gap(), "max_tracking_gap", params.max_tracking_gap_s,
+      cycle_s_, 1.0);
   if (!gap.ok()) return gap.status();
   params.max_tracking_gap_s = *gap;
   absl::StatusOr<HandEye> hand_eye =
@@ -1059,11 +1067,7 @@ absl::Status MotionServiceImpl::DoApproach(
   params.payload = *payload;
   const uint64_t cursor = RecordCursor();
   absl::StatusOr<uint64_t> id =
-      StartLaw([&](const ControlSnapshot& s)
-                   -> absl::StatusOr<std::unique_ptr<MotionLaw>> {
-        if (absl::Status tool = CheckToolForCommand(s); !tool.ok()) {
-          return tool;
-        }
+      StartCartesianLaw([&](const ControlSnapshot& s) {
         return PrepareApproach(control_->cell(), s, params);
       });
   if (!id.ok()) return id.status();
@@ -1078,17 +1082,16 @@ absl::Status MotionServiceImpl::DoApproach(
     return e;
   };
   std::optional<MotionRecord> last;
-  const MoveSnapshot ended =
-      StreamRecords(*id, cursor, "Approach", context,
-                    [&](const MotionRecord& r) {
-                      last = r;
-                      writer->Write(event(r));
-                    });
+  const MoveSnapshot ended = StreamRecords(*id, cursor, "Approach", context,
+                                           [&](const MotionRecord& r) {
+                                             last = r;
+                                             writer->Write(event(r));
+                                           });
   const bool done = ended.result == MoveResult::kDone;
   (done ? moves_done_total_ : moves_failed_total_).Increment();
   // The last event: the state at the end, contact set when it ended on it.
-  v1::ApproachEvent final_event = last.has_value() ? event(*last)
-                                                   : v1::ApproachEvent();
+  v1::ApproachEvent final_event =
+      last.has_value() ? event(*last) : v1::ApproachEvent();
   *final_event.mutable_state() = State();
   final_event.set_contact(done);
   if (!context->IsCancelled()) writer->Write(final_event);
@@ -1146,11 +1149,7 @@ absl::Status MotionServiceImpl::DoInsert(
   params.payload = *payload;
   const uint64_t cursor = RecordCursor();
   absl::StatusOr<uint64_t> id =
-      StartLaw([&](const ControlSnapshot& s)
-                   -> absl::StatusOr<std::unique_ptr<MotionLaw>> {
-        if (absl::Status tool = CheckToolForCommand(s); !tool.ok()) {
-          return tool;
-        }
+      StartCartesianLaw([&](const ControlSnapshot& s) {
         return PrepareInsert(control_->cell(), s, params);
       });
   if (!id.ok()) return id.status();

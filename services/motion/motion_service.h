@@ -168,16 +168,21 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
     Eigen::Isometry3d X_tool_eebody;
   };
   absl::StatusOr<HandEye> GetHandEye(const std::string& id);
+  // StartLaw for a Cartesian law: the tool check first.
+  absl::StatusOr<uint64_t> StartCartesianLaw(
+      absl::FunctionRef<
+          absl::StatusOr<std::unique_ptr<MotionLaw>>(const ControlSnapshot&)>
+          prepare) ABSL_LOCKS_EXCLUDED(mu_, command_mu_);
   // The index the next record will have (take it before starting a law
   // whose records are to be streamed).
   uint64_t RecordCursor() ABSL_LOCKS_EXCLUDED(mu_);
   // Hands move `id`'s records from `cursor` on to `emit` until the move
   // ends, stopping it if the caller goes away (nothing more is emitted
   // then; `what` names the RPC in the stop note); returns how it ended.
-  MoveSnapshot StreamRecords(
-      uint64_t id, uint64_t cursor, absl::string_view what,
-      grpc::ServerContext* context,
-      absl::FunctionRef<void(const MotionRecord&)> emit)
+  MoveSnapshot StreamRecords(uint64_t id, uint64_t cursor,
+                             absl::string_view what,
+                             grpc::ServerContext* context,
+                             absl::FunctionRef<void(const MotionRecord&)> emit)
       ABSL_LOCKS_EXCLUDED(mu_);
   // Prepares a law from the published state (`prepare` gets it), starts it
   // on the RSI thread and returns its move id; FailedPrecondition when RSI

@@ -370,7 +370,8 @@ TEST_F(MotionServiceScenarioToolTest, MoveLinearArrivesOnTheLine) {
   EXPECT_THAT(fast.error_message(), HasSubstr("max_linear_speed_mps: 5"));
 }
 
-TEST_F(MotionServiceScenarioToolTest, BadApproachesAreRefusedBeforeAnythingMoves) {
+TEST_F(MotionServiceScenarioToolTest,
+       BadApproachesAreRefusedBeforeAnythingMoves) {
   ASSERT_TRUE(WaitFor([&] { return State().tool_check().ok(); }));
   const auto approach = [&](const v1::ApproachRequest& request) {
     grpc::ClientContext c;
