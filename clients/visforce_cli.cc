@@ -1,5 +1,9 @@
 // visforce: a small command-line client for the cell's services.
 //
+//   visforce [--cacert=FILE [--cert=FILE --key=FILE] [--servername=NAME]]
+//            COMMAND ...                TLS (mutual with --cert/--key) for
+//                                       every channel the command opens;
+//                                       plain text without --cacert
 //   visforce health HOST:PORT [SERVICE]     health check; exit 0 if SERVING
 //   visforce wait HOST:PORT [SECONDS]       wait until the server is SERVING
 //   visforce services HOST:PORT             services and methods, by reflection
@@ -13,7 +17,8 @@
 //   visforce store check DB_FILE            integrity check; exit 0 if ok
 //   visforce job run|watch|get|list|abort   an assembly job on the
 //                                           coordinator (clients/job_commands.h)
-//   visforce grpcurl [-plaintext] [-d '{json}' | -d @] [-max-time S]
+//   visforce grpcurl [-plaintext | -cacert F [-cert F -key F] | -insecure]
+//                    [-servername N] [-d '{json}' | -d @] [-max-time S]
 //                    ADDRESS (list [SERVICE] | describe SYMBOL | METHOD)
 //                                           the subset of grpcurl's command
 //                                           line the procedures use (server
@@ -45,8 +50,10 @@
 #include "clients/job_commands.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/reflection_client.h"
+#include "absl/strings/match.h"
 #include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/status.h"
+#include "libs/service_kit/transport_security.h"
 #include "libs/store/sqlite_db.h"
 
 namespace {
@@ -55,7 +62,7 @@ using grpc::health::v1::HealthCheckResponse;
 
 int Usage() {
   std::fprintf(stderr,
-               "usage: visforce health HOST:PORT [SERVICE]\n"
+               "usage: visforce [TLS] health HOST:PORT [SERVICE]\n"
                "       visforce wait HOST:PORT [SECONDS]\n"
                "       visforce services HOST:PORT\n"
                "       visforce call HOST:PORT pkg.Service/Method ['{json}' | @FILE]\n"
@@ -63,8 +70,11 @@ int Usage() {
                "       visforce store check DB_FILE\n"
                "       visforce job [--coordinator=HOST:PORT] "
                "run|watch|get|list|abort ...\n"
-               "       visforce grpcurl [-plaintext] [-d DATA|@] [-max-time S] "
-               "ADDRESS (list [SERVICE] | describe SYMBOL | METHOD)\n");
+               "       visforce grpcurl [-plaintext | -cacert F [-cert F -key F] "
+               "| -insecure] [-servername N] [-d DATA|@] [-max-time S] "
+               "ADDRESS (list [SERVICE] | describe SYMBOL | METHOD)\n"
+               "TLS: --cacert=FILE [--cert=FILE --key=FILE] "
+               "[--servername=NAME] (plain text without --cacert)\n");
   return 2;
 }
 
@@ -361,17 +371,42 @@ int GrpcurlDescribe(const std::string& address, const std::string& symbol) {
 // visforce grpcurl ARGS...: grpcurl's flags -plaintext, -d, -max-time (and
 // -format json, the only format) then ADDRESS and list/describe/METHOD.
 // METHOD may be pkg.Service/Method or pkg.Service.Method.
+int UseTls(visforce::service_kit::TlsClientOptions files, bool insecure,
+           bool grpcurl_names);
+
+// Without -plaintext it speaks TLS, as grpcurl does: -cacert (else the
+// system's CAs), -cert/-key for mutual TLS, -insecure to skip checking the
+// server's certificate, -servername for the name it must carry.
 int Grpcurl(int argc, char** argv) {
   std::string data = "{}";
   double max_time_s = 60;
+  bool plaintext = false, insecure = false;
+  visforce::service_kit::TlsClientOptions tls_files;
   int i = 2;
   for (; i < argc && argv[i][0] == '-'; ++i) {
     const std::string flag = argv[i];
-    if (flag == "-plaintext") continue;
-    if ((flag == "-d" || flag == "-max-time" || flag == "-format") &&
+    if (flag == "-plaintext") {
+      plaintext = true;
+      continue;
+    }
+    if (flag == "-insecure") {
+      insecure = true;
+      continue;
+    }
+    if ((flag == "-d" || flag == "-max-time" || flag == "-format" ||
+         flag == "-cacert" || flag == "-cert" || flag == "-key" ||
+         flag == "-servername") &&
         i + 1 < argc) {
       const std::string value = argv[++i];
-      if (flag == "-d") {
+      if (flag == "-cacert") {
+        tls_files.set_ca_file(value);
+      } else if (flag == "-cert") {
+        tls_files.set_cert_file(value);
+      } else if (flag == "-key") {
+        tls_files.set_key_file(value);
+      } else if (flag == "-servername") {
+        tls_files.set_server_name(value);
+      } else if (flag == "-d") {
         data = value == "@" ? ReadAll(std::cin) : value;
       } else if (flag == "-max-time") {
         max_time_s = std::atof(value.c_str());
@@ -383,10 +418,24 @@ int Grpcurl(int argc, char** argv) {
       continue;
     }
     std::fprintf(stderr, "grpcurl flag %s is not supported here (-plaintext, "
-                 "-d, -max-time, -format json are)\n", flag.c_str());
+                 "-cacert, -cert, -key, -insecure, -servername, -d, "
+                 "-max-time, -format json are)\n", flag.c_str());
     return 2;
   }
   if (i >= argc) return Usage();
+  if (plaintext && (insecure || !tls_files.ca_file().empty() ||
+                    !tls_files.cert_file().empty())) {
+    std::fprintf(stderr,
+                 "-plaintext cannot be combined with -cacert, -cert, -key or "
+                 "-insecure\n");
+    return 2;
+  }
+  if (!plaintext) {
+    if (int code = UseTls(tls_files, insecure, /*grpcurl_names=*/true);
+        code != 0) {
+      return code;
+    }
+  }
   const std::string address = argv[i++];
   if (i >= argc) return Usage();
   const std::string verb = argv[i++];
@@ -399,6 +448,31 @@ int Grpcurl(int argc, char** argv) {
     if (dot != std::string::npos) method[dot] = '/';
   }
   return Call(address, method, data, /*grpcurl_errors=*/true, max_time_s);
+}
+
+// From now on every channel (CreateClientChannel) speaks TLS with these
+// files. `insecure`: the server's certificate is not checked (-insecure).
+// 0, or the exit code after a line on stderr.
+int UseTls(visforce::service_kit::TlsClientOptions files, bool insecure,
+           bool grpcurl_names) {
+  namespace sk = visforce::service_kit;
+  // grpcurl without -cacert trusts the system's CAs; an empty CA file
+  // name means the same to the loader below.
+  const bool system_cas = files.ca_file().empty();
+  if (system_cas) files.set_ca_file("/etc/ssl/certs/ca-certificates.crt");
+  const sk::ClientTlsFieldNames names =
+      grpcurl_names ? sk::ClientTlsFieldNames{"TLS", "-cacert", "-cert", "-key"}
+                    : sk::ClientTlsFieldNames{"TLS", "--cacert", "--cert",
+                                              "--key"};
+  absl::StatusOr<std::optional<sk::ClientTls>> tls =
+      sk::LoadClientTls(files, names);
+  if (!tls.ok()) {
+    std::fprintf(stderr, "%s\n", std::string(tls.status().message()).c_str());
+    return 2;
+  }
+  (*tls)->verify_server = !insecure;
+  sk::SetDefaultClientTls(*tls);
+  return 0;
 }
 
 // The operator's backup and check of a store (calibration, metrology,
@@ -429,6 +503,37 @@ int Store(const std::string& verb, int argc, char** argv) {
 
 int main(int argc, char** argv) {
   if (argc >= 2 && std::string(argv[1]) == "grpcurl") return Grpcurl(argc, argv);
+  // Leading TLS options, for every other command.
+  visforce::service_kit::TlsClientOptions tls_files;
+  int skip = 0;
+  for (int i = 1; i < argc; ++i, ++skip) {
+    const absl::string_view a = argv[i];
+    std::string* field = nullptr;
+    if (absl::StartsWith(a, "--cacert=")) field = tls_files.mutable_ca_file();
+    else if (absl::StartsWith(a, "--cert=")) field = tls_files.mutable_cert_file();
+    else if (absl::StartsWith(a, "--key=")) field = tls_files.mutable_key_file();
+    else if (absl::StartsWith(a, "--servername=")) {
+      field = tls_files.mutable_server_name();
+    }
+    if (field == nullptr) break;
+    *field = std::string(a.substr(a.find('=') + 1));
+  }
+  if (skip > 0) {
+    if (tls_files.ca_file().empty()) {
+      std::fprintf(stderr,
+                   "--cert, --key and --servername need --cacert=FILE, the "
+                   "CA the server's certificate is issued by\n");
+      return 2;
+    }
+    if (int code = UseTls(tls_files, false, /*grpcurl_names=*/false);
+        code != 0) {
+      return code;
+    }
+    // The command sees its arguments where it expects them.
+    argv[skip] = argv[0];
+    argv += skip;
+    argc -= skip;
+  }
   if (argc >= 2 && std::string(argv[1]) == "job") {
     return visforce::clients::JobCommand(argc, argv);
   }

@@ -22,7 +22,8 @@ visforce_library(visforce_tests_twin_processes
   SOURCES twin_processes.cc
   HEADERS twin_processes.h
   DEPS visforce_tests_subprocess visforce_service_kit_client
-       visforce_api_proto gRPC::grpc++ GTest::gtest absl::strings)
+       visforce_service_kit visforce_api_proto gRPC::grpc++ GTest::gtest
+       absl::strings)
 target_compile_definitions(visforce_tests_twin_processes PRIVATE
   VISFORCE_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

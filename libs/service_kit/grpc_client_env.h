@@ -4,6 +4,7 @@
 #ifndef VISFORCE_LIBS_SERVICE_KIT_GRPC_CLIENT_ENV_H_
 #define VISFORCE_LIBS_SERVICE_KIT_GRPC_CLIENT_ENV_H_
 
+#include <grpcpp/channel.h>
 #include <grpcpp/create_channel.h>
 #include <grpcpp/security/credentials.h>
 
@@ -25,13 +26,18 @@ inline void UsePromptClientPolling() {
          /*overwrite=*/0);
 }
 
+struct ClientTls;  // transport_security.h
+
 // A channel to the gRPC server at `address` (HOST:PORT, as in the options).
 // Every client channel of the product is made here, so transport settings
-// (TLS credentials, later) apply to all of them; plain text today.
-inline std::shared_ptr<grpc::Channel> CreateClientChannel(
-    const std::string& address) {
-  return grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
-}
+// apply to all of them: TLS as set by SetDefaultClientTls
+// (transport_security.h; from ServerOptions.client_tls in a service, from
+// --cacert/--cert/--key in the CLI), else plain text.
+std::shared_ptr<grpc::Channel> CreateClientChannel(const std::string& address);
+
+// Same with explicit credentials: `tls` null = plain text.
+std::shared_ptr<grpc::Channel> CreateClientChannel(const std::string& address,
+                                                   const ClientTls* tls);
 
 }  // namespace visforce::service_kit
 

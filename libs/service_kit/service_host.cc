@@ -103,6 +103,24 @@ absl::Status ServiceHost::Start(const std::string& listen,
       !s.ok()) {
     return s;
   }
+  std::shared_ptr<grpc::ServerCredentials> credentials =
+      grpc::InsecureServerCredentials();
+  if (tls_.has_value()) {
+    auto secure = MakeServerCredentials(*tls_, authorization_, metrics_);
+    if (!secure.ok()) return secure.status();
+    credentials = *std::move(secure);
+  } else if (authorization_.has_value()) {
+    return absl::InvalidArgumentError(
+        "server.authorization: needs server.tls (identities come from client "
+        "certificates)");
+  } else if (!IsLoopbackHost(hp->host)) {
+    spdlog::warn(
+        "!!! server.listen {} is reachable from other machines and serves "
+        "PLAIN TEXT: anyone on that network can call every RPC (move the "
+        "robot, write calibrations). Set server.tls (and "
+        "server.authorization) or listen on 127.0.0.1 !!!",
+        listen);
+  }
   auto exporter = MetricsExporter::Start(metrics_listen, metrics_);
   if (!exporter.ok()) return exporter.status();
   exporter_ = std::move(*exporter);
@@ -113,7 +131,7 @@ absl::Status ServiceHost::Start(const std::string& listen,
   // Without this Linux lets a second server bind the same port silently.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.SetMaxReceiveMessageSize(max_receive_bytes_);
-  builder.AddListeningPort(listen, grpc::InsecureServerCredentials(), &port_);
+  builder.AddListeningPort(listen, credentials, &port_);
   builder.RegisterService(&health_);
   for (grpc::Service* service : services_) builder.RegisterService(service);
   std::vector<std::unique_ptr<

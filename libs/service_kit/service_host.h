@@ -7,15 +7,19 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <grpcpp/server.h>
 
 #include "absl/status/status.h"
 #include "absl/time/time.h"
+#include "libs/service_kit/authorization.h"
 #include "libs/service_kit/health_service.h"
 #include "libs/service_kit/metrics.h"
+#include "libs/service_kit/transport_security.h"
 
 namespace visforce::service_kit {
 
@@ -49,6 +53,16 @@ class ServiceHost {
   // handler sees it; call before Start(). Default 4 MiB.
   static constexpr int kDefaultMaxReceiveMessageBytes = 4 << 20;
   void SetMaxReceiveMessageBytes(int bytes) { max_receive_bytes_ = bytes; }
+
+  // TLS for the listener (nullopt = plain text, the default), and who may
+  // call what (needs tls->client_ca_pem); transport_security.h. Call
+  // before Start(). Plain text on an address other than loopback logs a
+  // warning at Start().
+  void SetSecurity(std::optional<ServerTls> tls,
+                   std::optional<AuthorizationPolicy> authorization) {
+    tls_ = std::move(tls);
+    authorization_ = std::move(authorization);
+  }
 
   // Binds both listeners and starts serving; health turns SERVING for ""
   // and every registered service. UNAVAILABLE with the address if a port
@@ -84,6 +98,8 @@ class ServiceHost {
   std::unique_ptr<MetricsExporter> exporter_;
   int port_ = 0;
   int max_receive_bytes_ = kDefaultMaxReceiveMessageBytes;
+  std::optional<ServerTls> tls_;
+  std::optional<AuthorizationPolicy> authorization_;
   bool shut_down_ = false;
 };
 

@@ -21,6 +21,7 @@
 #include "libs/service_kit/config.h"
 #include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/request_limits.h"
+#include "libs/service_kit/transport_security.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
 #include "spdlog/spdlog.h"
 
@@ -207,6 +208,26 @@ int RunServiceMain(int argc, char** argv, const ServiceMainSpec& spec) {
     }
   }
 
+  // Reads the certificate files: a missing or wrong one is a config error.
+  auto server_tls = LoadServerTls(server.tls());
+  if (!server_tls.ok()) return Fail(binary, 2, server_tls.status());
+  auto client_tls = LoadClientTls(server.client_tls(), "server.client_tls");
+  if (!client_tls.ok()) return Fail(binary, 2, client_tls.status());
+  std::optional<AuthorizationPolicy> authorization;
+  if (server.authorization().enabled()) {
+    if (!server_tls->has_value() || (*server_tls)->client_ca_pem.empty()) {
+      return Fail(binary, 2,
+                  absl::InvalidArgumentError(
+                      "server.authorization: needs server.tls with "
+                      "client_ca_file (identities come from client "
+                      "certificates)"));
+    }
+    auto policy = AuthorizationPolicy::Create(server.authorization());
+    if (!policy.ok()) return Fail(binary, 2, policy.status());
+    authorization = *std::move(policy);
+  }
+  SetDefaultClientTls(*client_tls);
+
   auto logger = spdlog::stderr_color_mt(binary);
   logger->set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ [%n] %v");
   logger->set_level(spdlog::level::from_str(server.log_level()));
@@ -214,6 +235,20 @@ int RunServiceMain(int argc, char** argv, const ServiceMainSpec& spec) {
   gpr_set_log_function(LogGrpcThroughSpdlog);
 
   auto host = std::make_unique<ServiceHost>(spec.name);
+  if (server_tls->has_value()) {
+    spdlog::info("gRPC over TLS; client certificates {}; authorization {}",
+                 (*server_tls)->client_ca_pem.empty() ? "not asked for"
+                 : (*server_tls)->require_client_cert || authorization
+                     ? "required"
+                     : "checked when presented",
+                 authorization ? absl::StrCat(authorization->rules().size(),
+                                              " rules")
+                               : std::string("off"));
+  }
+  if (client_tls->has_value()) {
+    spdlog::info("channels to other services over TLS");
+  }
+  host->SetSecurity(*std::move(server_tls), std::move(authorization));
   if (server.max_receive_message_bytes() != 0) {
     host->SetMaxReceiveMessageBytes(
         static_cast<int>(server.max_receive_message_bytes()));
