@@ -22,6 +22,7 @@ namespace visforce::cellsim {
 
 const char kDefaultScenarioPath[] =
     VISFORCE_SOURCE_DIR "/sim/scenarios/paper_default.textproto";
+const char kDefaultScenariosDir[] = VISFORCE_SOURCE_DIR "/sim/scenarios";
 
 namespace {
 
@@ -172,7 +173,10 @@ grpc::Status CellSimServiceImpl::LoadScenario(
           !s.ok()) {
         return Grpc(s);
       }
-      scenario = sim::LoadScenarioFile(request->path());
+      scenario = sim::LoadScenarioFromDirectory(
+          options_.scenarios_dir().empty() ? std::string(kDefaultScenariosDir)
+                                           : options_.scenarios_dir(),
+          request->path(), kMaxScenarioTextBytes);
       break;
     case v1::LoadScenarioRequest::kText:
       if (auto s = service_kit::CheckLength("text", request->text(),

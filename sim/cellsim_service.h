@@ -54,6 +54,8 @@ namespace visforce::cellsim {
 
 // The scenario loaded when options.scenario_path is empty.
 extern const char kDefaultScenarioPath[];
+// Where LoadScenario's path may point when options.scenarios_dir is empty.
+extern const char kDefaultScenariosDir[];
 
 // Built-in defaults: loopback addresses and the default ports of README.md.
 CellSimOptions DefaultOptions();

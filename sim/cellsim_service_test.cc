@@ -208,6 +208,29 @@ TEST_F(CellSimServiceTest, PlaceProbePutsTheTipInTheMountHole) {
   EXPECT_GT((Vec(state.p_world_tip()) - hole).norm(), 10);
 }
 
+// Issue 12: {"path": "/etc/shadow"} read the file (as root) and echoed its
+// first token. Now only the scenarios directory is read.
+TEST_F(CellSimServiceTest, ScenarioPathsStayInTheScenariosDirectory) {
+  v1::ScenarioSummary summary;
+  for (const char* path : {"/etc/shadow", "../../../../etc/passwd"}) {
+    grpc::ClientContext c;
+    v1::LoadScenarioRequest request;
+    request.set_path(path);
+    const grpc::Status s = stub_->LoadScenario(&c, request, &summary);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << path;
+    EXPECT_EQ(s.error_message(),
+              std::string("path: \"") + path +
+                  "\" is outside the scenarios directory " +
+                  kDefaultScenariosDir + "; give the name of a file in it");
+  }
+  grpc::ClientContext c;
+  v1::LoadScenarioRequest request;
+  request.set_path("paper_default.textproto");
+  const grpc::Status s = stub_->LoadScenario(&c, request, &summary);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(summary.name(), scenario_.name());
+}
+
 TEST_F(CellSimServiceTest, BadScenarioIsInvalidArgumentAndTheOldOneRuns) {
   grpc::ClientContext c;
   v1::LoadScenarioRequest request;

@@ -2,14 +2,20 @@
 
 #include <Eigen/SVD>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <map>
 #include <set>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/strip.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/kinematics/kr210.h"
 #include "libs/service_kit/config.h"
+#include "libs/service_kit/request_limits.h"
 
 namespace visforce::sim {
 namespace {
@@ -559,6 +565,86 @@ absl::StatusOr<Scenario> LoadScenarioFile(const std::string& path) {
     return s;
   }
   if (auto s = ValidateScenario(scenario); !s.ok()) return PrefixError(s, path);
+  return scenario;
+}
+
+absl::StatusOr<Scenario> LoadScenarioFromDirectory(const std::string& dir,
+                                                   const std::string& path,
+                                                   size_t max_bytes) {
+  namespace fs = std::filesystem;
+  std::error_code error;
+  const fs::path root = fs::canonical(dir, error);
+  if (error) {
+    return absl::FailedPreconditionError(
+        StrCat("the scenarios directory \"", dir,
+               "\" (scenarios_dir) is not there: ", error.message()));
+  }
+  const std::string shown = StrCat("\"", service_kit::Echo(path), "\"");
+  auto outside = [&] {
+    return absl::InvalidArgumentError(
+        StrCat("path: ", shown, " is outside the scenarios directory ",
+               root.string(), "; give the name of a file in it"));
+  };
+  auto inside = [&](const fs::path& p) {
+    const fs::path rel = p.lexically_relative(root);
+    return !rel.empty() && *rel.begin() != ".." && rel != ".";
+  };
+  // Lexically first, so nothing outside is even looked at; then with the
+  // symlinks resolved.
+  const fs::path wanted =
+      (fs::path(path).is_absolute() ? fs::path(path) : root / path)
+          .lexically_normal();
+  if (path.empty() || !inside(wanted)) return outside();
+  const fs::path real = fs::canonical(wanted, error);
+  if (error) {
+    return absl::NotFoundError(StrCat("path: ", shown,
+                                      ": no such scenario in ",
+                                      root.string()));
+  }
+  if (!inside(real)) return outside();
+  const fs::file_status status = fs::status(real, error);
+  if (error || !fs::is_regular_file(status)) {
+    return absl::InvalidArgumentError(
+        StrCat("path: ", shown, " is not a regular file"));
+  }
+  const uintmax_t size = fs::file_size(real, error);
+  if (error || size > max_bytes) {
+    return absl::InvalidArgumentError(StrCat("path: ", shown, " is ", size,
+                                             " bytes; a scenario is at most ",
+                                             max_bytes));
+  }
+  std::ifstream in(real, std::ios::binary);
+  std::stringstream text;
+  text << in.rdbuf();
+  if (!in) {
+    return absl::FailedPreconditionError(
+        StrCat("path: ", shown, ": cannot read it"));
+  }
+  const bool json = absl::EndsWith(real.string(), ".json");
+  Scenario scenario;
+  const std::string name = StrCat("path ", shown);
+  if (absl::Status s = service_kit::ParseOptionsText(text.str(), name, json,
+                                                     &scenario);
+      !s.ok()) {
+    // The parser's reason quotes the text ("no field named \"root\""):
+    // keep only where.
+    absl::string_view where = s.message();
+    absl::ConsumePrefix(&where, name);
+    absl::ConsumePrefix(&where, ":");
+    const size_t reason = where.find(": ");
+    const bool has_position =
+        !json && reason != absl::string_view::npos &&
+        where.substr(0, reason).find_first_not_of("0123456789:") ==
+            absl::string_view::npos;
+    return absl::InvalidArgumentError(StrCat(
+        "path: ", shown, " is not a scenario ",
+        json ? "(proto JSON)" : "text proto",
+        has_position ? StrCat(" (error at line:column ",
+                              where.substr(0, reason), ")")
+                     : "",
+        "; its content is not shown"));
+  }
+  if (auto s = ValidateScenario(scenario); !s.ok()) return PrefixError(s, name);
   return scenario;
 }
 

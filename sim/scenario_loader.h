@@ -41,6 +41,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -69,6 +70,16 @@ inline constexpr double kStandardGravity = 9.80665;
 // InvalidArgument "<path>:<line>:<col>: <reason>" on a parse error, or the
 // validation error prefixed with the path.
 absl::StatusOr<Scenario> LoadScenarioFile(const std::string& path);
+
+// A scenario file a client names (CellSimService.LoadScenario's path):
+// `path`, relative to `dir` or absolute, must lie in `dir` once symlinks and
+// ".." are resolved, be a regular file and at most `max_bytes`. Errors name
+// the field "path" and never quote the file: a file that does not parse
+// gets only its line and column. INVALID_ARGUMENT (outside `dir`, not a
+// regular file, too big, not a scenario), NOT_FOUND (no such file in it).
+absl::StatusOr<Scenario> LoadScenarioFromDirectory(const std::string& dir,
+                                                   const std::string& path,
+                                                   size_t max_bytes);
 
 // Same, from text in memory; `name` prefixes the error messages.
 absl::StatusOr<Scenario> ParseScenarioText(absl::string_view text,

@@ -3,7 +3,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <string>
 
@@ -403,6 +407,90 @@ TEST(ScenarioLoaderTest, FileErrorsArePrefixedWithThePath) {
   ASSERT_FALSE(s.ok());
   EXPECT_THAT(s.status().message(), HasSubstr("my.textproto: "));
   EXPECT_THAT(s.status().message(), HasSubstr("X_world_base"));
+}
+
+
+// What a client may name in LoadScenario: files in the scenarios directory
+// only, and no error quotes a file. The "secret" is what a hostile client
+// hoped to read (issue 12: /etc/shadow's first token came back).
+class ScenarioDirectoryTest : public ::testing::Test {
+ protected:
+  static constexpr char kSecret[] =
+      "root:$6$SECRETHASHxyz:19000:0:99999:7:::\nadmin:$6$OTHERHASH:1\n";
+  static constexpr size_t kMax = 1 << 20;
+
+  void SetUp() override {
+    namespace fs = std::filesystem;
+    base_ = fs::path(::testing::TempDir()) /
+            ("scenario_dir_" + std::to_string(getpid()));
+    fs::remove_all(base_);
+    fs::create_directories(base_ / "scenarios" / "sub");
+    fs::create_directories(base_ / "outside");
+    dir_ = (base_ / "scenarios").string();
+    Write(base_ / "outside" / "shadow", kSecret);
+    Write(base_ / "scenarios" / "shadow.textproto", kSecret);
+    Write(base_ / "scenarios" / "shadow.json", kSecret);
+    Write(base_ / "scenarios" / "big.textproto", std::string(kMax + 1, ' '));
+    fs::copy_file(kDefaultPath, base_ / "scenarios" / "paper.textproto");
+    fs::create_symlink(base_ / "outside" / "shadow",
+                       base_ / "scenarios" / "link.textproto");
+  }
+  void TearDown() override { std::filesystem::remove_all(base_); }
+
+  static void Write(const std::filesystem::path& p, const std::string& text) {
+    std::ofstream(p) << text;
+  }
+
+  absl::Status Load(const std::string& path) {
+    return LoadScenarioFromDirectory(dir_, path, kMax).status();
+  }
+
+  static void ExpectNoSecret(const absl::Status& s) {
+    for (const char* token : {"root", "SECRETHASH", "admin", "19000", "$6$"}) {
+      EXPECT_THAT(std::string(s.message()), ::testing::Not(HasSubstr(token)))
+          << s;
+    }
+  }
+
+  std::filesystem::path base_;
+  std::string dir_;
+};
+
+TEST_F(ScenarioDirectoryTest, OnlyFilesInTheDirectoryLoad) {
+  EXPECT_TRUE(Load("paper.textproto").ok());
+  EXPECT_TRUE(Load(dir_ + "/paper.textproto").ok());
+  EXPECT_TRUE(Load("sub/../paper.textproto").ok());
+  for (const std::string& path :
+       {(base_ / "outside" / "shadow").string(), std::string("../outside/shadow"),
+        std::string("/etc/shadow"), std::string("link.textproto"),
+        std::string("sub/../../outside/shadow"), std::string("")}) {
+    const absl::Status s = Load(path);
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << path;
+    EXPECT_THAT(s.message(), HasSubstr("is outside the scenarios directory"))
+        << path;
+    ExpectNoSecret(s);
+  }
+  absl::Status s = Load("sub");
+  EXPECT_THAT(s.message(), HasSubstr("\"sub\" is not a regular file"));
+  s = Load("missing.textproto");
+  EXPECT_EQ(s.code(), absl::StatusCode::kNotFound);
+  s = Load("big.textproto");
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("is 1048577 bytes; a scenario is at most "
+                                     "1048576"));
+}
+
+TEST_F(ScenarioDirectoryTest, ParseErrorsSayWhereNotWhat) {
+  absl::Status s = Load("shadow.textproto");
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(),
+            "path: \"shadow.textproto\" is not a scenario text proto (error at "
+            "line:column 1:5); its content is not shown");
+  ExpectNoSecret(s);
+  s = Load("shadow.json");
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("is not a scenario (proto JSON)"));
+  ExpectNoSecret(s);
 }
 
 }  // namespace
