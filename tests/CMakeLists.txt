@@ -69,6 +69,18 @@ add_dependencies(prometheus_e2e_test
   visforce-calibration visforce-metrology visforce-planning
   visforce-coordinator)
 
+# Issue 12's security against the binaries: TLS, client certificates and
+# the shipped authorization on cellsim and motion; hostile clients refused,
+# the twin's robot unmoved, the coordinator moves it.
+visforce_test(security_twin_test
+  SOURCES security_twin_test.cc
+  DEPS visforce_tests_twin_processes visforce_service_kit_client
+       visforce_service_kit visforce_api_proto gRPC::grpc++ absl::strings
+  LABELS e2e)
+target_compile_definitions(security_twin_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(security_twin_test visforce-cellsim visforce-motion)
+
 # The deployment without a Docker engine: promtool, docker-compose config,
 # the compose file against the tree, every cell/twin config starting its
 # binary, and the Dockerfile's runtime packages (deploy/). Debian's python3
