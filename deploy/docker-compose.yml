@@ -18,6 +18,15 @@
 # F/T box in sensor, the KR C4's RSI in motion: one place each); `twin`
 # points them at the twin on this host. Stores (SQLite) and reports live in
 # the `visforce-data` volume.
+#
+# TLS with client certificates and authorization on every service (each
+# config's server.tls / client_tls / authorization): the certificates come
+# from ${VISFORCE_CERTS:-./certs} (deploy/certs), mounted read-only at
+# /etc/visforce/certs: ca.crt and <service>.crt/.key for each service,
+# readable by the containers' user (uid 10001). `scripts/dev-ca deploy/certs`
+# makes a development set; a real cell uses the plant CA's (README, "Deploy
+# on a cell"). Healthchecks trust ca.crt; health needs no client
+# certificate.
 
 x-service: &service
   image: visforce:latest
@@ -30,6 +39,7 @@ x-service: &service
   volumes:
     - visforce-data:/var/lib/visforce
     - ./config:/etc/visforce:ro
+    - ${VISFORCE_CERTS:-./certs}:/etc/visforce/certs:ro
   stop_grace_period: 10s
 
 services:
@@ -43,7 +53,7 @@ services:
     ulimits:
       rtprio: 99
     healthcheck:
-      test: ["CMD", "visforce", "health", "127.0.0.1:50056"]
+      test: ["CMD", "visforce", "--cacert=/etc/visforce/certs/ca.crt", "health", "127.0.0.1:50056"]
       interval: 10s
       timeout: 5s
       retries: 3
@@ -53,7 +63,7 @@ services:
     <<: *service
     command: ["visforce-tracking", "--config=/etc/visforce/${VISFORCE_CONFIG:-cell}/tracking.textproto"]
     healthcheck:
-      test: ["CMD", "visforce", "health", "127.0.0.1:50051"]
+      test: ["CMD", "visforce", "--cacert=/etc/visforce/certs/ca.crt", "health", "127.0.0.1:50051"]
       interval: 10s
       timeout: 5s
       retries: 3
@@ -63,7 +73,7 @@ services:
     <<: *service
     command: ["visforce-sensor", "--config=/etc/visforce/${VISFORCE_CONFIG:-cell}/sensor.textproto"]
     healthcheck:
-      test: ["CMD", "visforce", "health", "127.0.0.1:50052"]
+      test: ["CMD", "visforce", "--cacert=/etc/visforce/certs/ca.crt", "health", "127.0.0.1:50052"]
       interval: 10s
       timeout: 5s
       retries: 3
@@ -73,7 +83,7 @@ services:
     <<: *service
     command: ["visforce-calibration", "--config=/etc/visforce/${VISFORCE_CONFIG:-cell}/calibration.textproto"]
     healthcheck:
-      test: ["CMD", "visforce", "health", "127.0.0.1:50053"]
+      test: ["CMD", "visforce", "--cacert=/etc/visforce/certs/ca.crt", "health", "127.0.0.1:50053"]
       interval: 10s
       timeout: 5s
       retries: 3
@@ -84,7 +94,7 @@ services:
     command: ["visforce-metrology", "--config=/etc/visforce/${VISFORCE_CONFIG:-cell}/metrology.textproto"]
     depends_on: [tracking, calibration]
     healthcheck:
-      test: ["CMD", "visforce", "health", "127.0.0.1:50054"]
+      test: ["CMD", "visforce", "--cacert=/etc/visforce/certs/ca.crt", "health", "127.0.0.1:50054"]
       interval: 10s
       timeout: 5s
       retries: 3
@@ -96,7 +106,7 @@ services:
     # The tool comes from motion (its one owner).
     depends_on: [calibration, motion]
     healthcheck:
-      test: ["CMD", "visforce", "health", "127.0.0.1:50055"]
+      test: ["CMD", "visforce", "--cacert=/etc/visforce/certs/ca.crt", "health", "127.0.0.1:50055"]
       interval: 10s
       timeout: 5s
       retries: 3
@@ -107,7 +117,7 @@ services:
     command: ["visforce-coordinator", "--config=/etc/visforce/${VISFORCE_CONFIG:-cell}/coordinator.textproto"]
     depends_on: [motion, tracking, sensor, calibration, metrology, planning]
     healthcheck:
-      test: ["CMD", "visforce", "health", "127.0.0.1:50050"]
+      test: ["CMD", "visforce", "--cacert=/etc/visforce/certs/ca.crt", "health", "127.0.0.1:50050"]
       interval: 10s
       timeout: 5s
       retries: 3
@@ -125,7 +135,7 @@ services:
     ulimits:
       rtprio: 99
     healthcheck:
-      test: ["CMD", "visforce", "health", "127.0.0.1:50059"]
+      test: ["CMD", "visforce", "--cacert=/etc/visforce/certs/ca.crt", "health", "127.0.0.1:50059"]
       interval: 10s
       timeout: 5s
       retries: 3

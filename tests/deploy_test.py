@@ -11,8 +11,14 @@
   whose gRPC and metrics ports are the service's defaults (the loopback
   configs in deploy/config/local), a healthcheck on that gRPC port, and a
   Prometheus target on that metrics port;
+- the certificate paths: every cell and twin config serves TLS with client
+  certificates and authorization, its own certificate and the CA from
+  /etc/visforce/certs (the compose file's certs volume), identities that
+  scripts/dev-ca makes;
 - every cell and twin config starts its binary (device addresses and
-  stores moved to loopback / a temporary directory, ports to 0);
+  stores moved to loopback / a temporary directory, ports to 0, the
+  certificates made by scripts/dev-ca) and answers the compose
+  healthcheck (`visforce --cacert=... health`) over TLS;
 - the Dockerfile's runtime packages are exactly those of the shared
   libraries the binaries load (ldd, dpkg -S).
 """
@@ -39,7 +45,7 @@ def run(args, **kw):
 
 
 def ports(config_text):
-    m = re.search(r'server \{ listen: "[^"]*:(\d+)" metrics_listen: "[^"]*:(\d+)" \}',
+    m = re.search(r'server \{\s*listen: "[^"]*:(\d+)" metrics_listen: "[^"]*:(\d+)"',
                   config_text)
     return (int(m.group(1)), int(m.group(2))) if m else None
 
@@ -103,12 +109,61 @@ class Compose(unittest.TestCase):
                     self.assertEqual(ports(text), default, f"{kind}/{name}")
                     self.assertIn(f'listen: "0.0.0.0:{default[0]}"', text)
                 self.assertEqual(s["healthcheck"]["test"],
-                                 ["CMD", "visforce", "health",
-                                  f"127.0.0.1:{default[0]}"])
+                                 ["CMD", "visforce", f"--cacert={CERTS}/ca.crt",
+                                  "health", f"127.0.0.1:{default[0]}"])
                 self.assertIn(f'job_name: visforce-{name}\n    static_configs: '
                               f'[{{targets: ["127.0.0.1:{default[1]}"]}}]',
                               prometheus)
         self.assertIn("SYS_NICE", compose["services"]["motion"]["cap_add"])
+
+
+CERTS = "/etc/visforce/certs"
+
+
+def dev_ca_identities():
+    """The identities scripts/dev-ca makes (its SERVICES and CLIENTS)."""
+    text = read(os.path.join(SRC, "scripts", "dev-ca"))
+    names = []
+    for var in ["SERVICES", "CLIENTS"]:
+        m = re.search(var + r"=\(([^)]*)\)", text)
+        names += m.group(1).split()
+    return names
+
+
+class Certificates(unittest.TestCase):
+    def test_cert_paths_are_consistent(self):
+        compose = yaml.safe_load(read(os.path.join(DEPLOY,
+                                                   "docker-compose.yml")))
+        identities = dev_ca_identities()
+        for name in SERVICES + ["cellsim"]:
+            with self.subTest(service=name):
+                self.assertIn(name, identities)
+                volumes = compose["services"][name]["volumes"]
+                self.assertIn("${VISFORCE_CERTS:-./certs}:" + CERTS + ":ro",
+                              volumes)
+                kinds = ["twin"] if name == "cellsim" else ["cell", "twin"]
+                for kind in kinds:
+                    text = read(os.path.join(DEPLOY, "config", kind,
+                                             f"{name}.textproto"))
+                    own = {"cert_file": f"{CERTS}/{name}.crt",
+                           "key_file": f"{CERTS}/{name}.key"}
+                    tls = re.search(r"\btls \{([^}]*)\}", text).group(1)
+                    client = re.search(r"client_tls \{([^}]*)\}", text).group(1)
+                    for block, extra in [(tls, {"client_ca_file": f"{CERTS}/ca.crt"}),
+                                         (client, {"ca_file": f"{CERTS}/ca.crt"})]:
+                        for field, path in {**own, **extra}.items():
+                            self.assertIn(f'{field}: "{path}"', block,
+                                          f"{kind}/{name}")
+                    self.assertIn("require_client_cert: true", tls)
+                    self.assertRegex(text, r"authorization \{\s*enabled: true")
+                    # Every path under the certs volume is one dev-ca makes.
+                    for path in re.findall(CERTS + r'/([^"]*)"', text):
+                        stem = path.rsplit(".", 1)[0]
+                        self.assertTrue(path == "ca.crt" or stem in identities,
+                                        f"{kind}/{name}: {path}")
+                    for who in re.findall(r'identity: "([^"]*)"', text):
+                        self.assertTrue(who == "*" or who in identities,
+                                        f"{kind}/{name}: rule for {who}")
 
 
 # Each shipped cell / twin config starts its binary: the device addresses
@@ -152,6 +207,10 @@ class ConfigsStart(unittest.TestCase):
         LOOPBACK['netft_listen: "127.0.0.1:49153"'] = (
             f'netft_listen: "127.0.0.1:{free_udp_port()}"')
         with tempfile.TemporaryDirectory() as tmp:
+            certs = os.path.join(tmp, "certs")
+            r = run([os.path.join(SRC, "scripts", "dev-ca"), certs])
+            self.assertEqual(r.returncode, 0, r.stderr)
+            LOOPBACK['"' + CERTS + "/"] = '"' + certs + "/"
             started = []
             for kind in ["cell", "twin"]:
                 for name in SERVICES + (["cellsim"] if kind == "twin" else []):
@@ -175,6 +234,12 @@ class ConfigsStart(unittest.TestCase):
                         line = p.stdout.readline()
                         self.assertIn(f"visforce-{name} serving", line,
                                       line or p.stderr.read())
+                        # The compose healthcheck, over TLS.
+                        grpc = re.search(r"grpc=(\S+)", line).group(1)
+                        r = run([os.path.join(BIN, "visforce"),
+                                 f"--cacert={certs}/ca.crt", "health", grpc])
+                        self.assertEqual(r.returncode, 0, r.stdout + r.stderr)
+                        self.assertIn("SERVING", r.stdout)
             finally:
                 for _, _, p in started:
                     p.send_signal(signal.SIGTERM)
