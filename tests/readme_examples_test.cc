@@ -72,9 +72,11 @@ struct Example {
   std::string address;  // HOST:PORT
   std::string method;   // pkg.Service/Method, or "" for list/describe
   std::optional<std::string> json;
+  std::vector<std::string> files;  // -cacert, -cert, -key, --cacert=, ...
 };
 
-// Parses `grpcurl -plaintext [-d DATA] ADDRESS METHOD [< FILE]` and
+// Parses `grpcurl -plaintext [-d DATA] ADDRESS METHOD [< FILE]` (or with
+// -cacert/-cert/-key FILE instead of -plaintext, kept in `files`) and
 // `build/bin/visforce call ADDRESS METHOD [JSON|@FILE]`.
 Example Parse(const std::string& line) {
   Example e;
@@ -84,6 +86,16 @@ Example Parse(const std::string& line) {
   std::string data, redirect;
   for (size_t i = 1; i < w.size(); ++i) {
     if (w[i] == "-plaintext") continue;
+    if ((w[i] == "-cacert" || w[i] == "-cert" || w[i] == "-key") &&
+        i + 1 < w.size()) {
+      e.files.push_back(w[++i]);
+      continue;
+    }
+    if (absl::StartsWith(w[i], "--cacert=") ||
+        absl::StartsWith(w[i], "--cert=") || absl::StartsWith(w[i], "--key=")) {
+      e.files.push_back(w[i].substr(w[i].find('=') + 1));
+      continue;
+    }
     if (w[i] == "-d" && i + 1 < w.size()) {
       data = w[++i];
     } else if (w[i] == "<" && i + 1 < w.size()) {
@@ -146,7 +158,9 @@ TEST(ReadmeExamples, EveryCallNamesARealMethodOnItsPortWithValidJson) {
   for (absl::string_view raw : absl::StrSplit(readme, '\n')) {
     const std::string line(absl::StripLeadingAsciiWhitespace(raw));
     if (absl::StartsWith(line, "grpcurl -plaintext") ||
-        absl::StartsWith(line, "build/bin/visforce call ")) {
+        absl::StartsWith(line, "grpcurl -cacert") ||
+        absl::StartsWith(line, "build/bin/visforce call ") ||
+        absl::StartsWith(line, "build/bin/visforce --cacert")) {
       examples.push_back(Parse(line));
     }
   }
@@ -154,8 +168,25 @@ TEST(ReadmeExamples, EveryCallNamesARealMethodOnItsPortWithValidJson) {
   ASSERT_GE(examples.size(), 15u);
   int methods = 0;
   pb::DynamicMessageFactory factory;
+  const std::string dev_ca =
+      Read(absl::StrCat(VISFORCE_SOURCE_DIR, "/scripts/dev-ca"));
+  int tls = 0;
   for (const Example& e : examples) {
     SCOPED_TRACE(e.line);
+    // TLS examples name the files scripts/dev-ca makes (and both halves of
+    // a client identity).
+    for (const std::string& file : e.files) {
+      ASSERT_THAT(file, ::testing::StartsWith("deploy/certs/"));
+      const std::string stem =
+          file.substr(13, file.rfind('.') - 13);  // "deploy/certs/" = 13
+      EXPECT_TRUE(stem == "ca" ||
+                  absl::StrContains(dev_ca, absl::StrCat(" ", stem, " ")) ||
+                  absl::StrContains(dev_ca, absl::StrCat("(", stem, " ")) ||
+                  absl::StrContains(dev_ca, absl::StrCat(" ", stem, ")")))
+          << stem << " is not an identity scripts/dev-ca makes";
+    }
+    if (!e.files.empty()) ++tls;
+    if (absl::StartsWith(e.line, "build/bin/visforce --cacert")) continue;
     ASSERT_THAT(e.address, ::testing::StartsWith("127.0.0.1:"));
     if (e.method.empty()) continue;
     ++methods;
@@ -179,6 +210,7 @@ TEST(ReadmeExamples, EveryCallNamesARealMethodOnItsPortWithValidJson) {
     }
   }
   EXPECT_GE(methods, 13);
+  EXPECT_GE(tls, 4);
 }
 
 TEST(ReadmeExamples, TheParserSeesWhatGrpcurlSees) {

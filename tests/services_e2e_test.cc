@@ -23,6 +23,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "libs/service_kit/client/dev_certificates.h"
 #include "libs/service_kit/client/http_get.h"
 #include "libs/service_kit/client/reflection_client.h"
 #include "libs/service_kit/grpc_client_env.h"
@@ -484,6 +485,86 @@ TEST(Cli, HealthServicesAndCallAgainstARunningService) {
                                 R"({"servce": "x"})"});
   EXPECT_EQ(code, 2) << out;
   EXPECT_THAT(out, HasSubstr("servce"));
+}
+
+// The CLI and its grpcurl mode over TLS, as the cell's identities, against
+// a coordinator with client certificates and the default authorization.
+TEST(Cli, SpeaksTlsAsTheCellsIdentities) {
+  auto certs = service_kit::client::MakeDevCertificates("cli_tls");
+  ASSERT_TRUE(certs.ok()) << certs.status();
+  const std::string& c = *certs;
+  const std::string config = WriteTemp(
+      "cli_tls_coordinator.textproto",
+      absl::StrCat("server { tls { cert_file: \"", c, "/coordinator.crt\" ",
+                   "key_file: \"", c, "/coordinator.key\" client_ca_file: \"",
+                   c, "/ca.crt\" } authorization { enabled: true } }\n",
+                   "database_path: \"", ::testing::TempDir(), "/", getpid(),
+                   "_cli_tls_coordinator.db\"\n"));
+  auto process = Subprocess::Start({BinaryPath("coordinator"),
+                                    "--config=" + config,
+                                    "--listen=127.0.0.1:0",
+                                    "--metrics_listen=127.0.0.1:0"});
+  ASSERT_TRUE(process.ok()) << process.status();
+  auto line = (*process)->WaitForLine("serving grpc=", absl::Seconds(30));
+  ASSERT_TRUE(line.ok()) << line.status() << (*process)->Stderr();
+  const std::string address = ParseServingLine(*line).grpc;
+  const std::string ca = c + "/ca.crt";
+  auto as = [&](const std::string& who) {
+    return std::vector<std::string>{"-cert", c + "/" + who + ".crt", "-key",
+                                    c + "/" + who + ".key"};
+  };
+  auto grpcurl = [&](std::vector<std::string> flags,
+                     std::vector<std::string> rest) {
+    std::vector<std::string> args = {"grpcurl"};
+    args.insert(args.end(), flags.begin(), flags.end());
+    args.insert(args.end(), rest.begin(), rest.end());
+    return RunCli(args);
+  };
+
+  auto [code, out] = RunCli({"health", address});  // plain text: no answer
+  EXPECT_EQ(code, 1) << out;
+  std::tie(code, out) = RunCli({"--cacert=" + ca, "health", address});
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_THAT(out, HasSubstr("SERVING"));
+  std::tie(code, out) = grpcurl({"-cacert", ca}, {address, "list"});
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_THAT(out, HasSubstr("visforce.v1.CoordinatorService"));
+
+  std::vector<std::string> reader = as("reader");
+  reader.insert(reader.begin(), {"-cacert", ca, "-d", "{}"});
+  std::tie(code, out) = grpcurl(
+      reader, {address, "visforce.v1.CoordinatorService/CreateJob"});
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_THAT(out, HasSubstr("Code: PermissionDenied"));
+  EXPECT_THAT(out, HasSubstr("\"reader\" may not call "
+                             "visforce.v1.CoordinatorService/CreateJob"));
+  std::tie(code, out) = grpcurl(
+      {"-cacert", ca}, {address, "visforce.v1.CoordinatorService/ListJobs"});
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_THAT(out, HasSubstr("Code: Unauthenticated"));
+
+  std::vector<std::string> mes = as("mes");
+  mes.insert(mes.begin(), {"-cacert", ca});
+  std::tie(code, out) =
+      grpcurl(mes, {address, "visforce.v1.CoordinatorService/ListJobs"});
+  EXPECT_EQ(code, 0) << out;
+  std::vector<std::string> insecure = as("mes");
+  insecure.insert(insecure.begin(), "-insecure");
+  std::tie(code, out) =
+      grpcurl(insecure, {address, "visforce.v1.CoordinatorService/ListJobs"});
+  EXPECT_EQ(code, 0) << out;
+  std::tie(code, out) = RunCli({"--cacert=" + ca, "--cert=" + c + "/mes.crt",
+                                "--key=" + c + "/mes.key", "job",
+                                "--coordinator=" + address, "list"});
+  EXPECT_EQ(code, 0) << out;
+
+  std::tie(code, out) = grpcurl({"-plaintext", "-cacert", ca}, {address, "list"});
+  EXPECT_EQ(code, 2) << out;
+  std::tie(code, out) = RunCli({"--cert=" + c + "/mes.crt", "health", address});
+  EXPECT_EQ(code, 2) << out;
+  EXPECT_THAT(out, HasSubstr("need --cacert=FILE"));
+  (*process)->Signal(SIGTERM);
+  EXPECT_TRUE((*process)->Wait(absl::Seconds(20)).ok());
 }
 
 // The procedure shipped for users (the paper's Table 1 through SVD
