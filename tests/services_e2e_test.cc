@@ -424,19 +424,29 @@ std::pair<int, std::string> RunCli(const std::vector<std::string>& args) {
   return {WEXITSTATUS(*status), out};
 }
 
+// visforce-coordinator with `config` on free ports, once it serves: the
+// process and its gRPC address (null and "" if it does not start).
+std::pair<std::unique_ptr<Subprocess>, std::string> StartCoordinator(
+    const std::string& config) {
+  auto process = Subprocess::Start({BinaryPath("coordinator"),
+                                    "--config=" + config,
+                                    "--listen=127.0.0.1:0",
+                                    "--metrics_listen=127.0.0.1:0"});
+  EXPECT_TRUE(process.ok()) << process.status();
+  if (!process.ok()) return {nullptr, ""};
+  auto line = (*process)->WaitForLine("serving grpc=", absl::Seconds(30));
+  EXPECT_TRUE(line.ok()) << line.status() << (*process)->Stderr();
+  if (!line.ok()) return {nullptr, ""};
+  return {*std::move(process), ParseServingLine(*line).grpc};
+}
+
 TEST(Cli, HealthServicesAndCallAgainstARunningService) {
   const std::string config = WriteTemp(
       "cli_coordinator.textproto",
       absl::StrCat("database_path: \"", ::testing::TempDir(), "/", getpid(),
                    "_cli_coordinator.db\"\n"));
-  auto process = Subprocess::Start({BinaryPath("coordinator"),
-                                    "--config=" + config,
-                                    "--listen=127.0.0.1:0",
-                                    "--metrics_listen=127.0.0.1:0"});
-  ASSERT_TRUE(process.ok()) << process.status();
-  auto line = (*process)->WaitForLine("serving grpc=", absl::Seconds(30));
-  ASSERT_TRUE(line.ok()) << line.status();
-  const std::string address = ParseServingLine(*line).grpc;
+  auto [process, address] = StartCoordinator(config);
+  ASSERT_NE(process, nullptr);
 
   auto [code, out] = RunCli({"health", address});
   EXPECT_EQ(code, 0) << out;
@@ -500,14 +510,8 @@ TEST(Cli, SpeaksTlsAsTheCellsIdentities) {
                    c, "/ca.crt\" } authorization { enabled: true } }\n",
                    "database_path: \"", ::testing::TempDir(), "/", getpid(),
                    "_cli_tls_coordinator.db\"\n"));
-  auto process = Subprocess::Start({BinaryPath("coordinator"),
-                                    "--config=" + config,
-                                    "--listen=127.0.0.1:0",
-                                    "--metrics_listen=127.0.0.1:0"});
-  ASSERT_TRUE(process.ok()) << process.status();
-  auto line = (*process)->WaitForLine("serving grpc=", absl::Seconds(30));
-  ASSERT_TRUE(line.ok()) << line.status() << (*process)->Stderr();
-  const std::string address = ParseServingLine(*line).grpc;
+  auto [process, address] = StartCoordinator(config);
+  ASSERT_NE(process, nullptr);
   const std::string ca = c + "/ca.crt";
   auto as = [&](const std::string& who) {
     return std::vector<std::string>{"-cert", c + "/" + who + ".crt", "-key",
@@ -563,8 +567,8 @@ TEST(Cli, SpeaksTlsAsTheCellsIdentities) {
   std::tie(code, out) = RunCli({"--cert=" + c + "/mes.crt", "health", address});
   EXPECT_EQ(code, 2) << out;
   EXPECT_THAT(out, HasSubstr("need --cacert=FILE"));
-  (*process)->Signal(SIGTERM);
-  EXPECT_TRUE((*process)->Wait(absl::Seconds(20)).ok());
+  process->Signal(SIGTERM);
+  EXPECT_TRUE(process->Wait(absl::Seconds(20)).ok());
 }
 
 // The procedure shipped for users (the paper's Table 1 through SVD
