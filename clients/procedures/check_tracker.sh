@@ -4,7 +4,7 @@
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 step "tracking at $TRACKING"
-$GRPCURL -plaintext "$TRACKING" list >/dev/null
+$GRPCURL $GRPCURL_TLS "$TRACKING" list >/dev/null
 rpc "$TRACKING" grpc.health.v1.Health/Check
 rpc "$TRACKING" visforce.v1.TrackingService/GetStatus
 rpc "$TRACKING" visforce.v1.TrackingService/ListRigidBodies

@@ -4,6 +4,11 @@
 #   GRPCURL="build/bin/visforce grpcurl"   the CLI's grpcurl-compatible mode
 # Every call uses server reflection only: no .proto files are needed.
 GRPCURL="${GRPCURL:-grpcurl}"
+# How grpcurl reaches the services: -plaintext (the loopback configs), or
+# on a cell with TLS the CA and an identity allowed to do the step, e.g.
+#   GRPCURL_TLS="-cacert deploy/certs/ca.crt -cert deploy/certs/coordinator.crt
+#                -key deploy/certs/coordinator.key"
+GRPCURL_TLS="${GRPCURL_TLS:--plaintext}"
 HOST="${HOST:-127.0.0.1}"
 TRACKING="${TRACKING:-$HOST:50051}"
 SENSOR="${SENSOR:-$HOST:50052}"
@@ -20,9 +25,9 @@ PROCEDURES="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 rpc() {
   local address="$1" method="$2" data="${3:-}"
   if [ -n "$data" ]; then
-    $GRPCURL -plaintext -d "$data" "$address" "$method"
+    $GRPCURL $GRPCURL_TLS -d "$data" "$address" "$method"
   else
-    $GRPCURL -plaintext "$address" "$method"
+    $GRPCURL $GRPCURL_TLS "$address" "$method"
   fi
 }
 

@@ -16,6 +16,6 @@ else
   step "pivot the probe about its tip in the divot for ${SECONDS_TO_RECORD} s"
 fi
 step "CalibrateProbe at $METROLOGY"
-$GRPCURL -plaintext -max-time $((SECONDS_TO_RECORD + 30)) \
+$GRPCURL $GRPCURL_TLS -max-time $((SECONDS_TO_RECORD + 30)) \
   -d "{\"probe_body\": \"probe_body\", \"duration\": \"${SECONDS_TO_RECORD}s\", \"solver\": {\"method\": \"PIVOT_METHOD_LEAST_SQUARES\", \"trim_factor\": 5, \"store\": true, \"activate\": true, \"created_by\": \"probe_tip.sh\"}}" \
   "$METROLOGY" visforce.v1.MetrologyService/CalibrateProbe

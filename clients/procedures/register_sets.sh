@@ -4,5 +4,5 @@
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 step "RegisterPointSets at $PLANNING"
-$GRPCURL -plaintext -d @ "$PLANNING" visforce.v1.PlanningService/RegisterPointSets \
+$GRPCURL $GRPCURL_TLS -d @ "$PLANNING" visforce.v1.PlanningService/RegisterPointSets \
   < "$PROCEDURES/paper_table1_register.json"
