@@ -53,3 +53,9 @@ visforce_bench(insertion_bench
   SOURCES insertion_bench.cc
   DEPS visforce_sim_insertion_trial visforce_sim_scenario visforce_geometry
        visforce_kinematics Threads::Threads)
+
+# Per-call cost of TLS and of the client-certificate check (issue 12).
+visforce_bench(tls_bench
+  SOURCES tls_bench.cc
+  DEPS visforce_service_kit visforce_service_kit_client visforce_api_proto
+       gRPC::grpc++)

@@ -21,8 +21,9 @@ visforce_library(visforce_service_kit
        gRPC::grpc++ gRPC::grpc++_reflection
        prometheus-cpp::core prometheus-cpp::pull
        spdlog::spdlog absl::status absl::statusor absl::strings
-       absl::synchronization absl::time absl::flags absl::flags_parse
-       absl::flags_usage OpenSSL::SSL OpenSSL::Crypto Threads::Threads)
+       absl::synchronization absl::time absl::flat_hash_map absl::flags
+       absl::flags_parse absl::flags_usage OpenSSL::SSL OpenSSL::Crypto
+       Threads::Threads)
 
 # SampleTime stamping of device samples (needs the API's common.proto).
 visforce_library(visforce_sample_time

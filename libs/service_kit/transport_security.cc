@@ -6,8 +6,10 @@
 #include <openssl/x509.h>
 #include <openssl/x509v3.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <sstream>
 #include <utility>
@@ -17,11 +19,13 @@
 #include <grpcpp/security/tls_certificate_verifier.h>
 #include <grpcpp/security/tls_credentials_options.h>
 
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/strip.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/time/clock.h"
 #include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/request_limits.h"
 
@@ -134,6 +138,10 @@ PeerCertificate NamesOf(X509* cert) {
   }
   GENERAL_NAMES_free(sans);
   peer.identity = peer.names.empty() ? "" : peer.names.front();
+  std::tm tm{};
+  peer.not_after = ASN1_TIME_to_tm(X509_get0_notAfter(cert), &tm) == 1
+                       ? absl::FromTimeT(timegm(&tm))
+                       : absl::InfinitePast();
   return peer;
 }
 
@@ -179,8 +187,8 @@ class CertificateAuthProcessor : public grpc::AuthMetadataProcessor {
     for (const auto& c : context->FindPropertyValues("x509_pem_cert_chain")) {
       chain.append(c.data(), c.size());
     }
-    absl::StatusOr<PeerCertificate> peer = verifier_.Verify(
-        std::string(leaf.front().data(), leaf.front().size()), chain);
+    absl::StatusOr<PeerCertificate> peer =
+        Verify(std::string(leaf.front().data(), leaf.front().size()), chain);
     if (!peer.ok()) {
       return Refuse(method, "invalid_certificate",
                     grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
@@ -199,6 +207,37 @@ class CertificateAuthProcessor : public grpc::AuthMetadataProcessor {
   }
 
  private:
+  // How long a verdict is reused, and how many are kept (then all are
+  // dropped: a burst of new certificates only costs their checks).
+  static constexpr absl::Duration kVerdictLifetime = absl::Seconds(60);
+  static constexpr size_t kMaxVerdicts = 1024;
+
+  struct Verdict {
+    absl::StatusOr<PeerCertificate> peer;
+    absl::Time until;
+  };
+
+  // The verifier's answer, remembered per (certificate, chain).
+  absl::StatusOr<PeerCertificate> Verify(const std::string& leaf,
+                                         const std::string& chain) {
+    const std::string key = absl::StrCat(leaf, "\n", chain);
+    const absl::Time now = absl::Now();
+    {
+      absl::MutexLock lock(&mu_);
+      const auto it = verdicts_.find(key);
+      if (it != verdicts_.end() && now < it->second.until) {
+        return it->second.peer;
+      }
+    }
+    absl::StatusOr<PeerCertificate> peer = verifier_.Verify(leaf, chain);
+    absl::Time until = now + kVerdictLifetime;
+    if (peer.ok()) until = std::min(until, peer->not_after);
+    absl::MutexLock lock(&mu_);
+    if (verdicts_.size() >= kMaxVerdicts) verdicts_.clear();
+    verdicts_[key] = Verdict{peer, until};
+    return peer;
+  }
+
   grpc::Status Refuse(const std::string& method, const char* reason,
                       grpc::Status status) {
     const size_t slash = method.rfind('/');
@@ -218,6 +257,8 @@ class CertificateAuthProcessor : public grpc::AuthMetadataProcessor {
   bool require_client_cert_;
   std::optional<AuthorizationPolicy> policy_;
   CounterFamily refused_;
+  absl::Mutex mu_;
+  absl::flat_hash_map<std::string, Verdict> verdicts_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace

@@ -11,7 +11,10 @@
 // and the method. Each refusal counts in
 //   visforce_<service>_grpc_refused_total{service,method,reason}
 // reason: no_certificate, invalid_certificate, not_allowed. Refused calls
-// never reach a handler (nor grpc_requests_total).
+// never reach a handler (nor grpc_requests_total). A certificate's verdict
+// is remembered for up to 60 s (never past its expiry), so the calls of one
+// connection do not each pay for the chain check (bench/tls_bench.cc).
+// Revocation lists are not consulted.
 #ifndef VISFORCE_LIBS_SERVICE_KIT_TRANSPORT_SECURITY_H_
 #define VISFORCE_LIBS_SERVICE_KIT_TRANSPORT_SECURITY_H_
 
@@ -26,6 +29,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "absl/time/time.h"
 #include "libs/service_kit/authorization.h"
 #include "libs/service_kit/metrics.h"
 #include "libs/service_kit/server_options.pb.h"
@@ -79,6 +83,7 @@ bool IsLoopbackHost(absl::string_view host);
 struct PeerCertificate {
   std::string identity;  // the CN, else the first SAN DNS name
   std::vector<std::string> names;  // CN and every SAN DNS name
+  absl::Time not_after;  // when the certificate expires
 };
 
 // Verifies client certificates against a CA bundle.

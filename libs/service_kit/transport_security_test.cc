@@ -269,6 +269,22 @@ TEST_F(TlsHostTest, BadCertificateFilesAreConfigErrorsNamingTheField) {
                         "server_name need TLS: set ca_file"));
 }
 
+TEST_F(TlsHostTest, VerifierNamesTheIdentityAndItsExpiry) {
+  auto verifier =
+      ClientCertificateVerifier::Create(Slurp(*cell_ + "/ca.crt"));
+  ASSERT_TRUE(verifier.ok()) << verifier.status();
+  auto peer = verifier->Verify(Slurp(*cell_ + "/mes.crt"), "");
+  ASSERT_TRUE(peer.ok()) << peer.status();
+  EXPECT_EQ(peer->identity, "mes");
+  EXPECT_EQ(peer->names, (std::vector<std::string>{"mes", "mes", "localhost"}));
+  // scripts/dev-ca: 825 days from now (made moments ago).
+  EXPECT_LT(absl::AbsDuration(peer->not_after - absl::Now() -
+                              absl::Hours(24 * 825)),
+            absl::Hours(1));
+  auto expired = verifier->Verify(Slurp(*cell_ + "/coordinator-expired.crt"), "");
+  EXPECT_EQ(expired.status().code(), absl::StatusCode::kUnauthenticated);
+}
+
 TEST(ServiceHostPlaintext, OffLoopbackWithoutTlsWarnsLoudly) {
   client::CapturedLog log;
   CountingMotion motion;
