@@ -8,14 +8,14 @@
 // Not a test: numbers depend on the machine and its load.
 // Usage: tls_bench [CALLS]   (default 2000)
 
+#include <grpcpp/grpcpp.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 #include <vector>
-
-#include <grpcpp/grpcpp.h>
 
 #include "libs/service_kit/client/dev_certificates.h"
 #include "libs/service_kit/grpc_client_env.h"
@@ -68,8 +68,7 @@ int Run(const Mode& mode, const std::string& certs, int calls) {
   }
   if (!host.Start("127.0.0.1:0", "127.0.0.1:0").ok()) return 1;
   auto stub = v1::MotionService::NewStub(sk::CreateClientChannel(
-      "127.0.0.1:" + std::to_string(host.port()),
-      client ? &*client : nullptr));
+      "127.0.0.1:" + std::to_string(host.port()), client ? &*client : nullptr));
   std::vector<double> us;
   for (int i = 0; i < calls + 50; ++i) {  // 50 to connect and warm up
     grpc::ClientContext context;
@@ -102,9 +101,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", std::string(certs.status().message()).c_str());
     return 1;
   }
-  for (const Mode& mode : {Mode{"plain text", false, false},
-                           Mode{"TLS", true, false},
-                           Mode{"mutual TLS + authorization", true, true}}) {
+  for (const Mode& mode :
+       {Mode{"plain text", false, false}, Mode{"TLS", true, false},
+        Mode{"mutual TLS + authorization", true, true}}) {
     if (Run(mode, *certs, calls) != 0) return 1;
   }
   return 0;

@@ -7,12 +7,12 @@
 // valid one of the wrong role is refused with the right code and message,
 // counted in motion's /metrics, and the twin's robot (its ground truth)
 // does not move; the coordinator's identity moves it.
-#include <cmath>
-#include <regex>
-
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <regex>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
@@ -68,9 +68,8 @@ TEST(SecurityTwin, OnlyTheCoordinatorMovesTheTwinsRobot) {
   ASSERT_TRUE(other.ok()) << other.status();
 
   Running motion = StartService(
-      "motion",
-      absl::StrReplaceAll(WithShippedServerBlock("motion", *cell),
-                          {{"127.0.0.1:49152", "127.0.0.1:0"}}));
+      "motion", absl::StrReplaceAll(WithShippedServerBlock("motion", *cell),
+                                    {{"127.0.0.1:49152", "127.0.0.1:0"}}));
   ASSERT_NE(motion.channel, nullptr);
   const std::string motion_address = motion.endpoints.grpc;
   auto robot_as = [&](const service_kit::ClientTls& tls) {
@@ -139,7 +138,8 @@ TEST(SecurityTwin, OnlyTheCoordinatorMovesTheTwinsRobot) {
       {"a coordinator certificate from another CA",
        As(*cell, *other, "coordinator"), grpc::StatusCode::UNAUTHENTICATED,
        "client certificate \"coordinator\" refused: unable to get local "
-       "issuer certificate; " + method + " needs a valid one"},
+       "issuer certificate; " +
+           method + " needs a valid one"},
       {"the coordinator's certificate, expired",
        As(*cell, *cell, "coordinator-expired"),
        grpc::StatusCode::UNAUTHENTICATED,

@@ -28,11 +28,10 @@ bool IsServiceName(absl::string_view name) {
 }
 
 bool IsMethodName(absl::string_view name) {
-  return !name.empty() &&
-         std::all_of(name.begin(), name.end(), [](char c) {
-           return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') ||
-                  (c >= '0' && c <= '9') || c == '_';
-         });
+  return !name.empty() && std::all_of(name.begin(), name.end(), [](char c) {
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') ||
+           (c >= '0' && c <= '9') || c == '_';
+  });
 }
 
 absl::Status CheckAllow(absl::string_view allow, absl::string_view field) {
@@ -108,7 +107,8 @@ absl::StatusOr<AuthorizationPolicy> AuthorizationPolicy::Create(
   AuthorizationPolicy policy;
   for (int i = 0; i < options.rule_size(); ++i) {
     const AuthorizationRule& rule = options.rule(i);
-    const std::string field = absl::StrCat("server.authorization.rule[", i, "]");
+    const std::string field =
+        absl::StrCat("server.authorization.rule[", i, "]");
     if (rule.identity().empty() ||
         rule.identity().find_first_of(" \t\r\n") != std::string::npos) {
       return absl::InvalidArgumentError(absl::StrCat(
@@ -121,8 +121,8 @@ absl::StatusOr<AuthorizationPolicy> AuthorizationPolicy::Create(
                        "\" may call (or remove the rule)"));
     }
     for (int j = 0; j < rule.allow_size(); ++j) {
-      if (auto s = CheckAllow(rule.allow(j),
-                              absl::StrCat(field, ".allow[", j, "]"));
+      if (auto s =
+              CheckAllow(rule.allow(j), absl::StrCat(field, ".allow[", j, "]"));
           !s.ok()) {
         return s;
       }
@@ -137,11 +137,10 @@ bool AuthorizationPolicy::Allows(const std::vector<std::string>& identities,
                                  absl::string_view path) const {
   if (IsOpenMethod(path)) return true;
   for (const AuthorizationRule& rule : rules_) {
-    const bool mine =
-        rule.identity() == "*"
-            ? !identities.empty()
-            : std::find(identities.begin(), identities.end(),
-                        rule.identity()) != identities.end();
+    const bool mine = rule.identity() == "*"
+                          ? !identities.empty()
+                          : std::find(identities.begin(), identities.end(),
+                                      rule.identity()) != identities.end();
     if (!mine) continue;
     for (const std::string& allow : rule.allow()) {
       if (Matches(allow, path)) return true;

@@ -3,9 +3,8 @@
 #include "libs/service_kit/authorization.h"
 
 #include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
 #include <google/protobuf/text_format.h>
+#include <gtest/gtest.h>
 
 namespace visforce::service_kit {
 namespace {
@@ -58,12 +57,18 @@ TEST(Authorization, DefaultsAreTheCellsRoles) {
         << k.identity << " " << k.path;
   }
   const std::vector<Case> jobs = {
-      {"mes", "CreateJob", true},         {"mes", "StartJob", true},
-      {"mes", "AbortJob", true},          {"mes", "ConfirmOperatorStep", true},
-      {"mes", "GetJob", true},            {"mes", "ListJobs", true},
-      {"mes", "WatchJob", true},          {"reader", "GetJob", true},
-      {"reader", "WatchJob", true},       {"reader", "CreateJob", false},
-      {"reader", "StartJob", false},      {"reader", "AbortJob", false},
+      {"mes", "CreateJob", true},
+      {"mes", "StartJob", true},
+      {"mes", "AbortJob", true},
+      {"mes", "ConfirmOperatorStep", true},
+      {"mes", "GetJob", true},
+      {"mes", "ListJobs", true},
+      {"mes", "WatchJob", true},
+      {"reader", "GetJob", true},
+      {"reader", "WatchJob", true},
+      {"reader", "CreateJob", false},
+      {"reader", "StartJob", false},
+      {"reader", "AbortJob", false},
       {"reader", "ConfirmOperatorStep", false},
       {"motion", "CreateJob", false},
   };
@@ -82,11 +87,11 @@ TEST(Authorization, DefaultsAreTheCellsRoles) {
   EXPECT_TRUE(policy.Allows({"metrology"}, cal + "GetCalibration"));
   EXPECT_TRUE(policy.Allows({"reader"}, cal + "ListCalibrations"));
   // Other writes of the suite: nobody but the coordinator.
-  for (const char* path :
-       {"/visforce.v1.SensorService/Tare", "/visforce.v1.SensorService/SetPayload",
-        "/visforce.v1.TrackingService/DefineRigidBody",
-        "/visforce.v1.MetrologyService/DeletePointSet",
-        "/visforce.v1.MetrologyService/MeasurePoint"}) {
+  for (const char* path : {"/visforce.v1.SensorService/Tare",
+                           "/visforce.v1.SensorService/SetPayload",
+                           "/visforce.v1.TrackingService/DefineRigidBody",
+                           "/visforce.v1.MetrologyService/DeletePointSet",
+                           "/visforce.v1.MetrologyService/MeasurePoint"}) {
     EXPECT_FALSE(policy.Allows({"reader"}, path)) << path;
     EXPECT_FALSE(policy.Allows({"mes"}, path)) << path;
     EXPECT_TRUE(policy.Allows({"coordinator"}, path)) << path;
@@ -123,17 +128,20 @@ TEST(Authorization, ConfiguredRulesReplaceTheDefaults) {
   AuthorizationOptions options;
   ASSERT_TRUE(google::protobuf::TextFormat::ParseFromString(
       R"pb(enabled: true
-           rule { identity: "cell7-mes" allow: "visforce.v1.CoordinatorService/*" }
+           rule {
+             identity: "cell7-mes"
+             allow: "visforce.v1.CoordinatorService/*"
+           }
            rule { identity: "*" allow: "visforce.v1.MotionService/Stop" })pb",
       &options));
   auto policy = AuthorizationPolicy::Create(options);
   ASSERT_TRUE(policy.ok()) << policy.status();
   EXPECT_TRUE(policy->Allows({"cell7-mes"},
                              "/visforce.v1.CoordinatorService/StartJob"));
-  EXPECT_FALSE(policy->Allows({"cell7-mes"},
-                              "/visforce.v1.MotionService/GetState"));
-  EXPECT_FALSE(policy->Allows({"coordinator"},
-                              "/visforce.v1.MotionService/MoveJoints"));
+  EXPECT_FALSE(
+      policy->Allows({"cell7-mes"}, "/visforce.v1.MotionService/GetState"));
+  EXPECT_FALSE(
+      policy->Allows({"coordinator"}, "/visforce.v1.MotionService/MoveJoints"));
   EXPECT_TRUE(policy->Allows({"x"}, "/visforce.v1.MotionService/Stop"));
 }
 

@@ -1,5 +1,9 @@
 #include "libs/service_kit/transport_security.h"
 
+#include <grpcpp/create_channel.h>
+#include <grpcpp/security/tls_certificate_provider.h>
+#include <grpcpp/security/tls_certificate_verifier.h>
+#include <grpcpp/security/tls_credentials_options.h>
 #include <openssl/bio.h>
 #include <openssl/err.h>
 #include <openssl/pem.h>
@@ -13,11 +17,6 @@
 #include <fstream>
 #include <sstream>
 #include <utility>
-
-#include <grpcpp/create_channel.h>
-#include <grpcpp/security/tls_certificate_provider.h>
-#include <grpcpp/security/tls_certificate_verifier.h>
-#include <grpcpp/security/tls_credentials_options.h>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/match.h"
@@ -90,9 +89,8 @@ absl::Status CheckCertificateAndKey(const std::string& cert_pem,
                                     absl::string_view key_field) {
   std::vector<Cert> certs = ReadCertificates(cert_pem);
   if (certs.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(cert_field, ": \"", Echo(cert_path),
-                     "\" holds no PEM certificate"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        cert_field, ": \"", Echo(cert_path), "\" holds no PEM certificate"));
   }
   if (key_pem == nullptr) return absl::OkStatus();
   Bio bio = MemoryBio(*key_pem);
@@ -196,12 +194,11 @@ class CertificateAuthProcessor : public grpc::AuthMetadataProcessor {
                                               method, " needs a valid one")));
     }
     if (policy_.has_value() && !policy_->Allows(peer->names, path)) {
-      return Refuse(
-          method, "not_allowed",
-          grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
-                       absl::StrCat("\"", Echo(peer->identity),
-                                    "\" may not call ", method,
-                                    " (server.authorization)")));
+      return Refuse(method, "not_allowed",
+                    grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
+                                 absl::StrCat("\"", Echo(peer->identity),
+                                              "\" may not call ", method,
+                                              " (server.authorization)")));
     }
     return grpc::Status::OK;
   }
@@ -242,12 +239,10 @@ class CertificateAuthProcessor : public grpc::AuthMetadataProcessor {
                       grpc::Status status) {
     const size_t slash = method.rfind('/');
     refused_
-        .With({{"service", slash == std::string::npos
-                               ? ""
-                               : method.substr(0, slash)},
-               {"method", slash == std::string::npos
-                              ? method
-                              : method.substr(slash + 1)},
+        .With({{"service",
+                slash == std::string::npos ? "" : method.substr(0, slash)},
+               {"method",
+                slash == std::string::npos ? method : method.substr(slash + 1)},
                {"reason", reason}})
         .Increment();
     return status;
@@ -276,7 +271,8 @@ absl::StatusOr<ClientCertificateVerifier> ClientCertificateVerifier::Create(
   if (cas.empty()) {
     return absl::InvalidArgumentError("no PEM CA certificate");
   }
-  for (const Cert& ca : cas) X509_STORE_add_cert(verifier.store_->store, ca.get());
+  for (const Cert& ca : cas)
+    X509_STORE_add_cert(verifier.store_->store, ca.get());
   return verifier;
 }
 
@@ -299,9 +295,9 @@ absl::StatusOr<PeerCertificate> ClientCertificateVerifier::Verify(
   ERR_clear_error();
   PeerCertificate peer = NamesOf(leaf.front().get());
   if (!ok) {
-    return absl::UnauthenticatedError(absl::StrCat(
-        "client certificate \"", Echo(peer.identity),
-        "\" refused: ", X509_verify_cert_error_string(error)));
+    return absl::UnauthenticatedError(
+        absl::StrCat("client certificate \"", Echo(peer.identity),
+                     "\" refused: ", X509_verify_cert_error_string(error)));
   }
   if (peer.names.empty()) {
     return absl::UnauthenticatedError(
@@ -336,16 +332,17 @@ absl::StatusOr<std::optional<ServerTls>> LoadServerTls(
   if (!cert.ok()) return cert.status();
   auto key = ReadPemFile(options.key_file(), "server.tls.key_file");
   if (!key.ok()) return key.status();
-  if (auto s = CheckCertificateAndKey(*cert, options.cert_file(),
-                                      "server.tls.cert_file", &*key,
-                                      options.key_file(), "server.tls.key_file");
+  if (auto s = CheckCertificateAndKey(
+          *cert, options.cert_file(), "server.tls.cert_file", &*key,
+          options.key_file(), "server.tls.key_file");
       !s.ok()) {
     return s;
   }
   tls.cert_chain_pem = *std::move(cert);
   tls.private_key_pem = *std::move(key);
   if (!options.client_ca_file().empty()) {
-    auto ca = ReadPemFile(options.client_ca_file(), "server.tls.client_ca_file");
+    auto ca =
+        ReadPemFile(options.client_ca_file(), "server.tls.client_ca_file");
     if (!ca.ok()) return ca.status();
     if (auto s = CheckCertificateAndKey(*ca, options.client_ca_file(),
                                         "server.tls.client_ca_file", nullptr,
@@ -361,9 +358,9 @@ absl::StatusOr<std::optional<ServerTls>> LoadServerTls(
 absl::StatusOr<std::optional<ClientTls>> LoadClientTls(
     const TlsClientOptions& options, absl::string_view field) {
   const std::string f(field);
-  return LoadClientTls(options, ClientTlsFieldNames{f, f + ".ca_file",
-                                                    f + ".cert_file",
-                                                    f + ".key_file"});
+  return LoadClientTls(options,
+                       ClientTlsFieldNames{f, f + ".ca_file", f + ".cert_file",
+                                           f + ".key_file"});
 }
 
 absl::StatusOr<std::optional<ClientTls>> LoadClientTls(
@@ -373,15 +370,17 @@ absl::StatusOr<std::optional<ClientTls>> LoadClientTls(
     if (!options.cert_file().empty() || !options.key_file().empty() ||
         !options.server_name().empty()) {
       return absl::InvalidArgumentError(absl::StrCat(
-          f, ": cert_file, key_file and server_name need TLS: set ca_file, "
-             "the CA the servers' certificates are issued by"));
+          f,
+          ": cert_file, key_file and server_name need TLS: set ca_file, "
+          "the CA the servers' certificates are issued by"));
     }
     return std::nullopt;
   }
   if (options.cert_file().empty() != options.key_file().empty()) {
     return absl::InvalidArgumentError(absl::StrCat(
-        f, ": set both cert_file and key_file (a client certificate), or "
-           "neither"));
+        f,
+        ": set both cert_file and key_file (a client certificate), or "
+        "neither"));
   }
   ClientTls tls;
   tls.server_name = options.server_name();
@@ -398,9 +397,9 @@ absl::StatusOr<std::optional<ClientTls>> LoadClientTls(
     if (!cert.ok()) return cert.status();
     auto key = ReadPemFile(options.key_file(), names.key_file);
     if (!key.ok()) return key.status();
-    if (auto s = CheckCertificateAndKey(*cert, options.cert_file(),
-                                        names.cert_file, &*key,
-                                        options.key_file(), names.key_file);
+    if (auto s =
+            CheckCertificateAndKey(*cert, options.cert_file(), names.cert_file,
+                                   &*key, options.key_file(), names.key_file);
         !s.ok()) {
       return s;
     }
@@ -417,8 +416,7 @@ void SetDefaultClientTls(std::optional<ClientTls> tls) {
 }
 
 bool IsLoopbackHost(absl::string_view host) {
-  return host == "localhost" || host == "::1" ||
-         absl::StartsWith(host, "127.");
+  return host == "localhost" || host == "::1" || absl::StartsWith(host, "127.");
 }
 
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
@@ -436,7 +434,8 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
           ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
           : GRPC_SSL_REQUEST_CLIENT_CERTIFICATE_BUT_DONT_VERIFY);
   options.pem_root_certs = tls.client_ca_pem;
-  options.pem_key_cert_pairs.push_back({tls.private_key_pem, tls.cert_chain_pem});
+  options.pem_key_cert_pairs.push_back(
+      {tls.private_key_pem, tls.cert_chain_pem});
   std::shared_ptr<grpc::ServerCredentials> credentials =
       grpc::SslServerCredentials(options);
   if (!tls.client_ca_pem.empty()) {
@@ -484,7 +483,8 @@ std::shared_ptr<grpc::Channel> CreateClientChannel(const std::string& address,
     return grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
   }
   grpc::ChannelArguments args;
-  if (!tls->server_name.empty()) args.SetSslTargetNameOverride(tls->server_name);
+  if (!tls->server_name.empty())
+    args.SetSslTargetNameOverride(tls->server_name);
   return grpc::CreateCustomChannel(address, MakeChannelCredentials(*tls), args);
 }
 

@@ -18,14 +18,14 @@
 #ifndef VISFORCE_LIBS_SERVICE_KIT_TRANSPORT_SECURITY_H_
 #define VISFORCE_LIBS_SERVICE_KIT_TRANSPORT_SECURITY_H_
 
+#include <grpcpp/security/auth_metadata_processor.h>
+#include <grpcpp/security/credentials.h>
+#include <grpcpp/security/server_credentials.h>
+
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <grpcpp/security/auth_metadata_processor.h>
-#include <grpcpp/security/credentials.h>
-#include <grpcpp/security/server_credentials.h>
 
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
@@ -55,7 +55,7 @@ struct ClientTls {
   std::string ca_pem;  // empty: the system's CAs
   std::string cert_chain_pem;
   std::string private_key_pem;
-  std::string server_name;  // empty: the address's host
+  std::string server_name;    // empty: the address's host
   bool verify_server = true;  // false only for grpcurl -insecure
 };
 
@@ -81,9 +81,9 @@ bool IsLoopbackHost(absl::string_view host);
 
 // A client certificate that verified: its CN and SAN DNS names.
 struct PeerCertificate {
-  std::string identity;  // the CN, else the first SAN DNS name
+  std::string identity;            // the CN, else the first SAN DNS name
   std::vector<std::string> names;  // CN and every SAN DNS name
-  absl::Time not_after;  // when the certificate expires
+  absl::Time not_after;            // when the certificate expires
 };
 
 // Verifies client certificates against a CA bundle.

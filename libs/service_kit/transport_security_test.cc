@@ -5,13 +5,13 @@
 // come from scripts/dev-ca at test time.
 #include "libs/service_kit/transport_security.h"
 
-#include <atomic>
-#include <fstream>
-#include <sstream>
-
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+
+#include <atomic>
+#include <fstream>
+#include <sstream>
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/captured_log.h"
@@ -107,10 +107,9 @@ class TlsHostTest : public ::testing::Test {
   double Refused(const std::string& method, const std::string& reason) {
     auto body = client::HttpGet("127.0.0.1", host_.metrics_port(), "/metrics");
     EXPECT_TRUE(body.ok());
-    const std::string series =
-        "visforce_motion_grpc_refused_total{method=\"" + method +
-        "\",reason=\"" + reason +
-        "\",service=\"visforce.v1.MotionService\"} ";
+    const std::string series = "visforce_motion_grpc_refused_total{method=\"" +
+                               method + "\",reason=\"" + reason +
+                               "\",service=\"visforce.v1.MotionService\"} ";
     const size_t at = body->find(series);
     if (at == std::string::npos) return 0;
     return std::stod(body->substr(at + series.size()));
@@ -166,7 +165,8 @@ TEST_F(TlsHostTest, EachHostileClientIsRefusedAndCountedAndNothingMoves) {
 
 TEST_F(TlsHostTest, StopReadsHealthAndReflectionFollowTheRoles) {
   const ClientTls reader = ClientAs(*cell_, *cell_, "reader");
-  auto stub = v1::MotionService::NewStub(CreateClientChannel(address_, &reader));
+  auto stub =
+      v1::MotionService::NewStub(CreateClientChannel(address_, &reader));
   {
     grpc::ClientContext context;
     v1::StopResponse response;
@@ -213,10 +213,11 @@ TEST_F(TlsHostTest, ClientRefusesAServerFromAnotherCa) {
   context.set_deadline(std::chrono::system_clock::now() +
                        std::chrono::seconds(5));
   grpc::health::v1::HealthCheckResponse health;
-  EXPECT_EQ(grpc::health::v1::Health::NewStub(CreateClientChannel(address_, &tls))
-                ->Check(&context, {}, &health)
-                .error_code(),
-            grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(
+      grpc::health::v1::Health::NewStub(CreateClientChannel(address_, &tls))
+          ->Check(&context, {}, &health)
+          .error_code(),
+      grpc::StatusCode::UNAVAILABLE);
 }
 
 std::string Slurp(const std::string& path) {
@@ -259,7 +260,8 @@ TEST_F(TlsHostTest, BadCertificateFilesAreConfigErrorsNamingTheField) {
   o.Clear();
   o.set_cert_file(*cell_ + "/motion.crt");
   tls = LoadServerTls(o);
-  EXPECT_THAT(tls.status().message(), HasSubstr("set both cert_file and key_file"));
+  EXPECT_THAT(tls.status().message(),
+              HasSubstr("set both cert_file and key_file"));
 
   TlsClientOptions c;
   c.set_cert_file(*cell_ + "/mes.crt");
@@ -270,18 +272,18 @@ TEST_F(TlsHostTest, BadCertificateFilesAreConfigErrorsNamingTheField) {
 }
 
 TEST_F(TlsHostTest, VerifierNamesTheIdentityAndItsExpiry) {
-  auto verifier =
-      ClientCertificateVerifier::Create(Slurp(*cell_ + "/ca.crt"));
+  auto verifier = ClientCertificateVerifier::Create(Slurp(*cell_ + "/ca.crt"));
   ASSERT_TRUE(verifier.ok()) << verifier.status();
   auto peer = verifier->Verify(Slurp(*cell_ + "/mes.crt"), "");
   ASSERT_TRUE(peer.ok()) << peer.status();
   EXPECT_EQ(peer->identity, "mes");
   EXPECT_EQ(peer->names, (std::vector<std::string>{"mes", "mes", "localhost"}));
   // scripts/dev-ca: 825 days from now (made moments ago).
-  EXPECT_LT(absl::AbsDuration(peer->not_after - absl::Now() -
-                              absl::Hours(24 * 825)),
-            absl::Hours(1));
-  auto expired = verifier->Verify(Slurp(*cell_ + "/coordinator-expired.crt"), "");
+  EXPECT_LT(
+      absl::AbsDuration(peer->not_after - absl::Now() - absl::Hours(24 * 825)),
+      absl::Hours(1));
+  auto expired =
+      verifier->Verify(Slurp(*cell_ + "/coordinator-expired.crt"), "");
   EXPECT_EQ(expired.status().code(), absl::StatusCode::kUnauthenticated);
 }
 

@@ -10,10 +10,12 @@
 
 namespace visforce::service_kit::client {
 
-// Runs scripts/dev-ca into a fresh directory under the test's temporary
-// directory, "<tmp>/<pid>_<name>", with NAME-expired certificates for each
-// of `expired`. Returns the directory (files: ca.crt, <identity>.crt/.key;
-// scripts/dev-ca). INTERNAL with the script's exit code if it fails.
+// Runs scripts/dev-ca into "$TMPDIR/visforce_dev_certs_<uid>_<name>" (under
+// a lock: test processes share the set of a name, and dev-ca only makes
+// what is missing or about to expire), with NAME-expired certificates for
+// each of `expired`. Returns the directory (files: ca.crt,
+// <identity>.crt/.key; scripts/dev-ca). INTERNAL with the script's exit
+// code if it fails.
 absl::StatusOr<std::string> MakeDevCertificates(
     const std::string& name, const std::vector<std::string>& expired = {});
 
