@@ -193,9 +193,10 @@ TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
     EXPECT_THAT(job.steps(5).message(),
                 HasSubstr("go: predicted pin-tip error"));
     EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_SUCCEEDED);  // PLAN
-    EXPECT_THAT(job.failure(),
-                HasSubstr("APPROACH: Approach refused by motion at"));
-    EXPECT_THAT(job.failure(), HasSubstr("has no payload model"));
+    // Motion's Approach needs the payload model from sensor, which this
+    // twin does not run (and the job does not identify the payload yet).
+    EXPECT_THAT(job.failure(), HasSubstr("APPROACH: "));
+    EXPECT_THAT(job.failure(), HasSubstr("GetPayload"));
   }
   EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
   ASSERT_EQ(job.steps(1).produced_size(), 1) << job.failure();

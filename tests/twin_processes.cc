@@ -163,9 +163,18 @@ void Twin::Stop() {
 
 std::unique_ptr<Twin> StartTwin(const std::string& tag) {
   auto twin = std::make_unique<Twin>();
+  // Calibration first: motion's Approach reads the hand-eye from it.
+  twin->calibration = StartService(
+      "calibration",
+      absl::StrReplaceAll(LocalConfig("calibration"),
+                          {{"visforce-calibration.db",
+                            TempPath(tag + "_cal.db")}}));
+  if (twin->calibration.channel == nullptr) return twin;
   twin->motion = StartService(
       "motion", absl::StrReplaceAll(LocalConfig("motion"),
-                                    {{"127.0.0.1:49152", "127.0.0.1:0"}}));
+                                    {{"127.0.0.1:49152", "127.0.0.1:0"},
+                                     {"127.0.0.1:50053",
+                                      twin->calibration.endpoints.grpc}}));
   if (twin->motion.channel == nullptr) return twin;
   grpc::ClientContext c;
   v1::RobotState state;
@@ -185,11 +194,6 @@ std::unique_ptr<Twin> StartTwin(const std::string& tag) {
       "tracking", absl::StrReplaceAll(LocalConfig("tracking"),
                                       {{"command_port: 1510",
                                         "command_port: " + natnet}}));
-  twin->calibration = StartService(
-      "calibration",
-      absl::StrReplaceAll(LocalConfig("calibration"),
-                          {{"visforce-calibration.db",
-                            TempPath(tag + "_cal.db")}}));
   twin->planning = StartService(
       "planning", absl::StrReplaceAll(LocalConfig("planning"),
                                       {{"127.0.0.1:50053",
