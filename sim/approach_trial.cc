@@ -41,15 +41,11 @@ double WorstPinError(const CellPhysics& physics) {
 
 absl::StatusOr<ApproachTrialResult> RunApproachTrial(
     const Scenario& scenario_in, const ApproachTrialSpec& spec) {
-  Scenario scenario = scenario_in;
-  if (spec.seed != 0) scenario.set_seed(spec.seed);
-  motion::RsiControlOptions options;
-  options.cell = LockstepMotion::CellModelFromScenario(scenario);
   absl::StatusOr<std::unique_ptr<LockstepMotion>> created =
-      LockstepMotion::Create(scenario, options);
+      LockstepMotion::CreateForTrial(scenario_in, spec.seed);
   if (!created.ok()) return created.status();
   LockstepMotion& lm = **created;
-  lm.StepFor(0.02);  // the first telegrams start the session
+  const Scenario& scenario = lm.scenario();
 
   absl::StatusOr<SeatedPose> seated = ComputeSeatedPose(scenario);
   if (!seated.ok()) return seated.status();

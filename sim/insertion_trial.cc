@@ -134,15 +134,11 @@ absl::StatusOr<std::vector<Eigen::Vector3d>> NominalGuidePinsInTool(
 
 absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     const Scenario& scenario_in, const InsertionTrialSpec& spec) {
-  Scenario scenario = scenario_in;
-  if (spec.seed != 0) scenario.set_seed(spec.seed);
-  motion::RsiControlOptions options;
-  options.cell = LockstepMotion::CellModelFromScenario(scenario);
   absl::StatusOr<std::unique_ptr<LockstepMotion>> created =
-      LockstepMotion::Create(scenario, options);
+      LockstepMotion::CreateForTrial(scenario_in, spec.seed);
   if (!created.ok()) return created.status();
   LockstepMotion& lm = **created;
-  lm.StepFor(0.02);  // the first telegrams start the session
+  const Scenario& scenario = lm.scenario();
 
   absl::StatusOr<SeatedPose> seated = ComputeSeatedPose(scenario);
   if (!seated.ok()) return seated.status();
@@ -169,10 +165,10 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   absl::StatusOr<Eigen::Isometry3d> X_target = SeatedToolInBase(scenario);
   if (!X_target.ok()) return X_target.status();
   absl::StatusOr<kinematics::Kr210Kinematics> kin =
-      kinematics::Kr210Kinematics::Create(options.cell.kinematics);
+      kinematics::Kr210Kinematics::Create(lm.control().cell().kinematics);
   if (!kin.ok()) return kin.status();
   absl::StatusOr<Eigen::Isometry3d> X_now = kin->Forward(
-      lm.control().snapshot().commanded, options.cell.X_flange_tool);
+      lm.control().snapshot().commanded, lm.control().cell().X_flange_tool);
   if (!X_now.ok()) return X_now.status();
   absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario);
   if (!frames.ok()) return frames.status();

@@ -48,6 +48,19 @@ force::Payload LockstepMotion::PayloadFromScenario(const Scenario& scenario) {
   return payload;
 }
 
+absl::StatusOr<std::unique_ptr<LockstepMotion>>
+LockstepMotion::CreateForTrial(const Scenario& scenario_in, uint64_t seed) {
+  Scenario scenario = scenario_in;
+  if (seed != 0) scenario.set_seed(seed);
+  motion::RsiControlOptions options;
+  options.cell = CellModelFromScenario(scenario);
+  absl::StatusOr<std::unique_ptr<LockstepMotion>> created =
+      Create(scenario, options);
+  if (!created.ok()) return created.status();
+  (*created)->StepFor(0.02);  // the first telegrams start the session
+  return created;
+}
+
 absl::StatusOr<std::unique_ptr<LockstepMotion>> LockstepMotion::Create(
     const Scenario& scenario, const motion::RsiControlOptions& control,
     const LockstepMotionOptions& options) {

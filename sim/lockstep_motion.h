@@ -45,6 +45,13 @@ class LockstepMotion {
       const Scenario& scenario, const motion::RsiControlOptions& control,
       const LockstepMotionOptions& options = {});
 
+  // A trial's cell: the scenario reseeded with `seed` (0 keeps its own),
+  // motion's cell model from it (CellModelFromScenario), stepped until the
+  // first telegrams have started the RSI session. scenario() is the
+  // reseeded one.
+  static absl::StatusOr<std::unique_ptr<LockstepMotion>> CreateForTrial(
+      const Scenario& scenario, uint64_t seed);
+
   // What a correctly configured motion knows of the scenario's cell: the
   // robot's tool, the sensor's mount and gravity in base.
   static motion::CellModel CellModelFromScenario(const Scenario& scenario);
