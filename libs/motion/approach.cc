@@ -246,11 +246,6 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   return out;
 }
 
-absl::Status Positive(double v, const char* name) {
-  if (std::isfinite(v) && v > 0) return absl::OkStatus();
-  return absl::InvalidArgumentError(
-      absl::StrCat(name, ": ", v, " must be > 0"));
-}
 
 absl::Status CheckRigid(const Eigen::Isometry3d& X, const char* name) {
   if (!X.translation().allFinite()) {
@@ -292,7 +287,7 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
            {p.overtravel_m, "overtravel_m"},
            {p.timeout_s, "timeout_s"},
        }) {
-    if (absl::Status s = Positive(v, name); !s.ok()) return s;
+    if (absl::Status s = CheckPositive(v, name); !s.ok()) return s;
   }
   if (p.slow_speed_mps > p.max_speed_mps) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -304,37 +299,27 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
         "contact_force_n: ", p.contact_force_n,
         " N must be below abort_force_n (", p.abort_force_n, " N)"));
   }
-  if (!(p.payload.mass_kg >= 0) || !p.payload.p_sensor_com.allFinite() ||
-      !p.payload.bias.force.allFinite() || !p.payload.bias.torque.allFinite()) {
-    return absl::InvalidArgumentError(
-        "payload: mass must be >= 0 and every value finite");
-  }
-  if (absl::Status s = CheckReadyForCommand(cell, snapshot); !s.ok()) {
-    return s;
-  }
-  if (absl::Status s = CheckToolForCommand(snapshot); !s.ok()) return s;
-  absl::StatusOr<kinematics::Kr210Kinematics> kin =
-      kinematics::Kr210Kinematics::Create(cell.kinematics);
-  if (!kin.ok()) return kin.status();
+  if (absl::Status s = CheckPayloadFinite(p.payload); !s.ok()) return s;
+  absl::StatusOr<CartesianStart> start = PrepareCartesianStart(cell, snapshot);
+  if (!start.ok()) return start.status();
   kinematics::IkOptions ik;
   ik.X_flange_tool = cell.X_flange_tool;
-  if (absl::Status s = kin->CheckReachable(p.X_base_tool_target, ik); !s.ok()) {
+  if (absl::Status s = start->kin.CheckReachable(p.X_base_tool_target, ik);
+      !s.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat("X_base_tool_target is unreachable: ", s.message()));
   }
-  absl::StatusOr<Eigen::Isometry3d> X =
-      kin->Forward(snapshot.commanded, cell.X_flange_tool);
-  if (!X.ok()) return X.status();
+  const Eigen::Isometry3d& X_start = start->X_base_tool;
   const Eigen::Vector3d z = p.X_base_tool_target.linear().col(2);
   const double axial =
-      (p.X_base_tool_target.translation() - X->translation()).dot(z);
+      (p.X_base_tool_target.translation() - X_start.translation()).dot(z);
   if (!(axial > 0)) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "X_base_tool_target is %.1f mm behind the tool along its z (the "
         "approach axis): start from a stand-off in front of the target",
         -axial * 1e3));
   }
-  return std::make_unique<ApproachLaw>(p, snapshot.commanded, *X);
+  return std::make_unique<ApproachLaw>(p, snapshot.commanded, X_start);
 }
 
 }  // namespace visforce::motion

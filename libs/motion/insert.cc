@@ -362,11 +362,6 @@ LawStep InsertLaw::Step(const CycleState& s) {
   return out;
 }
 
-absl::Status Positive(double v, const char* name) {
-  if (std::isfinite(v) && v > 0) return absl::OkStatus();
-  return absl::InvalidArgumentError(
-      absl::StrCat(name, ": ", v, " must be > 0"));
-}
 
 }  // namespace
 
@@ -416,7 +411,7 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
            {p.max_angular_acceleration_rad_s2,
             "max_angular_acceleration_rad_s2"},
        }) {
-    if (absl::Status s = Positive(v, name); !s.ok()) return s;
+    if (absl::Status s = CheckPositive(v, name); !s.ok()) return s;
   }
   if (!(p.wrench_filter_s >= 0) || !(p.pivot_gain_rad_s_per_nm >= 0) ||
       !(p.pivot_min_push_n >= 0) || !(p.follow_lead >= 0)) {
@@ -458,23 +453,11 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
         " m must exceed seat_depth_m + seat_depth_tolerance_m (",
         p.seat_depth_m + p.seat_depth_tolerance_m, " m), or be 0"));
   }
-  if (!(p.payload.mass_kg >= 0) || !p.payload.p_sensor_com.allFinite() ||
-      !p.payload.bias.force.allFinite() ||
-      !p.payload.bias.torque.allFinite()) {
-    return absl::InvalidArgumentError(
-        "payload: mass must be >= 0 and every value finite");
-  }
-  if (absl::Status s = CheckReadyForCommand(cell, snapshot); !s.ok()) {
-    return s;
-  }
-  if (absl::Status s = CheckToolForCommand(snapshot); !s.ok()) return s;
-  absl::StatusOr<kinematics::Kr210Kinematics> kin =
-      kinematics::Kr210Kinematics::Create(cell.kinematics);
-  if (!kin.ok()) return kin.status();
-  absl::StatusOr<Eigen::Isometry3d> X =
-      kin->Forward(snapshot.commanded, cell.X_flange_tool);
-  if (!X.ok()) return X.status();
-  return std::make_unique<InsertLaw>(p, snapshot.commanded, *X);
+  if (absl::Status s = CheckPayloadFinite(p.payload); !s.ok()) return s;
+  absl::StatusOr<CartesianStart> start = PrepareCartesianStart(cell, snapshot);
+  if (!start.ok()) return start.status();
+  return std::make_unique<InsertLaw>(p, snapshot.commanded,
+                                     start->X_base_tool);
 }
 
 }  // namespace visforce::motion

@@ -259,6 +259,36 @@ absl::Status CheckReadyForCommand(const CellModel& /*cell*/,
   return absl::OkStatus();
 }
 
+absl::StatusOr<CartesianStart> PrepareCartesianStart(
+    const CellModel& cell, const ControlSnapshot& snapshot) {
+  if (absl::Status s = CheckReadyForCommand(cell, snapshot); !s.ok()) {
+    return s;
+  }
+  if (absl::Status s = CheckToolForCommand(snapshot); !s.ok()) return s;
+  absl::StatusOr<kinematics::Kr210Kinematics> kin =
+      kinematics::Kr210Kinematics::Create(cell.kinematics);
+  if (!kin.ok()) return kin.status();
+  absl::StatusOr<Eigen::Isometry3d> X =
+      kin->Forward(snapshot.commanded, cell.X_flange_tool);
+  if (!X.ok()) return X.status();
+  return CartesianStart{*std::move(kin), *X};
+}
+
+absl::Status CheckPositive(double v, const char* name) {
+  if (std::isfinite(v) && v > 0) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat(name, ": ", v, " must be > 0"));
+}
+
+absl::Status CheckPayloadFinite(const force::Payload& payload) {
+  if (payload.mass_kg >= 0 && payload.p_sensor_com.allFinite() &&
+      payload.bias.force.allFinite() && payload.bias.torque.allFinite()) {
+    return absl::OkStatus();
+  }
+  return absl::InvalidArgumentError(
+      "payload: mass must be >= 0 and every value finite");
+}
+
 absl::Status CheckToolForCommand(const ControlSnapshot& snapshot) {
   const ToolCheck& t = snapshot.tool;
   if (!t.checked) {
@@ -362,22 +392,14 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareMoveLinear(
         s.ok() ? "X_base_tool_target: the translation is not finite"
                : s.message());
   }
-  if (absl::Status s = CheckReadyForCommand(cell, snapshot); !s.ok()) {
-    return s;
-  }
-  if (absl::Status s = CheckToolForCommand(snapshot); !s.ok()) return s;
-  absl::StatusOr<kinematics::Kr210Kinematics> kin =
-      kinematics::Kr210Kinematics::Create(cell.kinematics);
-  if (!kin.ok()) return kin.status();
-  absl::StatusOr<Eigen::Isometry3d> start =
-      kin->Forward(snapshot.commanded, cell.X_flange_tool);
+  absl::StatusOr<CartesianStart> start = PrepareCartesianStart(cell, snapshot);
   if (!start.ok()) return start.status();
   // The KR210's joint speeds bound the profile: plan, find the fastest axis
   // against its limit, slow everything by that ratio and plan again.
   double v = v_max_mps, w = w_max_rad_s;
   for (int attempt = 0;; ++attempt) {
     absl::StatusOr<LinearPath> path =
-        PlanLinearPath(*kin, cell, snapshot.commanded, *start,
+        PlanLinearPath(start->kin, cell, snapshot.commanded, start->X_base_tool,
                        X_base_tool_target, v, w, snapshot.cycle_s);
     if (!path.ok()) return path.status();
     if (path->speed_ratio <= 1.0) {

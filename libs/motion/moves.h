@@ -100,6 +100,22 @@ absl::Status CheckReadyForCommand(const CellModel& cell,
 // FailedPrecondition with both poses (FK(AIPos)·X_flange_tool and RIst).
 absl::Status CheckToolForCommand(const ControlSnapshot& snapshot);
 
+// What every Cartesian Prepare* starts from: both checks above, then the
+// cell's kinematics and the commanded axes' tool pose in base (the robot's
+// own FK).
+struct CartesianStart {
+  kinematics::Kr210Kinematics kin;
+  Eigen::Isometry3d X_base_tool = Eigen::Isometry3d::Identity();
+};
+absl::StatusOr<CartesianStart> PrepareCartesianStart(
+    const CellModel& cell, const ControlSnapshot& snapshot);
+
+// The parameter checks the force laws share: InvalidArgument naming the
+// field unless `v` is finite and > 0; unless the payload's mass is >= 0
+// and every value of it finite.
+absl::Status CheckPositive(double v, const char* name);
+absl::Status CheckPayloadFinite(const force::Payload& payload);
+
 }  // namespace visforce::motion
 
 #endif  // VISFORCE_LIBS_MOTION_MOVES_H_
