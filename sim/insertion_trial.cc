@@ -170,24 +170,12 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   absl::StatusOr<Eigen::Isometry3d> X_now = kin->Forward(
       lm.control().snapshot().commanded, lm.control().cell().X_flange_tool);
   if (!X_now.ok()) return X_now.status();
-  absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario);
-  if (!frames.ok()) return frames.status();
   motion::InsertParams params = spec.params;
   // The payload as sensor's IdentifyPayload finds it for the grasped
   // workpiece: its centre of mass at the TRUE grasp (the nominal one is off
   // by the grasp offset: ~0.3-0.6 N·m of gravity torque on 30 kg).
-  params.payload = LockstepMotion::PayloadFromScenario(scenario);
-  {
-    const ScenarioFrames& f = *frames;
-    const Eigen::Vector3d p_workpiece_com(
-        scenario.workpiece().p_workpiece_com().x(),
-        scenario.workpiece().p_workpiece_com().y(),
-        scenario.workpiece().p_workpiece_com().z());
-    params.payload.p_sensor_com = f.X_flange_sensor.inverse() *
-                                  f.X_flange_tool *
-                                  lm.cell().errors().X_tool_workpiece *
-                                  p_workpiece_com;
-  }
+  params.payload = LockstepMotion::PayloadFromScenario(
+      scenario, &lm.cell().errors().X_tool_workpiece);
   if (spec.guide_pins) {
     absl::StatusOr<std::vector<Eigen::Vector3d>> pins =
         NominalGuidePinsInTool(scenario);

@@ -28,7 +28,8 @@ motion::CellModel LockstepMotion::CellModelFromScenario(
   return cell;
 }
 
-force::Payload LockstepMotion::PayloadFromScenario(const Scenario& scenario) {
+force::Payload LockstepMotion::PayloadFromScenario(
+    const Scenario& scenario, const Eigen::Isometry3d* X_tool_workpiece) {
   force::Payload payload;
   const absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario);
   if (!frames.ok()) return payload;
@@ -37,9 +38,11 @@ force::Payload LockstepMotion::PayloadFromScenario(const Scenario& scenario) {
       scenario.workpiece().p_workpiece_com().x(),
       scenario.workpiece().p_workpiece_com().y(),
       scenario.workpiece().p_workpiece_com().z());
-  payload.p_sensor_com = frames->X_flange_sensor.inverse() *
-                         frames->X_flange_tool * frames->X_tool_workpiece *
-                         p_workpiece_com;
+  payload.p_sensor_com =
+      frames->X_flange_sensor.inverse() * frames->X_flange_tool *
+      (X_tool_workpiece != nullptr ? *X_tool_workpiece
+                                   : frames->X_tool_workpiece) *
+      p_workpiece_com;
   const auto& b = scenario.sensor().bias();
   payload.bias.force = Eigen::Vector3d(b.force().x(), b.force().y(),
                                        b.force().z());

@@ -56,8 +56,12 @@ class LockstepMotion {
   // robot's tool, the sensor's mount and gravity in base.
   static motion::CellModel CellModelFromScenario(const Scenario& scenario);
   // The payload model sensor's IdentifyPayload would store: the workpiece's
-  // mass and centre of mass in "sensor", the sensor's bias.
-  static force::Payload PayloadFromScenario(const Scenario& scenario);
+  // mass and centre of mass in "sensor", the sensor's bias; the centre of
+  // mass at the scenario's nominal grasp, or at `X_tool_workpiece` (the
+  // twin's true grasp, what an identification on the twin measures).
+  static force::Payload PayloadFromScenario(
+      const Scenario& scenario,
+      const Eigen::Isometry3d* X_tool_workpiece = nullptr);
 
   LockstepCell& cell() { return *cell_; }
   CellPhysics& physics() { return cell_->physics(); }
