@@ -179,7 +179,8 @@ LawStep InsertLaw::Step(const CycleState& s) {
                  torque < p_.release_fraction * p_.torque_threshold_nm) {
         complying_ = false;
       }
-      if (complying_ || !p_.hold_below_thresholds) {
+      const bool comply = complying_ || !p_.hold_below_thresholds;
+      if (comply) {
         // A side load above half the push is a hole riding a cone, whose
         // axial stiffness is the contact's times sin^2 of its half-angle
         // (the lateral axes comply): the tilt may close fast there. A push
@@ -187,10 +188,13 @@ LawStep InsertLaw::Step(const CycleState& s) {
         const double tilt_gain = side > 0.5 * push
                                      ? p_.cone_tilt_gain_rad_s_per_nm
                                      : p_.tilt_gain_rad_s_per_nm;
-        omega = Eigen::Vector3d(tilt_gain * T.x(), tilt_gain * T.y(),
-                                p_.angular_gain_rad_s_per_nm * T.z());
+        omega.x() = tilt_gain * T.x();
+        omega.y() = tilt_gain * T.y();
+      }
+      if (comply && !pins_) {
         v.x() = p_.lateral_gain_mps_per_n * F.x();
         v.y() = p_.lateral_gain_mps_per_n * F.y();
+        omega.z() = p_.angular_gain_rad_s_per_nm * T.z();
       }
       if (pins_) {
         // Each pin's side load from the wrench (the part along the line
@@ -208,9 +212,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
         f[1] = 0.5 * f_line * pin_axis_ +
                0.5 * (f_across + t_mid / pin_half_span_) * pin_normal_;
         Eigen::Vector2d u[2];
-        const double gain = complying_ || !p_.hold_below_thresholds
-                                ? 2 * p_.lateral_gain_mps_per_n
-                                : 0.0;
+        const double gain = comply ? 2 * p_.lateral_gain_mps_per_n : 0.0;
         const double lead = p_.follow_lead * std::max(v.z(), 0.0) *
                             std::tan(p_.lead_in_half_angle_rad);
         for (int i = 0; i < 2; ++i) {
