@@ -6,6 +6,7 @@
 #include "libs/service_kit/transport_security.h"
 
 #include <gmock/gmock.h>
+#include <sys/stat.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
@@ -278,10 +279,13 @@ TEST_F(TlsHostTest, VerifierNamesTheIdentityAndItsExpiry) {
   ASSERT_TRUE(peer.ok()) << peer.status();
   EXPECT_EQ(peer->identity, "mes");
   EXPECT_EQ(peer->names, (std::vector<std::string>{"mes", "mes", "localhost"}));
-  // scripts/dev-ca: 825 days from now (made moments ago).
-  EXPECT_LT(
-      absl::AbsDuration(peer->not_after - absl::Now() - absl::Hours(24 * 825)),
-      absl::Hours(1));
+  // scripts/dev-ca: 825 days from when it wrote the file (the set is shared
+  // and kept for a day, so not necessarily "now").
+  struct stat st {};
+  ASSERT_EQ(stat((*cell_ + "/mes.crt").c_str(), &st), 0);
+  EXPECT_LT(absl::AbsDuration(peer->not_after - absl::FromTimeT(st.st_mtime) -
+                              absl::Hours(24 * 825)),
+            absl::Minutes(5));
   auto expired =
       verifier->Verify(Slurp(*cell_ + "/coordinator-expired.crt"), "");
   EXPECT_EQ(expired.status().code(), absl::StatusCode::kUnauthenticated);
