@@ -154,7 +154,7 @@ Running* CoordinatorTwin::motion_ = nullptr;
 Running* CoordinatorTwin::cellsim_ = nullptr;
 Running* CoordinatorTwin::calibration_ = nullptr;
 
-TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
+TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   Running coordinator =
       StartService("coordinator", CoordinatorConfig(TempDb("job")));
   ASSERT_NE(coordinator.channel, nullptr);
@@ -171,34 +171,50 @@ TEST_F(CoordinatorTwin, RunsTheJobFromHandEyeToTheApproach) {
   });
   ASSERT_TRUE(ended.ok()) << ended.status();
   job = *ended;
-  // Everything up to COMPUTE_TARGET succeeds on the twin.
-  EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  // Everything up to COMPUTE_TARGET succeeds on the twin; HAND_EYE also
+  // identified the payload from the same poses.
   for (int i = 0; i < 5; ++i) {
     EXPECT_EQ(job.steps(i).state(), v1::JOB_STATE_SUCCEEDED)
         << coordinator::StepName(job.steps(i).kind()) << ": "
         << job.steps(i).message();
   }
+  EXPECT_THAT(job.steps(1).message(), HasSubstr("payload 30.0"));
+  const v1::GroundTruth after = Truth();
   // The go/no-go decides on the twin's measurement scatter: the pin hole
   // hole_01's lateral matching error varies run to run (0.5-3 mm seen).
   // A no-go must refuse before anything moves and say why with the
-  // numbers; a go must move to the stand-off (motion's ExecuteTrajectory)
-  // and end at APPROACH with motion's own message (no payload model).
+  // numbers; a go must move to the stand-off (motion's ExecuteTrajectory),
+  // approach to contact under the tracker, and insert: seated (then the
+  // operator fastens and the job succeeds, the twin's pins are in their
+  // holes) or not, with motion's reason and the robot stopped.
   if (job.steps(5).state() == v1::JOB_STATE_FAILED) {
+    EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
     EXPECT_THAT(job.failure(),
                 HasSubstr("COMPUTE_TARGET: no-go: the pins would not be caught"));
     EXPECT_THAT(job.failure(), HasSubstr("vs allowed 2.50 mm"));
     EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_CREATED);  // never planned
+    EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
     std::printf("go/no-go said no-go this run\n");
   } else {
     EXPECT_THAT(job.steps(5).message(),
                 HasSubstr("go: predicted pin-tip error"));
     EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_SUCCEEDED);  // PLAN
-    // Motion's Approach needs the payload model from sensor, which this
-    // twin does not run (and the job does not identify the payload yet).
-    EXPECT_THAT(job.failure(), HasSubstr("APPROACH: "));
-    EXPECT_THAT(job.failure(), HasSubstr("GetPayload"));
+    ASSERT_EQ(job.steps(7).state(), v1::JOB_STATE_SUCCEEDED)   // APPROACH
+        << job.failure();
+    EXPECT_THAT(job.steps(7).message(), HasSubstr("contact"));
+    ASSERT_NE(job.steps(8).state(), v1::JOB_STATE_CREATED);    // INSERT ran
+    if (job.seated()) {
+      EXPECT_EQ(job.state(), v1::JOB_STATE_SUCCEEDED) << job.failure();
+      for (const v1::PinState& pin : after.pins()) {
+        EXPECT_TRUE(pin.seated()) << pin.hole();
+        EXPECT_LT(pin.lateral_offset_m(), 1e-4) << pin.hole();
+      }
+    } else {
+      EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
+      EXPECT_THAT(job.failure(), HasSubstr("INSERT: "));
+      EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
+    }
   }
-  EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
   ASSERT_EQ(job.steps(1).produced_size(), 1) << job.failure();
   // The hand-eye record the job made against the twin's truth.
   auto calibration = v1::CalibrationService::NewStub(calibration_->channel);

@@ -2,8 +2,8 @@
 // python3-grpcio, stubs generated at build time) against the suite on the
 // cell twin: tests/mes_client_twin_test.py creates the paper's job, watches
 // it, answers its prompts as the twin's operator and fetches the report.
-// Judged here from the coordinator's record (a go job ends at APPROACH
-// until motion's Approach law lands; a no-go at COMPUTE_TARGET), and the
+// Judged here from the coordinator's record (a go job runs to INSERT,
+// seated or not; a no-go ends at COMPUTE_TARGET), and the
 // fetched report rendered in headless Chromium: page loads, the timeline's
 // bars, no console messages.
 //

@@ -58,12 +58,13 @@ std::string LocalConfig(const std::string& name) {
                                name, ".textproto"));
 }
 
-Running StartService(const std::string& name, const std::string& config) {
+Running StartService(const std::string& name, const std::string& config,
+                     const std::string& listen) {
   Running r;
   auto p = Subprocess::Start(
       {absl::StrCat(VISFORCE_BIN_DIR, "/visforce-", name),
        "--config=" + WriteTempFile(name + ".textproto", config),
-       "--listen=127.0.0.1:0", "--metrics_listen=127.0.0.1:0"});
+       "--listen=" + listen, "--metrics_listen=127.0.0.1:0"});
   EXPECT_TRUE(p.ok()) << p.status();
   if (!p.ok()) return r;
   r.process = std::move(*p);
@@ -134,7 +135,8 @@ bool MotionIdle(const Running& motion) {
 
 bool Twin::ok() const {
   for (const Running* r :
-       {&motion, &cellsim, &tracking, &calibration, &planning, &metrology}) {
+       {&motion, &cellsim, &sensor, &tracking, &calibration, &planning,
+        &metrology}) {
     if (r->channel == nullptr) return false;
   }
   return true;
@@ -146,6 +148,7 @@ std::string Twin::CoordinatorConfig(const std::string& db,
   return absl::StrCat(
       absl::StrReplaceAll(LocalConfig("coordinator"),
                           {{"127.0.0.1:50051", tracking.endpoints.grpc},
+                           {"127.0.0.1:50052", sensor.endpoints.grpc},
                            {"127.0.0.1:50053", calibration.endpoints.grpc},
                            {"127.0.0.1:50054", metrology.endpoints.grpc},
                            {"127.0.0.1:50055", planning.endpoints.grpc},
@@ -158,7 +161,8 @@ std::string Twin::CoordinatorConfig(const std::string& db,
 }
 
 void Twin::Stop() {
-  StopAll({&metrology, &planning, &calibration, &tracking, &cellsim, &motion});
+  StopAll({&metrology, &planning, &calibration, &tracking, &sensor, &cellsim,
+           &motion});
 }
 
 std::unique_ptr<Twin> StartTwin(const std::string& tag) {
@@ -170,9 +174,17 @@ std::unique_ptr<Twin> StartTwin(const std::string& tag) {
                           {{"visforce-calibration.db",
                             TempPath(tag + "_cal.db")}}));
   if (twin->calibration.channel == nullptr) return twin;
+  // Motion subscribes to sensor's and tracking's streams (reconnecting
+  // until they serve): their addresses are chosen now, they start after
+  // cellsim.
+  const std::string tracking_address =
+      absl::StrCat("127.0.0.1:", FreeTcpPort());
+  const std::string sensor_address = absl::StrCat("127.0.0.1:", FreeTcpPort());
   twin->motion = StartService(
       "motion", absl::StrReplaceAll(LocalConfig("motion"),
                                     {{"127.0.0.1:49152", "127.0.0.1:0"},
+                                     {"127.0.0.1:50051", tracking_address},
+                                     {"127.0.0.1:50052", sensor_address},
                                      {"127.0.0.1:50053",
                                       twin->calibration.endpoints.grpc}}));
   if (twin->motion.channel == nullptr) return twin;
@@ -182,18 +194,24 @@ std::unique_ptr<Twin> StartTwin(const std::string& tag) {
                   ->GetState(&c, {}, &state)
                   .ok());
   const std::string natnet = absl::StrCat(FreeUdpPort());
+  const std::string rdt = absl::StrCat("127.0.0.1:", FreeUdpPort());
   twin->cellsim = StartService(
       "cellsim",
       absl::StrReplaceAll(
           LocalConfig("cellsim"),
           {{"127.0.0.1:49152", state.rsi().listen_address()},
-           {"127.0.0.1:49153", absl::StrCat("127.0.0.1:", FreeUdpPort())},
+           {"127.0.0.1:49153", rdt},
            {"127.0.0.1:1510", "127.0.0.1:" + natnet}}));
   if (twin->cellsim.channel == nullptr) return twin;
+  twin->sensor = StartService(
+      "sensor",
+      absl::StrReplaceAll(LocalConfig("sensor"), {{"127.0.0.1:49153", rdt}}),
+      sensor_address);
   twin->tracking = StartService(
-      "tracking", absl::StrReplaceAll(LocalConfig("tracking"),
-                                      {{"command_port: 1510",
-                                        "command_port: " + natnet}}));
+      "tracking",
+      absl::StrReplaceAll(LocalConfig("tracking"),
+                          {{"command_port: 1510", "command_port: " + natnet}}),
+      tracking_address);
   twin->planning = StartService(
       "planning", absl::StrReplaceAll(LocalConfig("planning"),
                                       {{"127.0.0.1:50053",

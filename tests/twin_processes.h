@@ -33,7 +33,10 @@ struct Running {
 
 // build/bin/visforce-<name> with `config`, on free ports; waits until it
 // serves. Fails the test (channel null) if it does not.
-Running StartService(const std::string& name, const std::string& config);
+// `listen`: its gRPC address (port 0: any free one, read back from its
+// "serving" line).
+Running StartService(const std::string& name, const std::string& config,
+                     const std::string& listen = "127.0.0.1:0");
 // SIGTERM each; expects a clean exit 0 within 20 s.
 void StopAll(std::initializer_list<Running*> running);
 
@@ -60,12 +63,13 @@ bool TrackingSees(const Running& tracking, const std::string& body);
 std::string TempPath(const std::string& name);
 
 // The suite on the cell twin, wired as on a cell: motion first (cellsim's
-// RSI connects to it), cellsim, tracking on cellsim's NatNet, calibration
+// RSI connects to it), cellsim, sensor on its Net F/T and tracking on its
+// NatNet (at the addresses motion streams from), calibration
 // and metrology with fresh stores, planning; started once tracking sees
 // ee_body and motion is idle. Every process is checked (ASSERT in the
 // caller: ok()).
 struct Twin {
-  Running motion, cellsim, tracking, calibration, planning, metrology;
+  Running motion, cellsim, sensor, tracking, calibration, planning, metrology;
   bool ok() const;
   // deploy/config/local/coordinator.textproto pointed at these services,
   // with its job store at `db`, reports into `report_dir`, then `extra`.
@@ -84,7 +88,7 @@ std::unique_ptr<Twin> StartTwin(const std::string& tag);
 // half speed. As in production: 12 hand-eye poses.
 inline constexpr char kTwinJobOptions[] = R"pb(
 call_timeout_s: 20
-long_call_timeout_s: 120
+long_call_timeout_s: 150
 hand_eye_poses { count: 12 }
 move_speed_fraction: 0.5
 probe_calibration { duration { seconds: 20 } }

@@ -58,6 +58,8 @@ RemoteCellServices::RemoteCellServices(const CellAddresses& addresses,
       long_call_timeout_(long_call_timeout),
       tracking_(v1::TrackingService::NewStub(
           service_kit::CreateClientChannel(addresses.tracking))),
+      sensor_(v1::SensorService::NewStub(
+          service_kit::CreateClientChannel(addresses.sensor))),
       calibration_(v1::CalibrationService::NewStub(
           service_kit::CreateClientChannel(addresses.calibration))),
       metrology_(v1::MetrologyService::NewStub(
@@ -124,6 +126,18 @@ absl::StatusOr<v1::GetPoseResponse> RemoteCellServices::GetPose(
     const v1::GetPoseRequest& request) {
   return Unary(*tracking_, &v1::TrackingService::Stub::GetPose, request,
                "tracking", addresses_.tracking, "GetPose", long_call_timeout_);
+}
+
+absl::StatusOr<v1::GetWrenchResponse> RemoteCellServices::GetWrench(
+    const v1::GetWrenchRequest& request) {
+  return Unary(*sensor_, &v1::SensorService::Stub::GetWrench, request,
+               "sensor", addresses_.sensor, "GetWrench", call_timeout_);
+}
+
+absl::StatusOr<v1::IdentifyPayloadResponse> RemoteCellServices::IdentifyPayload(
+    const v1::IdentifyPayloadRequest& request) {
+  return Unary(*sensor_, &v1::SensorService::Stub::IdentifyPayload, request,
+               "sensor", addresses_.sensor, "IdentifyPayload", call_timeout_);
 }
 
 absl::StatusOr<v1::GenerateHandEyePosesResponse>

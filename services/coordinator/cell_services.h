@@ -24,6 +24,7 @@
 #include "visforce/v1/metrology.grpc.pb.h"
 #include "visforce/v1/motion.grpc.pb.h"
 #include "visforce/v1/planning.grpc.pb.h"
+#include "visforce/v1/sensor.grpc.pb.h"
 #include "visforce/v1/tracking.grpc.pb.h"
 
 namespace visforce::coordinator {
@@ -37,6 +38,11 @@ class CellServices {
   virtual absl::StatusOr<v1::ListRigidBodiesResponse> ListRigidBodies() = 0;
   virtual absl::StatusOr<v1::GetPoseResponse> GetPose(
       const v1::GetPoseRequest& request) = 0;
+  // sensor
+  virtual absl::StatusOr<v1::GetWrenchResponse> GetWrench(
+      const v1::GetWrenchRequest& request) = 0;
+  virtual absl::StatusOr<v1::IdentifyPayloadResponse> IdentifyPayload(
+      const v1::IdentifyPayloadRequest& request) = 0;
   // calibration
   virtual absl::StatusOr<v1::GenerateHandEyePosesResponse> GenerateHandEyePoses(
       const v1::GenerateHandEyePosesRequest& request) = 0;
@@ -81,7 +87,7 @@ class CellServices {
 };
 
 struct CellAddresses {
-  std::string tracking, calibration, metrology, planning, motion;
+  std::string tracking, sensor, calibration, metrology, planning, motion;
 };
 
 class RemoteCellServices final : public CellServices {
@@ -95,6 +101,10 @@ class RemoteCellServices final : public CellServices {
   absl::StatusOr<v1::ListRigidBodiesResponse> ListRigidBodies() override;
   absl::StatusOr<v1::GetPoseResponse> GetPose(
       const v1::GetPoseRequest& request) override;
+  absl::StatusOr<v1::GetWrenchResponse> GetWrench(
+      const v1::GetWrenchRequest& request) override;
+  absl::StatusOr<v1::IdentifyPayloadResponse> IdentifyPayload(
+      const v1::IdentifyPayloadRequest& request) override;
   absl::StatusOr<v1::GenerateHandEyePosesResponse> GenerateHandEyePoses(
       const v1::GenerateHandEyePosesRequest& request) override;
   absl::StatusOr<v1::SolveHandEyeResponse> SolveHandEye(
@@ -152,6 +162,7 @@ class RemoteCellServices final : public CellServices {
   const absl::Duration call_timeout_;
   const absl::Duration long_call_timeout_;
   std::unique_ptr<v1::TrackingService::Stub> tracking_;
+  std::unique_ptr<v1::SensorService::Stub> sensor_;
   std::unique_ptr<v1::CalibrationService::Stub> calibration_;
   std::unique_ptr<v1::MetrologyService::Stub> metrology_;
   std::unique_ptr<v1::PlanningService::Stub> planning_;

@@ -83,6 +83,7 @@ CoordinatorOptions DefaultOptions() {
   options.set_go_k_sigma(3);
   options.mutable_insertion_axis_tool()->set_z(1);
   options.set_standoff_m(0.05);
+  options.set_hand_eye_backoff_m(0.1);
   options.set_plan_speed_fraction(0.2);
   return options;
 }
@@ -128,9 +129,15 @@ absl::Status ValidateOptions(const CoordinatorOptions& options) {
     return absl::InvalidArgumentError(
         "ee_body / probe_body: empty; name the tracked rigid bodies");
   }
-  if (options.hand_eye_poses().count() < 3 || options.verify_pose_count() < 1) {
+  if (options.hand_eye_poses().count() < 3 || options.verify_pose_count() < 3) {
     return absl::InvalidArgumentError(
-        "hand_eye_poses.count: at least 3; verify_pose_count: at least 1");
+        "hand_eye_poses.count / verify_pose_count: at least 3 (the payload "
+        "is identified from the same poses)");
+  }
+  if (!(options.hand_eye_backoff_m() >= 0 && options.hand_eye_backoff_m() <= 0.5)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "hand_eye_backoff_m: ", options.hand_eye_backoff_m(),
+        " must be within 0-0.5 m"));
   }
   return absl::OkStatus();
 }
@@ -305,6 +312,7 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
       JobStore::Open(options.database_path());
   if (!store.ok()) return store.status();
   CellAddresses addresses{options.tracking_address(),
+                          options.sensor_address(),
                           options.calibration_address(),
                           options.metrology_address(),
                           options.planning_address(), options.motion_address()};

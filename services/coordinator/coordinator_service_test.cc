@@ -45,6 +45,8 @@ class FakeCell : public CellServices {
   bool block_measure = false;        // MeasurePointSet blocks (abort test)
   int measure_lost_at = -1;          // metrology lost at this prompt (0-based)
   absl::Status approach_error;       // e.g. motion's UNIMPLEMENTED
+  absl::Status payload_error;        // IdentifyPayload fails with it
+  std::atomic<uint32_t> wrench_status{0};  // GetWrench's status word
 
   std::atomic<int> moves{0}, stops{0}, executes{0}, approaches{0},
       inserts{0}, cancels{0};
@@ -82,8 +84,26 @@ class FakeCell : public CellServices {
     r.mutable_stability()->set_mean_marker_error_m(0.0002);
     return r;
   }
+  absl::StatusOr<v1::GetWrenchResponse> GetWrench(
+      const v1::GetWrenchRequest&) override {
+    v1::GetWrenchResponse r;
+    r.mutable_mean()->mutable_f_sensor()->mutable_force()->set_z(-294.3);
+    r.mutable_mean()->set_status_word(wrench_status);
+    return r;
+  }
+  absl::StatusOr<v1::IdentifyPayloadResponse> IdentifyPayload(
+      const v1::IdentifyPayloadRequest& request) override {
+    payload_samples_ = request.samples_size();
+    payload_applied_ = request.apply();
+    if (!payload_error.ok()) return payload_error;
+    v1::IdentifyPayloadResponse r;
+    r.mutable_payload()->set_mass_kg(30.01);
+    r.mutable_payload()->mutable_p_sensor_com()->set_z(0.21);
+    return r;
+  }
   absl::StatusOr<v1::GenerateHandEyePosesResponse> GenerateHandEyePoses(
       const v1::GenerateHandEyePosesRequest& request) override {
+    hand_eye_nominal_ = request.x_base_tool_nominal();
     v1::GenerateHandEyePosesResponse r;
     for (uint32_t i = 0; i < request.count(); ++i) {
       *r.add_x_base_tool() = Identity("base", "tool");
@@ -205,7 +225,12 @@ class FakeCell : public CellServices {
   }
   absl::StatusOr<v1::RobotState> GetState() override {
     v1::RobotState s;
+    // 12 mm before the (identity) target along tool z: where an approach
+    // stops at the pins.
     *s.mutable_x_base_tool() = Identity("base", "tool");
+    s.mutable_x_base_tool()->mutable_position()->set_z(-0.012);
+    *s.mutable_x_flange_tool() = Identity("flange", "tool");
+    *s.mutable_x_flange_sensor() = Identity("flange", "sensor");
     s.mutable_joints()->add_positions(0);
     return s;
   }
@@ -236,6 +261,7 @@ class FakeCell : public CellServices {
       const std::function<void(const v1::InsertEvent&)>& on_event) override {
     ++inserts;
     insert_force_threshold_ = request.force_threshold_n();
+    insert_request_ = request;
     v1::InsertEvent e;
     for (int i = 1; i <= 3; ++i) {
       e.set_depth_m(0.01 * i);
@@ -261,6 +287,10 @@ class FakeCell : public CellServices {
 
   int samples_ = 0;
   double insert_force_threshold_ = 0;
+  v1::InsertRequest insert_request_;
+  v1::Pose hand_eye_nominal_;
+  int payload_samples_ = 0;
+  bool payload_applied_ = false;
 
  private:
   bool Refusing() {
@@ -445,13 +475,27 @@ TEST_F(CoordinatorTest, RunsTheWholeJobToSeatedWithItsRecord) {
   EXPECT_EQ(cell_->moves, 5);
   EXPECT_EQ(cell_->samples_, 4);
   EXPECT_EQ(cell_->insert_force_threshold_, 25);  // the job's threshold
+  // The hand-eye poses vary around the start backed off 0.1 m against
+  // the insertion axis (tool z), away from the pins.
+  EXPECT_NEAR(cell_->hand_eye_nominal_.position().z(), -0.112, 1e-12);
+  // The payload from the sensor's readings at the same poses, applied.
+  EXPECT_EQ(cell_->payload_samples_, 4);
+  EXPECT_TRUE(cell_->payload_applied_);
+  EXPECT_THAT(job.steps(1).message(), HasSubstr("payload 30.01 kg"));
+  // Insert starts from the pose at contact, 12 mm before the target, with
+  // the pins where the mount's were measured (frames identity here:
+  // hole_01 and hole_04 at x 0.1 and 0.4 m).
+  EXPECT_NEAR(cell_->insert_request_.seat_depth_m(), 0.012, 1e-12);
+  ASSERT_EQ(cell_->insert_request_.guide_pins_tool_size(), 2);
+  EXPECT_NEAR(cell_->insert_request_.guide_pins_tool(0).x(), 0.1, 1e-12);
+  EXPECT_NEAR(cell_->insert_request_.guide_pins_tool(1).x(), 0.4, 1e-12);
   EXPECT_EQ(cell_->stops, 0);
   // Eight measurement prompts, each naming the side and the hole.
   ASSERT_EQ(prompts_.size(), 8);
   EXPECT_THAT(prompts_[0], HasSubstr("workpiece hole \"hole_01\""));
   EXPECT_THAT(prompts_[7], HasSubstr("mount hole \"hole_04\""));
   // Every measurement and result is kept.
-  for (const char* r : {"hand_eye", "probe_tip", "workpiece_points",
+  for (const char* r : {"hand_eye", "payload", "probe_tip", "workpiece_points",
                         "mount_points", "registration", "target", "go_no_go",
                         "plan", "approach", "insert"}) {
     EXPECT_TRUE(service_->store().GetRecord(job.id(), r).ok()) << r;
@@ -682,6 +726,50 @@ TEST_F(CoordinatorTest, MotionRefusingApproachFailsThereWithItsMessage) {
   EXPECT_EQ(cell_->executes, 1);
   EXPECT_EQ(cell_->stops, 1);
   EXPECT_TRUE(service_->store().GetRecord(job.id(), "approach").ok());
+}
+
+// The payload cannot be identified (e.g. the poses turn the sensor too
+// little): HAND_EYE fails saying so, before anything approaches the pins.
+TEST_F(CoordinatorTest, APayloadThatCannotBeIdentifiedFailsHandEye) {
+  cell_->payload_error = absl::FailedPreconditionError(
+      "IdentifyPayload refused by sensor at x (sensor_address): the "
+      "orientations span 12.0 deg, at least 30 deg are needed");
+  v1::JobSpec spec = Spec();
+  spec.set_reuse_probe_calibration(true);
+  v1::Job job;
+  ASSERT_TRUE(Create(spec, &job).ok());
+  ASSERT_TRUE(Start(job.id(), &job).ok());
+  StartOperator(job.id());
+  StopOperator();
+  job = Get(job.id());
+  ASSERT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(job.failure(),
+              HasSubstr("HAND_EYE: payload identification from the 4 "
+                        "hand-eye poses: IdentifyPayload refused by sensor"));
+  EXPECT_EQ(cell_->approaches, 0);
+  EXPECT_EQ(cell_->stops, 1);
+}
+
+// A saturated sensor at a hand-eye pose (the workpiece hit something):
+// the step fails at that pose saying so, the robot is stopped, and no
+// payload is fitted to the reading.
+TEST_F(CoordinatorTest, ASaturatedSensorAtAHandEyePoseFailsTheStep) {
+  cell_->wrench_status = 0x10000;
+  v1::JobSpec spec = Spec();
+  spec.set_reuse_probe_calibration(true);
+  v1::Job job;
+  ASSERT_TRUE(Create(spec, &job).ok());
+  ASSERT_TRUE(Start(job.id(), &job).ok());
+  StartOperator(job.id());
+  StopOperator();
+  job = Get(job.id());
+  ASSERT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(job.failure(),
+              HasSubstr("HAND_EYE: the F/T sensor reports status 0x00010000 "
+                        "at this hand-eye pose"));
+  EXPECT_EQ(cell_->moves, 1);  // the first pose, then nothing
+  EXPECT_EQ(cell_->payload_samples_, 0);
+  EXPECT_EQ(cell_->stops, 1);
 }
 
 TEST_F(CoordinatorTest, AbortStopsTheRobotBeforeItAnswers) {

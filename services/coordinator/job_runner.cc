@@ -10,6 +10,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "libs/coordinator/go_no_go.h"
+#include "libs/coordinator/insert_setup.h"
 #include "libs/geometry/proto_conversions.h"
 #include "services/coordinator/job_reports.h"
 
@@ -48,6 +49,10 @@ struct JobRunner::Context {
   v1::RegisterPointSetsResponse registration;
   v1::TargetPose target;
   v1::ApproachPlan plan;
+  // The sensor's static readings at the hand-eye poses (payload
+  // identification) and the payload identified from them.
+  std::vector<v1::StaticWrenchSample> payload_samples;
+  v1::PayloadModel payload;
   // Of the running step.
   std::string message;
   std::vector<std::string> produced;
@@ -451,7 +456,7 @@ absl::Status JobRunner::CheckTracker(Context& ctx) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<v1::HandEyeSample> JobRunner::SampleHere() {
+absl::StatusOr<v1::HandEyeSample> JobRunner::SampleHere(Context& ctx) {
   absl::StatusOr<v1::GetPoseResponse> pose = EeBodyPose();
   if (!pose.ok()) return pose.status();
   absl::StatusOr<v1::RobotState> state = cell_.GetState();
@@ -459,6 +464,35 @@ absl::StatusOr<v1::HandEyeSample> JobRunner::SampleHere() {
   v1::HandEyeSample sample;
   *sample.mutable_x_base_tool() = state->x_base_tool();
   *sample.mutable_x_world_eebody() = pose->x_world_body();
+  // The robot holds still with the workpiece: a static F/T reading for
+  // the payload, the sensor's orientation from the same state.
+  v1::GetWrenchRequest wrench_request;
+  wrench_request.mutable_window()->set_nanos(200'000'000);
+  absl::StatusOr<v1::GetWrenchResponse> wrench = cell_.GetWrench(wrench_request);
+  if (!wrench.ok()) return wrench.status();
+  if (wrench->mean().status_word() != 0) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "the F/T sensor reports status 0x%08x at this hand-eye pose (0x10000: "
+        "saturated): something touches the workpiece or the sensor is "
+        "faulty; clear the cell and check the sensor before running again",
+        wrench->mean().status_word()));
+  }
+  auto X_base_tool = geometry::FromProto(state->x_base_tool(), "X_base_tool");
+  auto X_flange_tool =
+      geometry::FromProto(state->x_flange_tool(), "X_flange_tool");
+  auto X_flange_sensor =
+      geometry::FromProto(state->x_flange_sensor(), "X_flange_sensor");
+  for (const absl::Status& s : {X_base_tool.status(), X_flange_tool.status(),
+                                X_flange_sensor.status()}) {
+    if (!s.ok()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("motion's state: ", s.message()));
+    }
+  }
+  v1::StaticWrenchSample& still = ctx.payload_samples.emplace_back();
+  *still.mutable_r_gravity_sensor() = geometry::ToProto(
+      SensorOrientationInBase(*X_base_tool, *X_flange_tool, *X_flange_sensor));
+  *still.mutable_f_sensor() = wrench->mean().f_sensor();
   return sample;
 }
 
@@ -477,7 +511,7 @@ absl::StatusOr<std::vector<v1::HandEyeSample>> JobRunner::SampleHandEyePoses(
     if (auto moved = cell_.MoveJoints(move); !moved.ok()) {
       return moved.status();
     }
-    absl::StatusOr<v1::HandEyeSample> sample = SampleHere();
+    absl::StatusOr<v1::HandEyeSample> sample = SampleHere(ctx);
     if (!sample.ok()) return sample.status();
     samples.push_back(*std::move(sample));
   }
@@ -492,8 +526,18 @@ absl::Status JobRunner::HandEye(Context& ctx) {
   absl::StatusOr<v1::RobotState> state = cell_.GetState();
   if (!state.ok()) return state.status();
   ctx.start = *state;
+  ctx.payload_samples.clear();
   v1::GenerateHandEyePosesRequest generate = options_.hand_eye_poses();
-  *generate.mutable_x_base_tool_nominal() = state->x_base_tool();
+  // Around the start backed off against the insertion axis: the poses
+  // swing the workpiece by tens of centimetres, the pins are in front.
+  auto X_start = geometry::FromProto(state->x_base_tool(), "X_base_tool");
+  if (!X_start.ok()) return X_start.status();
+  absl::StatusOr<Eigen::Vector3d> axis = InsertionAxis();
+  if (!axis.ok()) return axis.status();
+  Eigen::Isometry3d X_nominal = *X_start;
+  X_nominal.translate(-options_.hand_eye_backoff_m() * *axis);
+  *generate.mutable_x_base_tool_nominal() =
+      geometry::ToProto(X_nominal, "base", "tool");
   if (ctx.spec.reuse_hand_eye()) {
     v1::GetCalibrationRequest active;
     active.set_kind(v1::CALIBRATION_KIND_HAND_EYE);
@@ -560,6 +604,35 @@ absl::Status JobRunner::HandEye(Context& ctx) {
   ctx.hand_eye = record->record().hand_eye();
   if (auto s = Record("hand_eye_record", record->record()); !s.ok()) return s;
   ctx.produced = {ctx.hand_eye_id};
+  return IdentifyPayload(ctx);
+}
+
+absl::Status JobRunner::IdentifyPayload(Context& ctx) {
+  v1::IdentifyPayloadRequest request;
+  for (const v1::StaticWrenchSample& s : ctx.payload_samples) {
+    *request.add_samples() = s;
+  }
+  request.set_apply(true);
+  if (auto s = Record("payload_samples", request); !s.ok()) return s;
+  absl::StatusOr<v1::IdentifyPayloadResponse> identified =
+      cell_.IdentifyPayload(request);
+  if (!identified.ok()) {
+    return absl::Status(
+        identified.status().code(),
+        absl::StrCat("payload identification from the ",
+                     ctx.payload_samples.size(), " hand-eye poses: ",
+                     identified.status().message()));
+  }
+  if (auto s = Record("payload", *identified); !s.ok()) return s;
+  ctx.payload = identified->payload();
+  const v1::Vector3& com = ctx.payload.p_sensor_com();
+  absl::StrAppend(
+      &ctx.message,
+      absl::StrFormat("; payload %.2f kg, centre of mass (%.0f, %.0f, %.0f) mm "
+                      "in sensor, rms %.2f N / %.3f N·m",
+                      ctx.payload.mass_kg(), Mm(com.x()), Mm(com.y()),
+                      Mm(com.z()), ctx.payload.force_rms_n(),
+                      ctx.payload.torque_rms_nm()));
   return absl::OkStatus();
 }
 
@@ -735,12 +808,9 @@ absl::Status JobRunner::ComputeTarget(Context& ctx) {
   in.X_base_tool_target = *X_base_tool;
   in.covariance_world_base = *S_base;
   in.covariance_tool_eebody = *S_tool;
-  if (options_.has_insertion_axis_tool()) {
-    auto axis = geometry::FromProto(options_.insertion_axis_tool(),
-                                    "insertion_axis_tool");
-    if (!axis.ok()) return axis.status();
-    in.insertion_axis_tool = *axis;
-  }
+  absl::StatusOr<Eigen::Vector3d> axis = InsertionAxis();
+  if (!axis.ok()) return axis.status();
+  in.insertion_axis_tool = *axis;
   GoNoGoLimits limits;
   limits.capture_radius_m = options_.capture_radius_m();
   limits.margin_m = options_.go_margin_m();
@@ -826,6 +896,23 @@ absl::Status JobRunner::Insert(Context& ctx) {
   *request.mutable_insertion_axis_tool() = options_.insertion_axis_tool();
   request.set_force_threshold_n(ctx.spec.force_threshold_n());
   request.set_torque_threshold_nm(ctx.spec.torque_threshold_nm());
+  absl::StatusOr<InsertSetup> setup = SetUpInsert(ctx);
+  if (!setup.ok()) return setup.status();
+  request.set_seat_depth_m(setup->seat_depth_m);
+  for (const Eigen::Vector3d& p : setup->guide_pins_tool) {
+    *request.add_guide_pins_tool() = geometry::ToProto(p);
+  }
+  if (auto s = Note(absl::StrFormat(
+          "inserting: seat depth %.1f mm, guide pins at %s in tool",
+          Mm(setup->seat_depth_m),
+          absl::StrJoin(setup->guide_pins_tool, ", ",
+                        [](std::string* out, const Eigen::Vector3d& p) {
+                          absl::StrAppendFormat(out, "(%.0f, %.0f) mm",
+                                                Mm(p.x()), Mm(p.y()));
+                        })));
+      !s.ok()) {
+    return s;
+  }
   InsertRecord record;
   absl::StatusOr<v1::InsertEvent> last = cell_.Insert(
       request, [&](const v1::InsertEvent& e) { *record.add_events() = e; });
@@ -849,6 +936,45 @@ absl::Status JobRunner::Insert(Context& ctx) {
   ctx.message = absl::StrFormat("seated at depth %.1f mm (%d samples)",
                                 Mm(last->depth_m()), record.events_size());
   return absl::OkStatus();
+}
+
+absl::StatusOr<Eigen::Vector3d> JobRunner::InsertionAxis() const {
+  if (!options_.has_insertion_axis_tool()) return Eigen::Vector3d::UnitZ();
+  absl::StatusOr<Eigen::Vector3d> axis =
+      geometry::FromProto(options_.insertion_axis_tool(), "insertion_axis_tool");
+  if (!axis.ok()) return axis.status();
+  if (!(axis->norm() > 0.5)) {
+    return absl::InvalidArgumentError(
+        "insertion_axis_tool: not a unit vector in tool");
+  }
+  return axis->normalized();
+}
+
+absl::StatusOr<InsertSetup> JobRunner::SetUpInsert(const Context& ctx) {
+  absl::StatusOr<v1::RobotState> state = cell_.GetState();
+  if (!state.ok()) return state.status();
+  auto X_world_base =
+      geometry::FromProto(ctx.hand_eye.x_world_base(), "X_world_base");
+  auto X_target =
+      geometry::FromProto(ctx.target.x_base_tool_target(), "X_base_tool_target");
+  auto X_contact = geometry::FromProto(state->x_base_tool(), "X_base_tool");
+  for (const absl::Status& s :
+       {X_world_base.status(), X_target.status(), X_contact.status()}) {
+    if (!s.ok()) return s;
+  }
+  absl::StatusOr<Eigen::Vector3d> axis = InsertionAxis();
+  if (!axis.ok()) return axis.status();
+  std::vector<Eigen::Vector3d> pins_world;
+  for (const std::string& pin : ctx.spec.pin_holes()) {
+    for (const v1::MeasuredPoint& p : ctx.mount.points_world()) {
+      if (p.name() != pin) continue;
+      auto v = geometry::FromProto(p.position(), "position");
+      if (!v.ok()) return v.status();
+      pins_world.push_back(*v);
+    }
+  }
+  return ComputeInsertSetup(*X_world_base, *X_target, *X_contact, *axis,
+                            pins_world);
 }
 
 absl::Status JobRunner::Fasten(Context& ctx) {

@@ -27,6 +27,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
+#include "libs/coordinator/insert_setup.h"
 #include "libs/coordinator/job_machine.h"
 #include "libs/service_kit/metrics.h"
 #include "services/coordinator/cell_services.h"
@@ -101,7 +102,15 @@ class JobRunner {
   // Collected samples for hand-eye solve/verify at `joints` targets.
   absl::StatusOr<std::vector<v1::HandEyeSample>> SampleHandEyePoses(
       const v1::GenerateHandEyePosesResponse& poses, Context& ctx);
-  absl::StatusOr<v1::HandEyeSample> SampleHere();
+  // One hand-eye sample here, and the sensor's static reading into
+  // ctx.payload_samples.
+  absl::StatusOr<v1::HandEyeSample> SampleHere(Context& ctx);
+  // IdentifyPayload (applied in sensor) from ctx.payload_samples.
+  absl::Status IdentifyPayload(Context& ctx);
+  // options' insertion_axis_tool (unit), +z by default.
+  absl::StatusOr<Eigen::Vector3d> InsertionAxis() const;
+  // Seat depth from the pose at contact, pins in tool.
+  absl::StatusOr<InsertSetup> SetUpInsert(const Context& ctx);
   absl::StatusOr<v1::GetPoseResponse> EeBodyPose();
   void Finished(const v1::Job& job) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // The report of an ended job into report_dir (a failure is logged: the
