@@ -38,10 +38,13 @@ Eigen::Matrix3d Rotation(double rx, double ry, double rz) {
 
 // Height above the mount face at which a hole `offset_m` off its pin's
 // axis first touches the pin: its rim on the cone, or on the flat tip when
-// it is beyond the lead-in (0 when it clears the shank).
+// it is beyond the lead-in. A hole that clears the shank touches nothing
+// on the way down: the trial starts it at the pin's tip (starting lower,
+// with the pins already in their holes, the setup's position-controlled
+// moves rubbed them at 0.05 mm clearance: 0.4-2.5 kN).
 double ContactHeight(const PinInfo& pin, double offset_m) {
   const double rim = pin.bore_radius_m - offset_m;  // nearest rim point
-  if (rim >= pin.pin_radius_m) return 0;
+  if (rim >= pin.pin_radius_m) return pin.height_m;
   if (rim <= pin.tip_radius_m) return pin.height_m;
   return pin.shank_length_m + pin.lead_in_length_m *
                                   (pin.pin_radius_m - rim) /
@@ -144,14 +147,27 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   if (!seated.ok()) return seated.status();
   const Eigen::Isometry3d offset =
       TrialOffset(lm.physics().model_info().pins, spec);
-  Eigen::Isometry3d above = offset;
-  above.translation().z() -= 0.010;  // 10 mm further out first
-  for (const Eigen::Isometry3d& o : {above, offset}) {
-    if (absl::Status s =
-            lm.MoveTrueWorkpieceTo(seated->X_mount_workpiece * o, 0.05);
-        !s.ok()) {
-      return s;
-    }
+  // A joint move from the scenario's start curves by millimetres near its
+  // end (one to 10 mm before the start touched a rim: 2.5 kN, stopped by
+  // motion's collision guard): a joint move to a stand-off with the pin
+  // tips 50 mm out of the holes, then a straight tool line (MoveLinear,
+  // 10 mm/s).
+  double pin_height = 0;
+  for (const PinInfo& pin : lm.physics().model_info().pins) {
+    pin_height = std::max(pin_height, pin.height_m);
+  }
+  Eigen::Isometry3d standoff = offset;
+  standoff.translation().z() =
+      std::min(offset.translation().z() - 0.010, -pin_height - 0.050);
+  if (absl::Status s =
+          lm.MoveTrueWorkpieceTo(seated->X_mount_workpiece * standoff, 0.05);
+      !s.ok()) {
+    return s;
+  }
+  if (absl::Status s = lm.MoveTrueWorkpieceLinearTo(
+          seated->X_mount_workpiece * offset, 0.010);
+      !s.ok()) {
+    return s;
   }
   lm.StepFor(0.1);  // settle
 

@@ -117,6 +117,8 @@ void LockstepMotion::GatherInputs(double t_s) {
         in.F_sensor.force = w->F_sensor;
         in.F_sensor.torque = w->T_sensor;
         in.sequence = wrenches_.front().record.ft_sequence;
+        in.status_word = wrenches_.front().record.status;
+        in.status_word = wrenches_.front().record.status;
         in.age_s = wrenches_.front().sample_s;  // sample time until below
         inputs_.wrench = in;
       }
@@ -211,38 +213,67 @@ uint64_t LockstepMotion::Start(std::unique_ptr<motion::MotionLaw> law) {
   return id;
 }
 
-absl::Status LockstepMotion::MoveTrueWorkpieceTo(
-    const Eigen::Isometry3d& X_mount_workpiece, double speed_fraction,
-    double max_s) {
+absl::StatusOr<geometry::Joints> LockstepMotion::EncoderJointsForTrue(
+    const Eigen::Isometry3d& X_mount_workpiece) const {
   absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario_);
   if (!frames.ok()) return frames.status();
   const TwinErrors& errors = cell_->errors();
   const Eigen::Isometry3d X_base_tool =
       frames->X_world_base.inverse() * frames->X_world_mount *
       X_mount_workpiece * errors.X_tool_workpiece.inverse();
-  absl::StatusOr<geometry::Joints> q = errors.robot.EncoderJointsFor(
-      X_base_tool, frames->X_flange_tool, control_->snapshot().commanded,
-      physics().travel());
-  if (!q.ok()) return q.status();
-  absl::StatusOr<std::unique_ptr<motion::MotionLaw>> law =
-      motion::PrepareMoveJoints(control_->cell(), control_->snapshot(), *q,
-                                speed_fraction);
+  return errors.robot.EncoderJointsFor(X_base_tool, frames->X_flange_tool,
+                                       control_->snapshot().commanded,
+                                       cell_->physics().travel());
+}
+
+absl::Status LockstepMotion::RunPrepared(
+    absl::StatusOr<std::unique_ptr<motion::MotionLaw>> law, const char* what,
+    double max_s) {
   if (!law.ok()) return law.status();
   if (Start(*std::move(law)) == 0) {
     return absl::FailedPreconditionError(absl::StrCat(
-        "MoveJoints refused at start: ",
+        what, " refused at start: ",
         motion::StartRefusalName(control_->snapshot().last_command.refusal)));
   }
   if (!RunUntilEnded(max_s)) {
     return absl::DeadlineExceededError(
-        absl::StrCat("MoveJoints still running after ", max_s, " s"));
+        absl::StrCat(what, " still running after ", max_s, " s"));
   }
   const motion::MoveSnapshot& move = control_->snapshot().move;
   if (move.result != motion::MoveResult::kDone) {
     return absl::AbortedError(
-        absl::StrCat("MoveJoints failed: ", motion::FormatStop(move.stop)));
+        absl::StrCat(what, " failed: ", motion::FormatStop(move.stop)));
   }
   return absl::OkStatus();
+}
+
+absl::Status LockstepMotion::MoveTrueWorkpieceTo(
+    const Eigen::Isometry3d& X_mount_workpiece, double speed_fraction,
+    double max_s) {
+  absl::StatusOr<geometry::Joints> q = EncoderJointsForTrue(X_mount_workpiece);
+  if (!q.ok()) return q.status();
+  return RunPrepared(motion::PrepareMoveJoints(control_->cell(),
+                                               control_->snapshot(), *q,
+                                               speed_fraction),
+                     "MoveJoints", max_s);
+}
+
+absl::Status LockstepMotion::MoveTrueWorkpieceLinearTo(
+    const Eigen::Isometry3d& X_mount_workpiece, double speed_mps,
+    double max_s) {
+  absl::StatusOr<geometry::Joints> q = EncoderJointsForTrue(X_mount_workpiece);
+  if (!q.ok()) return q.status();
+  // The controller's own (nominal) tool pose at those encoder joints.
+  absl::StatusOr<kinematics::Kr210Kinematics> kinematics =
+      kinematics::Kr210Kinematics::Create(control_->cell().kinematics);
+  if (!kinematics.ok()) return kinematics.status();
+  absl::StatusOr<Eigen::Isometry3d> X_base_tool =
+      kinematics->Forward(*q, control_->cell().X_flange_tool);
+  if (!X_base_tool.ok()) return X_base_tool.status();
+  return RunPrepared(
+      motion::PrepareMoveLinear(control_->cell(), control_->snapshot(),
+                                *X_base_tool, speed_mps),
+      "MoveLinear", max_s);
 }
 
 bool LockstepMotion::RunUntilEnded(double max_s) {

@@ -81,6 +81,11 @@ class LockstepMotion {
   // services never have it. Waits until it ended (max_s simulated).
   absl::Status MoveTrueWorkpieceTo(const Eigen::Isometry3d& X_mount_workpiece,
                                    double speed_fraction, double max_s = 60);
+  // The same pose reached by MoveLinear at `speed_mps` (a straight tool
+  // line: a joint move's curve rubs pins that are already in their holes).
+  absl::Status MoveTrueWorkpieceLinearTo(
+      const Eigen::Isometry3d& X_mount_workpiece, double speed_mps,
+      double max_s = 60);
 
   // Cycles until the running motion ends or `max_s` of simulated time
   // passed; true if it ended.
@@ -119,6 +124,12 @@ class LockstepMotion {
   std::optional<drivers::rsi::SensorReply> OnTelegram(
       const drivers::rsi::RobotState& telegram);
   void GatherInputs(double t_s);
+  absl::StatusOr<geometry::Joints> EncoderJointsForTrue(
+      const Eigen::Isometry3d& X_mount_workpiece) const;
+  // Starts `law` and runs it to its end; `what` names it in errors.
+  absl::Status RunPrepared(
+      absl::StatusOr<std::unique_ptr<motion::MotionLaw>> law, const char* what,
+      double max_s);
 
   Scenario scenario_;
   std::unique_ptr<LockstepCell> cell_;

@@ -60,6 +60,10 @@ const char* StopReasonName(StopReason reason) {
       return "not_arrived";
     case StopReason::kSingularity:
       return "singularity";
+    case StopReason::kCollision:
+      return "collision";
+    case StopReason::kSensorFault:
+      return "sensor_fault";
     case StopReason::kCount:
       break;
   }
@@ -190,6 +194,19 @@ std::string FormatStop(const StopDetail& s) {
           "near a singularity (smallest Jacobian singular value %.3g, limit "
           "%.3g)",
           s.value, s.limit);
+      break;
+    case StopReason::kCollision:
+      what = absl::StrFormat(
+          "the F/T reading changed by %.0f N since the motion started, more "
+          "than the %.0f N the payload turning with the sensor explains: a "
+          "collision? Check the cell before moving again",
+          s.value, s.limit);
+      break;
+    case StopReason::kSensorFault:
+      what = absl::StrFormat(
+          "the F/T sensor reports status 0x%08x (0x00010000: saturated): "
+          "overload or a sensor fault; check the cell and the sensor",
+          static_cast<uint32_t>(s.value));
       break;
     case StopReason::kCount:
       what = "unknown";

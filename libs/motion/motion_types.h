@@ -38,6 +38,7 @@ struct WrenchInput {
   geometry::Wrench F_sensor;  // raw reading, bias included, in "sensor"
   double age_s = 0;
   uint64_t sequence = 0;  // the sensor's sample counter (RDT ft_sequence)
+  uint32_t status_word = 0;  // the sensor's status (0 = healthy)
 };
 
 struct PoseInput {
@@ -79,6 +80,9 @@ enum class StopReason : uint8_t {
   kNoContact,          // approach reached its end without contact
   kNotArrived,         // joint move: not within tolerance after settling
   kSingularity,        // differential IK near a singular configuration
+  kCollision,          // the raw F/T reading changed more than a turning
+                       // payload explains (RsiControlOptions::collision_force_n)
+  kSensorFault,        // the F/T sensor's status word is not 0 (saturated)
   kCount,
 };
 inline constexpr int kStopReasonCount = static_cast<int>(StopReason::kCount);

@@ -91,6 +91,12 @@ absl::StatusOr<std::unique_ptr<RsiControl>> RsiControl::Create(
   if (!(options.axis_range_slack_rad >= 0)) {
     return absl::InvalidArgumentError("axis_range_slack_rad must be >= 0");
   }
+  if (!(options.collision_force_n >= 0) ||
+      !(options.max_guard_wrench_age_s > 0)) {
+    return absl::InvalidArgumentError(
+        "collision_force_n must be >= 0 (0 = off) and "
+        "max_guard_wrench_age_s > 0");
+  }
   if (options.record_capacity < 1) {
     return absl::InvalidArgumentError("record_capacity must be >= 1");
   }
@@ -310,6 +316,39 @@ bool RsiControl::CheckSetpoint(const Joints& setpoint, uint64_t ipoc) {
   return true;
 }
 
+bool RsiControl::CheckCollision(const CycleInputs& inputs,
+                                const Joints& measured, uint64_t ipoc) {
+  if (options_.collision_force_n <= 0 || !inputs.wrench.has_value() ||
+      !(inputs.wrench->age_s <= options_.max_guard_wrench_age_s)) {
+    return true;
+  }
+  const WrenchInput& w = *inputs.wrench;
+  if (w.status_word != 0) {
+    Fail(StopDetail{StopReason::kSensorFault,
+                    static_cast<double>(w.status_word), 0, -1, ipoc});
+    return false;
+  }
+  const absl::StatusOr<Eigen::Isometry3d> X_base_flange = kin_.Forward(measured);
+  if (!X_base_flange.ok()) return true;
+  const Eigen::Matrix3d R =
+      X_base_flange->linear() * options_.cell.X_flange_sensor.linear();
+  if (!guard_.armed) {
+    guard_.armed = true;
+    guard_.F0 = w.F_sensor.force;
+    guard_.R0 = R;
+    return true;
+  }
+  const double turned = Eigen::AngleAxisd(guard_.R0.transpose() * R).angle();
+  const double allowed = options_.collision_force_n +
+                         2 * guard_.F0.norm() * std::sin(turned / 2);
+  const double change = (w.F_sensor.force - guard_.F0).norm();
+  if (change > allowed) {
+    Fail(StopDetail{StopReason::kCollision, change, allowed, -1, ipoc});
+    return false;
+  }
+  return true;
+}
+
 void RsiControl::Step(const drivers::rsi::RobotState& telegram,
                       const CycleInputs& inputs, int cycles) {
   const uint64_t ipoc = telegram.ipoc;
@@ -318,6 +357,7 @@ void RsiControl::Step(const drivers::rsi::RobotState& telegram,
     MoveSnapshot& move = snapshot_.move;
     if (move.start_ipoc == 0) move.start_ipoc = ipoc;
     ++move.cycles;
+    if (!CheckCollision(inputs, *telegram.actual_axes, ipoc)) return;
     CycleState state;
     state.ipoc = ipoc;
     state.cycle_s = options_.cycle_s;
@@ -412,6 +452,7 @@ uint64_t RsiControl::Start(std::unique_ptr<MotionLaw> law,
   if (law->cartesian() && !snapshot_.tool.ok) {
     return refuse(StartRefusal::kToolMismatch);
   }
+  guard_ = Guard{};
   MoveSnapshot move;
   move.id = next_move_id_++;
   move.kind = law->kind();

@@ -90,6 +90,17 @@ struct RsiControlOptions {
   double axis_range_slack_rad = 0.5 * kinematics::kDegToRad;
   // Capacity of the record ring (MotionRecord per guided cycle).
   size_t record_capacity = 8192;
+  // Collision guard over every motion, with no payload model needed: the
+  // raw F/T reading (fresh: at most max_guard_wrench_age_s old) may change
+  // from its value when the motion started by this much plus what the
+  // static load turning with the sensor explains (2·|F₀|·sin(Δθ/2), Δθ the
+  // sensor's rotation since then, |F₀| the start reading with its bias: an
+  // upper bound); beyond, or with a non-zero sensor status word, the
+  // motion fails (kCollision, kSensorFault) and the robot holds. Newtons;
+  // 0 turns the guard off. Inertia of a 30 kg load at a few m/s² is
+  // ~100 N, well inside the default.
+  double collision_force_n = 250;
+  double max_guard_wrench_age_s = 0.05;
 };
 
 class RsiControl {
@@ -166,6 +177,17 @@ class RsiControl {
     StopReason reason = StopReason::kRequested;
   };
   Brake brake_;
+  // The collision guard's reference: the first fresh reading of the
+  // running motion and the sensor's orientation in base then.
+  struct Guard {
+    bool armed = false;
+    Eigen::Vector3d F0 = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d R0 = Eigen::Matrix3d::Identity();
+  };
+  Guard guard_;
+  // False (and the motion failed) when the guard trips.
+  bool CheckCollision(const CycleInputs& inputs, const Joints& measured,
+                      uint64_t ipoc);
   Joints previous_commanded_{};  // the setpoint a cycle before commanded
 };
 

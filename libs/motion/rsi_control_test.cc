@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 
 #include "libs/motion/moves.h"
 #include "sim/devices/robot_controller.h"
@@ -68,8 +69,9 @@ class Cell {
       robot_.EndCycle(nullptr);
       return absl::OkStatus();
     }
+    if (wrench_) wrench_(t, inputs_);
     absl::StatusOr<drivers::rsi::SensorReply> reply =
-        control_.OnTelegram(t, {});
+        control_.OnTelegram(t, inputs_);
     if (!reply.ok()) {
       drivers::rsi::SensorReply stop;
       stop.stop = true;
@@ -95,6 +97,9 @@ class Cell {
   sim::devices::RobotController robot_;
   std::unique_ptr<RsiControl> owner_;
   RsiControl& control_;
+  // Fills the F/T input of each cycle from the telegram (none if unset).
+  std::function<void(const drivers::rsi::RobotState&, CycleInputs&)> wrench_;
+  CycleInputs inputs_;
 };
 
 double MaxAbsDiff(const Joints& a, const Joints& b) {
@@ -343,6 +348,90 @@ TEST(RsiControl, RefusesCommandsAndTelegramsItCannotTrust) {
   options.cycle_s = 0;
   EXPECT_THAT(RsiControl::Create(options).status().message(),
               HasSubstr("cycle_s"));
+}
+
+}  // namespace
+}  // namespace visforce::motion
+
+namespace visforce::motion {
+namespace {
+
+// The collision guard against a sensor that reads a 30 kg load turning with
+// the flange (the sensor at the flange here: the control's default mount),
+// plus what the test adds: a turn alone never trips it, a 300 N knock
+// does, and so does a saturated sensor.
+class CollisionGuard : public ::testing::Test {
+ protected:
+  CollisionGuard()
+      : kin_(*kinematics::Kr210Kinematics::Create(
+            cell_.control_.cell().kinematics)) {
+    cell_.wrench_ = [this](const drivers::rsi::RobotState& t, CycleInputs& in) {
+      const Eigen::Matrix3d R_base_sensor =
+          kin_.Forward(*t.actual_axes)->linear();
+      WrenchInput w;
+      w.F_sensor.force = R_base_sensor.transpose() *
+                             Eigen::Vector3d(0, 0, -30 * 9.80665) +
+                         Eigen::Vector3d(3.2, -1.7, 5.4) + knock_;
+      w.status_word = status_;
+      w.age_s = 0.0002;
+      in.wrench = w;
+    };
+    EXPECT_TRUE(cell_.Cycle().ok());
+  }
+  MoveSnapshot Move(const Joints& target) {
+    EXPECT_TRUE(MoveJoints(cell_.control_, target, 0.5).ok());
+    cell_.RunMove();
+    return cell_.control_.snapshot().move;
+  }
+
+  Cell cell_;
+  kinematics::Kr210Kinematics kin_;
+  Eigen::Vector3d knock_ = Eigen::Vector3d::Zero();
+  uint32_t status_ = 0;
+};
+
+TEST_F(CollisionGuard, TurningTheLoadAloneDoesNotTripIt) {
+  // A5 by 40° and A4 by 30°: the load's 294 N turns by ~50° in the sensor.
+  const MoveSnapshot move =
+      Move(Offset(Offset(kInitial, 4, 40 * kDegToRad), 3, 30 * kDegToRad));
+  EXPECT_EQ(move.result, MoveResult::kDone) << FormatStop(move.stop);
+}
+
+TEST_F(CollisionGuard, AKnockOf300NStopsTheMoveAndSaysSo) {
+  EXPECT_TRUE(
+      MoveJoints(cell_.control_, Offset(kInitial, 0, 10 * kDegToRad), 0.5)
+          .ok());
+  for (int i = 0; i < 50; ++i) ASSERT_TRUE(cell_.Cycle().ok());
+  knock_ = Eigen::Vector3d(0, 300, 0);
+  ASSERT_TRUE(cell_.Cycle().ok());
+  const MoveSnapshot& move = cell_.control_.snapshot().move;
+  EXPECT_EQ(move.result, MoveResult::kFailed);
+  EXPECT_EQ(move.stop.reason, StopReason::kCollision);
+  // The knock (the turn about the vertical A1 axis changes no gravity in
+  // the sensor) against 250 N plus the bound's share of the turn so far.
+  EXPECT_NEAR(move.stop.value, 300, 0.1);
+  EXPECT_GT(move.stop.limit, 250);
+  EXPECT_LT(move.stop.limit, 280);
+  EXPECT_THAT(LastFault(cell_.control_),
+              HasSubstr("collision: the F/T reading changed by 300 N"));
+  // It holds: the setpoint does not move on.
+  const Joints held = cell_.control_.snapshot().commanded;
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(cell_.Cycle().ok());
+  EXPECT_LT(MaxAbsDiff(cell_.control_.snapshot().commanded, held), 1e-12);
+}
+
+TEST_F(CollisionGuard, ASaturatedSensorStopsTheMove) {
+  EXPECT_TRUE(
+      MoveJoints(cell_.control_, Offset(kInitial, 0, 10 * kDegToRad), 0.5)
+          .ok());
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(cell_.Cycle().ok());
+  status_ = 0x10000;
+  ASSERT_TRUE(cell_.Cycle().ok());
+  const MoveSnapshot& move = cell_.control_.snapshot().move;
+  EXPECT_EQ(move.stop.reason, StopReason::kSensorFault);
+  EXPECT_THAT(LastFault(cell_.control_),
+              HasSubstr("sensor_fault: the F/T sensor reports status "
+                        "0x00010000"));
 }
 
 }  // namespace

@@ -155,6 +155,10 @@ absl::StatusOr<std::unique_ptr<MotionServiceImpl>> MotionServiceImpl::Start(
       static_cast<int>(options.rsi().controller_max_late_packets());
   control_options.cell.X_flange_tool = parsed.X_flange_tool;
   control_options.cell.X_flange_sensor = parsed.X_flange_sensor;
+  if (options.collision_force_n() != 0) {
+    control_options.collision_force_n =
+        std::max(0.0, options.collision_force_n());
+  }
   absl::StatusOr<std::unique_ptr<RsiControl>> control =
       RsiControl::Create(control_options);
   if (!control.ok()) return control.status();
@@ -390,6 +394,7 @@ absl::StatusOr<drivers::rsi::SensorReply> MotionServiceImpl::OnTelegram(
       in.F_sensor.torque = ToVector3d(w.torque_nm);
       in.age_s = now - w.arrival_s;
       in.sequence = w.sequence;
+      in.status_word = w.status_word;
       inputs.wrench = in;
       cycle_stat_.wrench_age_s = in.age_s;
     }
