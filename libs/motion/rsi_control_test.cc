@@ -55,11 +55,17 @@ std::string LastFault(const RsiControl& control) {
   return FormatStop(control.snapshot().last_fault);
 }
 
+RsiControlOptions Options() {
+  RsiControlOptions o;
+  o.collision_force_n = 250;
+  return o;
+}
+
 class Cell {
  public:
   Cell()
       : robot_(*sim::devices::RobotController::Create(Model(), 7)),
-        owner_(*RsiControl::Create({})),
+        owner_(*RsiControl::Create(Options())),
         control_(*owner_) {}
 
   // One RSI cycle; `answer` false = the telegram is lost on the wire.
@@ -359,7 +365,8 @@ namespace {
 // The collision guard against a sensor that reads a 30 kg load turning with
 // the flange (the sensor at the flange here: the control's default mount),
 // plus what the test adds: a turn alone never trips it, a 300 N knock
-// does, and so does a saturated sensor.
+// does, and so does a saturated sensor (the guard at 250 N here; 1500 N
+// by default).
 class CollisionGuard : public ::testing::Test {
  protected:
   CollisionGuard()
