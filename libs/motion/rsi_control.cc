@@ -323,11 +323,16 @@ bool RsiControl::CheckCollision(const CycleInputs& inputs,
     return true;
   }
   const WrenchInput& w = *inputs.wrench;
-  if (w.status_word != 0) {
+  // Each condition must hold on kGuardCycles consecutive cycles: a crash
+  // persists, a single odd sample (the twin's physics yields 1 ms spikes
+  // of over 2 kN) does not stop the robot.
+  guard_.faulted = w.status_word != 0 ? guard_.faulted + 1 : 0;
+  if (guard_.faulted >= kGuardCycles) {
     Fail(StopDetail{StopReason::kSensorFault,
                     static_cast<double>(w.status_word), 0, -1, ipoc});
     return false;
   }
+  if (w.status_word != 0) return true;
   const absl::StatusOr<Eigen::Isometry3d> X_base_flange = kin_.Forward(measured);
   if (!X_base_flange.ok()) return true;
   const Eigen::Matrix3d R =
@@ -342,7 +347,8 @@ bool RsiControl::CheckCollision(const CycleInputs& inputs,
   const double allowed = options_.collision_force_n +
                          2 * guard_.F0.norm() * std::sin(turned / 2);
   const double change = (w.F_sensor.force - guard_.F0).norm();
-  if (change > allowed) {
+  guard_.over = change > allowed ? guard_.over + 1 : 0;
+  if (guard_.over >= kGuardCycles) {
     Fail(StopDetail{StopReason::kCollision, change, allowed, -1, ipoc});
     return false;
   }

@@ -96,8 +96,9 @@ struct RsiControlOptions {
   // static load turning with the sensor explains (2·|F₀|·sin(Δθ/2), Δθ the
   // sensor's rotation since then, |F₀| the start reading with its bias: an
   // upper bound); beyond, or with a non-zero sensor status word, the
-  // motion fails (kCollision, kSensorFault) and the robot holds. Newtons;
-  // 0 turns the guard off. It is a crash guard, not a contact limit (the
+  // motion fails (kCollision, kSensorFault; either on two consecutive
+  // cycles, so that one odd sample does not stop it) and the robot holds. Newtons;
+  // 0 turns the guard off (both checks). It is a crash guard, not a contact limit (the
   // guided laws have their own, 80 N by default): the real-time twin reads
   // a ~100 ms transient of up to ~600 N at the start of a joint move (not
   // understood yet; no contact in its truth); the crashes it is for read
@@ -183,8 +184,10 @@ class RsiControl {
   Brake brake_;
   // The collision guard's reference: the first fresh reading of the
   // running motion and the sensor's orientation in base then.
+  static constexpr int kGuardCycles = 2;
   struct Guard {
     bool armed = false;
+    int faulted = 0, over = 0;  // consecutive cycles
     Eigen::Vector3d F0 = Eigen::Vector3d::Zero();
     Eigen::Matrix3d R0 = Eigen::Matrix3d::Identity();
   };

@@ -365,7 +365,8 @@ namespace {
 // The collision guard against a sensor that reads a 30 kg load turning with
 // the flange (the sensor at the flange here: the control's default mount),
 // plus what the test adds: a turn alone never trips it, a 300 N knock
-// does, and so does a saturated sensor (the guard at 250 N here; 1500 N
+// on two cycles in a row does (on one it does not), and so does a
+// saturated sensor (the guard at 250 N here; 1500 N
 // by default).
 class CollisionGuard : public ::testing::Test {
  protected:
@@ -409,7 +410,15 @@ TEST_F(CollisionGuard, AKnockOf300NStopsTheMoveAndSaysSo) {
       MoveJoints(cell_.control_, Offset(kInitial, 0, 10 * kDegToRad), 0.5)
           .ok());
   for (int i = 0; i < 50; ++i) ASSERT_TRUE(cell_.Cycle().ok());
+  // One cycle's odd reading does not stop it; two in a row do.
   knock_ = Eigen::Vector3d(0, 300, 0);
+  ASSERT_TRUE(cell_.Cycle().ok());
+  EXPECT_EQ(cell_.control_.snapshot().mode, ControlMode::kMoving);
+  knock_ = Eigen::Vector3d::Zero();
+  ASSERT_TRUE(cell_.Cycle().ok());
+  knock_ = Eigen::Vector3d(0, 300, 0);
+  ASSERT_TRUE(cell_.Cycle().ok());
+  EXPECT_EQ(cell_.control_.snapshot().mode, ControlMode::kMoving);
   ASSERT_TRUE(cell_.Cycle().ok());
   const MoveSnapshot& move = cell_.control_.snapshot().move;
   EXPECT_EQ(move.result, MoveResult::kFailed);
@@ -433,6 +442,8 @@ TEST_F(CollisionGuard, ASaturatedSensorStopsTheMove) {
           .ok());
   for (int i = 0; i < 10; ++i) ASSERT_TRUE(cell_.Cycle().ok());
   status_ = 0x10000;
+  ASSERT_TRUE(cell_.Cycle().ok());
+  EXPECT_EQ(cell_.control_.snapshot().mode, ControlMode::kMoving);
   ASSERT_TRUE(cell_.Cycle().ok());
   const MoveSnapshot& move = cell_.control_.snapshot().move;
   EXPECT_EQ(move.stop.reason, StopReason::kSensorFault);
