@@ -23,7 +23,9 @@
 //                                           the subset of grpcurl's command
 //                                           line the procedures use (server
 //                                           streaming included, one JSON
-//                                           object per message), so scripts
+//                                           object per message, fields by
+//                                           their JSON names: lowerCamelCase
+//                                           as grpcurl prints), so scripts
 //                                           written for grpcurl run with
 //                                           GRPCURL="visforce grpcurl"
 //
@@ -163,10 +165,12 @@ std::string CamelCode(grpc::StatusCode code) {
   return out == "Ok" ? "OK" : out;
 }
 
-std::string ToJson(const google::protobuf::Message& message) {
+// `json_names`: fields by their JSON names (lowerCamelCase: X_base_tool ->
+// XBaseTool), as grpcurl prints them; else by their proto names.
+std::string ToJson(const google::protobuf::Message& message, bool json_names) {
   google::protobuf::util::JsonPrintOptions print;
   print.add_whitespace = true;
-  print.preserve_proto_field_names = true;
+  print.preserve_proto_field_names = !json_names;
   std::string out;
   (void)google::protobuf::util::MessageToJsonString(message, &out, print);
   return out;
@@ -187,7 +191,7 @@ std::string SliceBytes(grpc::ByteBuffer& buffer) {
 grpc::Status StreamCall(const std::shared_ptr<grpc::Channel>& channel,
                         grpc::ClientContext& context, const std::string& path,
                         const std::string& request_bytes,
-                        google::protobuf::Message& reply) {
+                        google::protobuf::Message& reply, bool json_names) {
   grpc::GenericStub stub(channel);
   grpc::CompletionQueue cq;
   void* tag;
@@ -214,7 +218,7 @@ grpc::Status StreamCall(const std::shared_ptr<grpc::Channel>& channel,
     if (!reply.ParseFromString(SliceBytes(buffer))) {
       return grpc::Status(grpc::StatusCode::INTERNAL, "unparsable reply");
     }
-    std::printf("%s\n", ToJson(reply).c_str());
+    std::printf("%s\n", ToJson(reply, json_names).c_str());
     std::fflush(stdout);
   }
   grpc::Status status;
@@ -226,10 +230,11 @@ grpc::Status StreamCall(const std::shared_ptr<grpc::Channel>& channel,
   return status;
 }
 
-// `grpcurl_errors`: a failed RPC is reported as grpcurl does
-// (`Code: InvalidArgument`); else with the code's proto name.
+// `grpcurl`: replies printed and a failed RPC reported as grpcurl does (JSON
+// names, `Code: InvalidArgument`); else with proto field names and the
+// code's proto name.
 int Call(const std::string& address, const std::string& full_method,
-         const std::string& json, bool grpcurl_errors = false,
+         const std::string& json, bool grpcurl = false,
          double max_time_s = 60) {
   const size_t slash = full_method.rfind('/');
   if (slash == std::string::npos || slash == 0) {
@@ -281,7 +286,7 @@ int Call(const std::string& address, const std::string& full_method,
       std::chrono::milliseconds(static_cast<int64_t>(max_time_s * 1e3)));
   grpc::Status status;
   if (method->server_streaming()) {
-    status = StreamCall(channel, context, path, bytes, *reply);
+    status = StreamCall(channel, context, path, bytes, *reply, grpcurl);
   } else {
     grpc::Slice slice(bytes);
     grpc::ByteBuffer request_buffer(&slice, 1), reply_buffer;
@@ -297,12 +302,12 @@ int Call(const std::string& address, const std::string& full_method,
                      method->output_type()->full_name().c_str());
         return 1;
       }
-      std::printf("%s\n", ToJson(*reply).c_str());
+      std::printf("%s\n", ToJson(*reply, grpcurl).c_str());
     }
   }
   if (!status.ok()) {
     std::fprintf(stderr, "ERROR:\n  Code: %s\n  Message: %s\n",
-                 grpcurl_errors
+                 grpcurl
                      ? CamelCode(status.error_code()).c_str()
                      : visforce::service_kit::StatusCodeName(status.error_code()),
                  status.error_message().c_str());
@@ -447,7 +452,7 @@ int Grpcurl(int argc, char** argv) {
     const size_t dot = method.rfind('.');
     if (dot != std::string::npos) method[dot] = '/';
   }
-  return Call(address, method, data, /*grpcurl_errors=*/true, max_time_s);
+  return Call(address, method, data, /*grpcurl=*/true, max_time_s);
 }
 
 // From now on every channel (CreateClientChannel) speaks TLS with these

@@ -115,7 +115,7 @@ TEST_F(Procedures, CheckTrackerShowsTheBodiesAndAStillPose) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("\"status\": \"SERVING\""));
   EXPECT_THAT(r.out, HasSubstr("\"name\": \"probe_body\""));
-  EXPECT_THAT(r.out, HasSubstr("\"child_frame\": \"ee_body\""));
+  EXPECT_THAT(r.out, HasSubstr("\"childFrame\": \"ee_body\""));
 }
 
 // The paper's Table 1 through -d @ (stdin): rms 0.557 mm as the paper's
@@ -123,7 +123,7 @@ TEST_F(Procedures, CheckTrackerShowsTheBodiesAndAStillPose) {
 TEST_F(Procedures, RegisterSetsGivesThePapersMatchingError) {
   const Result r = Run("register_sets.sh");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_THAT(r.out, HasSubstr("\"rms_3d_m\": 0.000556"));
+  EXPECT_THAT(r.out, HasSubstr("\"rms3dM\": 0.000556"));
 }
 
 // Calibrate the tip (15 s of pivoting on the twin), then measure a hole
@@ -136,7 +136,7 @@ TEST_F(Procedures, ProbeTipThenMeasureAHole) {
   EXPECT_THAT(tip.out, HasSubstr("\"active\": true"));
   const Result point = Run("measure_point.sh", {"mount_hole_03"});
   ASSERT_EQ(point.exit_code, 0) << point.err;
-  EXPECT_THAT(point.out, HasSubstr("\"point_world\""));
+  EXPECT_THAT(point.out, HasSubstr("\"pointWorld\""));
   EXPECT_THAT(point.out, HasSubstr("\"name\": \"mount_hole_03\""));
   const Result bad = Run("measure_point.sh", {"mount_hole_99"});
   EXPECT_EQ(bad.exit_code, 1);
