@@ -96,14 +96,16 @@ set_tests_properties(deploy_test PROPERTIES LABELS e2e TIMEOUT 300)
 # GRPCURL = the CLI's grpcurl-compatible mode.
 visforce_test(procedures_e2e_test
   SOURCES procedures_e2e_test.cc
-  DEPS visforce_tests_twin_processes absl::strings
+  DEPS visforce_tests_twin_processes visforce_geometry_proto visforce_api_proto
+       gRPC::grpc++ absl::strings
   LABELS e2e)
 target_compile_definitions(procedures_e2e_test PRIVATE
   VISFORCE_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(procedures_e2e_test
   visforce-cellsim visforce-tracking visforce-calibration visforce-metrology
-  visforce-planning visforce)
+  visforce-planning visforce-sensor visforce-motion visforce-coordinator
+  visforce)
 
 # The calibration store across process deaths (damaged file, kill -9 and a
 # lost -wal).

@@ -8,12 +8,23 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include <Eigen/Geometry>
+#include <google/protobuf/util/json_util.h>
+#include <grpcpp/grpcpp.h>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
+#include "libs/geometry/proto_conversions.h"
 #include "tests/twin_processes.h"
+#include "visforce/v1/calibration.pb.h"
+#include "visforce/v1/cellsim.grpc.pb.h"
+#include "visforce/v1/metrology.pb.h"
+#include "visforce/v1/planning.pb.h"
 
 namespace visforce::testing {
 namespace {
@@ -25,17 +36,80 @@ struct Result {
   std::string out, err;
 };
 
+// clients/procedures/<script> with `env` (the services' addresses, ...)
+// and GRPCURL="visforce grpcurl".
+Result RunScript(const std::vector<std::string>& env, const std::string& script,
+                 const std::vector<std::string>& args, double timeout_s) {
+  std::vector<std::string> argv = {
+      "/usr/bin/env",
+      absl::StrCat("GRPCURL=", VISFORCE_BIN_DIR, "/visforce grpcurl")};
+  argv.insert(argv.end(), env.begin(), env.end());
+  argv.push_back("bash");
+  argv.push_back(
+      absl::StrCat(VISFORCE_SOURCE_DIR, "/clients/procedures/", script));
+  argv.insert(argv.end(), args.begin(), args.end());
+  Result r;
+  auto p = Subprocess::Start(argv);
+  EXPECT_TRUE(p.ok()) << p.status();
+  if (!p.ok()) return r;
+  auto status = (*p)->Wait(absl::Seconds(timeout_s));
+  EXPECT_TRUE(status.ok()) << script << ": " << status.status();
+  r.out = (*p)->Stdout();
+  r.err = (*p)->Stderr();
+  if (status.ok() && WIFEXITED(*status)) r.exit_code = WEXITSTATUS(*status);
+  return r;
+}
+
+v1::GroundTruth Truth(const Running& cellsim) {
+  grpc::ClientContext c;
+  v1::GroundTruth t;
+  EXPECT_TRUE(
+      v1::CellSimService::NewStub(cellsim.channel)->GetGroundTruth(&c, {}, &t).ok());
+  return t;
+}
+
+const v1::MeasuredPoint* FindPoint(
+    const google::protobuf::RepeatedPtrField<v1::MeasuredPoint>& points,
+    const std::string& name) {
+  for (const v1::MeasuredPoint& p : points) {
+    if (p.name() == name) return &p;
+  }
+  return nullptr;
+}
+
+double Distance(const v1::Vector3& a, const v1::Vector3& b) {
+  return std::hypot(a.x() - b.x(), a.y() - b.y(), a.z() - b.z());
+}
+
+Eigen::Isometry3d Pose(const v1::Pose& pose) {
+  absl::StatusOr<Eigen::Isometry3d> X = geometry::FromProto(pose, "pose");
+  EXPECT_TRUE(X.ok()) << X.status();
+  return X.ok() ? *X : Eigen::Isometry3d::Identity();
+}
+
+// Translation and rotation angle between two poses.
+std::pair<double, double> PoseError(const Eigen::Isometry3d& a,
+                                    const Eigen::Isometry3d& b) {
+  return {(a.translation() - b.translation()).norm(),
+          Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle()};
+}
+
 class Procedures : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     const std::string natnet = absl::StrCat(FreeUdpPort());
+    const std::string netft = absl::StrCat("127.0.0.1:", FreeUdpPort());
     cellsim_ = new Running(StartService(
         "cellsim",
         absl::StrReplaceAll(
             LocalConfig("cellsim"),
             {{"127.0.0.1:49152", absl::StrCat("127.0.0.1:", FreeUdpPort())},
-             {"127.0.0.1:49153", absl::StrCat("127.0.0.1:", FreeUdpPort())},
+             {"127.0.0.1:49153", netft},
              {"127.0.0.1:1510", "127.0.0.1:" + natnet}})));
+    // The F/T sensor on the twin's Net F/T, with no payload model.
+    sensor_ = new Running(StartService(
+        "sensor", absl::StrReplaceAll(LocalConfig("sensor"),
+                                      {{"127.0.0.1:49153", netft}})));
     tracking_ = new Running(StartService(
         "tracking", absl::StrReplaceAll(LocalConfig("tracking"),
                                         {{"command_port: 1510",
@@ -57,47 +131,34 @@ class Procedures : public ::testing::Test {
                              {"visforce-metrology.db", dir + "_proc_met.db"}})));
   }
   static void TearDownTestSuite() {
-    StopAll({metrology_, planning_, calibration_, tracking_, cellsim_});
-    for (Running* r : {metrology_, planning_, calibration_, tracking_, cellsim_}) {
+    StopAll({metrology_, planning_, calibration_, tracking_, sensor_, cellsim_});
+    for (Running* r : {metrology_, planning_, calibration_, tracking_, sensor_,
+                       cellsim_}) {
       delete r;
     }
   }
   void SetUp() override {
-    for (Running* r : {cellsim_, tracking_, calibration_, planning_, metrology_}) {
+    for (Running* r : {cellsim_, sensor_, tracking_, calibration_, planning_,
+                       metrology_}) {
       ASSERT_NE(r->channel, nullptr);
     }
     ASSERT_TRUE(TrackingSees(*tracking_, "ee_body"));
   }
 
-  // clients/procedures/<script> with the services' addresses and
-  // GRPCURL="visforce grpcurl".
   static Result Run(const std::string& script,
                     const std::vector<std::string>& args = {},
                     double timeout_s = 60) {
-    std::vector<std::string> argv = {
-        "/usr/bin/env",
-        absl::StrCat("GRPCURL=", VISFORCE_BIN_DIR, "/visforce grpcurl"),
-        "TRACKING=" + tracking_->endpoints.grpc,
-        "CALIBRATION=" + calibration_->endpoints.grpc,
-        "PLANNING=" + planning_->endpoints.grpc,
-        "METROLOGY=" + metrology_->endpoints.grpc,
-        "CELLSIM=" + cellsim_->endpoints.grpc,
-        "bash",
-        absl::StrCat(VISFORCE_SOURCE_DIR, "/clients/procedures/", script)};
-    argv.insert(argv.end(), args.begin(), args.end());
-    Result r;
-    auto p = Subprocess::Start(argv);
-    EXPECT_TRUE(p.ok()) << p.status();
-    if (!p.ok()) return r;
-    auto status = (*p)->Wait(absl::Seconds(timeout_s));
-    EXPECT_TRUE(status.ok()) << script << ": " << status.status();
-    r.out = (*p)->Stdout();
-    r.err = (*p)->Stderr();
-    if (status.ok() && WIFEXITED(*status)) r.exit_code = WEXITSTATUS(*status);
-    return r;
+    return RunScript({"TRACKING=" + tracking_->endpoints.grpc,
+                      "CALIBRATION=" + calibration_->endpoints.grpc,
+                      "PLANNING=" + planning_->endpoints.grpc,
+                      "METROLOGY=" + metrology_->endpoints.grpc,
+                      "SENSOR=" + sensor_->endpoints.grpc,
+                      "CELLSIM=" + cellsim_->endpoints.grpc},
+                     script, args, timeout_s);
   }
 
   static Running* cellsim_;
+  static Running* sensor_;
   static Running* tracking_;
   static Running* calibration_;
   static Running* planning_;
@@ -105,6 +166,7 @@ class Procedures : public ::testing::Test {
 };
 
 Running* Procedures::cellsim_ = nullptr;
+Running* Procedures::sensor_ = nullptr;
 Running* Procedures::tracking_ = nullptr;
 Running* Procedures::calibration_ = nullptr;
 Running* Procedures::planning_ = nullptr;
@@ -142,6 +204,157 @@ TEST_F(Procedures, ProbeTipThenMeasureAHole) {
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_THAT(bad.err, HasSubstr("Code: NotFound"));
   EXPECT_THAT(bad.err, HasSubstr("hole_99"));
+  // A set of three holes at the stream's prompts, against the twin's holes:
+  // its tracker errs by ~0.5 mm rms per axis at a point (bias included),
+  // so 2.5 mm is 5 sigma of the 3D distance.
+  const Result set =
+      Run("measure_set.sh", {"mount", "hole_01", "hole_02", "hole_03"}, 120);
+  ASSERT_EQ(set.exit_code, 0) << set.err;
+  v1::PointSet stored;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(set.out, &stored).ok())
+      << set.out;
+  EXPECT_EQ(stored.name(), "mount");
+  ASSERT_EQ(stored.points_world_size(), 3);
+  const v1::GroundTruth truth = Truth(*cellsim_);
+  for (const v1::MeasuredPoint& p : stored.points_world()) {
+    const v1::MeasuredPoint* real = FindPoint(truth.mount_holes(), p.name());
+    ASSERT_NE(real, nullptr) << p.name();
+    EXPECT_LT(Distance(p.position(), real->position()), 0.0025) << p.name();
+  }
+}
+
+// Approach and Insert refuse before anything moves when sensor has no
+// payload model to compensate gravity with, saying what to do.
+TEST_F(Procedures, ApproachAndInsertStopWithoutAPayloadModel) {
+  const std::string target = WriteTempFile(
+      "target.json", R"({"XBaseToolTarget": {"position": {"x": 1.5}}})");
+  for (const auto& [script, arg] : {std::pair{"approach.sh", target},
+                                    std::pair{"insert.sh", std::string("0.02")}}) {
+    const Result r = Run(script, {arg});
+    EXPECT_EQ(r.exit_code, 1) << script;
+    EXPECT_THAT(r.err, HasSubstr("has no payload model: identify the payload"))
+        << script;
+  }
+}
+
+// The scripts that move the robot, on the whole twin (motion included).
+class ProceduresOnTwin : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { twin_ = StartTwin("procedures").release(); }
+  static void TearDownTestSuite() {
+    twin_->Stop();
+    delete twin_;
+  }
+  void SetUp() override { ASSERT_TRUE(twin_->ok()); }
+
+  static Result Run(const std::string& script,
+                    const std::vector<std::string>& args = {},
+                    double timeout_s = 60,
+                    const std::vector<std::string>& env = {}) {
+    std::vector<std::string> all = {
+        "TRACKING=" + twin_->tracking.endpoints.grpc,
+        "CALIBRATION=" + twin_->calibration.endpoints.grpc,
+        "PLANNING=" + twin_->planning.endpoints.grpc,
+        "METROLOGY=" + twin_->metrology.endpoints.grpc,
+        "MOTION=" + twin_->motion.endpoints.grpc,
+        "CELLSIM=" + twin_->cellsim.endpoints.grpc};
+    all.insert(all.end(), env.begin(), env.end());
+    return RunScript(all, script, args, timeout_s);
+  }
+  static std::vector<double> TrueJoints() {
+    const v1::GroundTruth t = Truth(twin_->cellsim);
+    return {t.joints().positions().begin(), t.joints().positions().end()};
+  }
+  static void ExpectJointsNear(const std::vector<double>& a,
+                               const std::vector<double>& b) {
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], 1e-3) << i;
+  }
+
+  static Twin* twin_;
+};
+Twin* ProceduresOnTwin::twin_ = nullptr;
+
+// hand_eye.sh with 6 poses against the twin's true X_world_base and
+// X_tool_eebody, the robot back where it started; then target.sh on the
+// twin's true hole sets (files): the target against the one the true
+// frames give. An unknown body stops hand_eye.sh before anything moves.
+TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
+  const std::vector<double> start = TrueJoints();
+  const Result unknown = Run("hand_eye.sh", {"3"}, 60, {"EE_BODY=no_such_body"});
+  EXPECT_EQ(unknown.exit_code, 1);
+  EXPECT_THAT(unknown.err, HasSubstr("Code: NotFound"));
+  EXPECT_THAT(unknown.err, HasSubstr("no_such_body"));
+  ExpectJointsNear(TrueJoints(), start);
+
+  const Result r = Run("hand_eye.sh", {"6"}, 240, {"SPEED=0.5"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  v1::SolveHandEyeResponse solved;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(r.out, &solved).ok())
+      << r.out;
+  EXPECT_TRUE(solved.record().active());
+  EXPECT_EQ(solved.record().created_by(), "hand_eye.sh");
+  EXPECT_EQ(solved.residuals_size(), 6);  // every pose sampled
+  ExpectJointsNear(TrueJoints(), start);
+  const v1::GroundTruth truth = Truth(twin_->cellsim);
+  const auto [base_m, base_rad] =
+      PoseError(Pose(solved.result().x_world_base()), Pose(truth.x_world_base()));
+  const auto [tool_m, tool_rad] = PoseError(
+      Pose(solved.result().x_tool_eebody()), Pose(truth.x_tool_eebody()));
+  std::printf("hand-eye vs truth: X_world_base %.2f mm %.2f mrad, "
+              "X_tool_eebody %.2f mm %.2f mrad\n",
+              base_m * 1e3, base_rad * 1e3, tool_m * 1e3, tool_rad * 1e3);
+  EXPECT_LT(base_m, 0.003);
+  EXPECT_LT(base_rad, 0.003);
+  EXPECT_LT(tool_m, 0.003);
+  EXPECT_LT(tool_rad, 0.003);
+
+  v1::PointSet workpiece, mount;
+  *workpiece.mutable_points_world() = truth.workpiece_holes();
+  *mount.mutable_points_world() = truth.mount_holes();
+  std::string workpiece_json, mount_json;
+  ASSERT_TRUE(
+      google::protobuf::util::MessageToJsonString(workpiece, &workpiece_json).ok());
+  ASSERT_TRUE(google::protobuf::util::MessageToJsonString(mount, &mount_json).ok());
+  const Result t = Run("target.sh", {WriteTempFile("workpiece.json", workpiece_json),
+                                     WriteTempFile("mount.json", mount_json)});
+  ASSERT_EQ(t.exit_code, 0) << t.err;
+  EXPECT_THAT(t.err, HasSubstr("registration rms 0 mm, max 0 mm"));
+  v1::TargetPose target;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(t.out, &target).ok())
+      << t.out;
+  EXPECT_TRUE(target.reachable());
+  // The true holes register exactly: ee_body moves with the workpiece by
+  // the motion that carries its holes onto the mount's.
+  std::vector<Eigen::Vector3d> from, to;
+  for (const v1::MeasuredPoint& p : truth.workpiece_holes()) {
+    const v1::MeasuredPoint* m = FindPoint(truth.mount_holes(), p.name());
+    ASSERT_NE(m, nullptr) << p.name();
+    from.push_back(*geometry::FromProto(p.position(), "p"));
+    to.push_back(*geometry::FromProto(m->position(), "m"));
+  }
+  Eigen::Matrix3Xd A(3, from.size()), B(3, to.size());
+  for (size_t i = 0; i < from.size(); ++i) {
+    A.col(i) = from[i];
+    B.col(i) = to[i];
+  }
+  Eigen::Isometry3d M(Eigen::umeyama(A, B, /*with_scaling=*/false));
+  const Eigen::Isometry3d X_world_eebody_target =
+      M * Pose(truth.x_world_eebody());
+  const Eigen::Isometry3d X_base_tool_target =
+      Pose(truth.x_world_base()).inverse() * X_world_eebody_target *
+      Pose(truth.x_tool_eebody()).inverse();
+  const auto [world_m, world_rad] =
+      PoseError(Pose(target.x_world_eebody_target()), X_world_eebody_target);
+  const auto [base_tool_m, base_tool_rad] =
+      PoseError(Pose(target.x_base_tool_target()), X_base_tool_target);
+  std::printf("target vs truth: X_world_eebody %.2f mm %.2f mrad, "
+              "X_base_tool %.2f mm %.2f mrad\n",
+              world_m * 1e3, world_rad * 1e3, base_tool_m * 1e3,
+              base_tool_rad * 1e3);
+  EXPECT_LT(world_m, 0.002);
+  EXPECT_LT(base_tool_m, 0.004);
+  EXPECT_LT(base_tool_rad, 0.005);
 }
 
 }  // namespace

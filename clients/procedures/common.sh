@@ -32,3 +32,20 @@ rpc() {
 }
 
 step() { printf '== %s\n' "$*" >&2; }
+
+# Approach and Insert compensate gravity with sensor's payload model; check
+# it is there before anything moves (motion would refuse later, after the
+# move to the stand-off).
+need_payload() {
+  local err
+  if ! err="$($GRPCURL $GRPCURL_TLS "$SENSOR" visforce.v1.SensorService/GetPayload 2>&1 >/dev/null)"; then
+    if grep -q 'Code: NotFound' <<<"$err"; then
+      echo "sensor at $SENSOR has no payload model: identify the payload first" \
+        "(SensorService/IdentifyPayload, or SetPayload with a known one);" \
+        "Approach and Insert need it to compensate gravity" >&2
+    else
+      echo "$err" >&2
+    fi
+    return 1
+  fi
+}

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Step 2: hand-eye calibration (AX = XB): the robot visits COUNT poses
+# around where it stands; at each the tool pose the robot reports and the
+# tracked ee_body pose make one sample; the solve gives X_world_base and
+# X_tool_eebody, stored and made active. The robot ends where it started.
+# The moves are real: on a cell a person keeps the cell clear and holds the
+# enabling switch; on the twin nobody needs to do anything.
+#   hand_eye.sh [COUNT]   poses, default 12 (at least 3; 12 as the paper)
+# SPEED: fraction of the KR210's joint speed limits for the moves (0.2).
+set -euo pipefail
+source "$(dirname "$0")/common.sh"
+COUNT="${1:-12}"
+SPEED="${SPEED:-0.2}"
+EE_BODY="${EE_BODY:-ee_body}"
+# The averaged pose of ee_body at each stop: a second of frames, refused if
+# the body moves (the tracker scatters its rotation by ~0.3 deg a frame).
+POSE="{\"body\": \"$EE_BODY\", \"window\": \"1s\", \"max_position_stddev_m\": 0.002, \"max_rotation_stddev_rad\": 0.03}"
+samples="$(mktemp)"
+trap 'rm -f "$samples"' EXIT
+
+step "$EE_BODY in view (tracking at $TRACKING), before anything moves"
+rpc "$TRACKING" visforce.v1.TrackingService/GetPose "$POSE" >/dev/null
+step "where the robot stands (motion at $MOTION)"
+start="$(rpc "$MOTION" visforce.v1.MotionService/GetState)"
+step "$COUNT poses about it (calibration at $CALIBRATION)"
+poses="$(rpc "$CALIBRATION" visforce.v1.CalibrationService/GenerateHandEyePoses \
+  "$(jq -c --argjson n "$COUNT" '{X_base_tool_nominal: .XBaseTool, count: $n}' <<<"$start")")"
+n="$(jq '.joints | length' <<<"$poses")"
+for ((i = 0; i < n; ++i)); do
+  step "pose $((i + 1)) of $n"
+  rpc "$MOTION" visforce.v1.MotionService/MoveJoints \
+    "$(jq -c --argjson i "$i" --argjson s "$SPEED" '{target: .joints[$i], speed_fraction: $s}' <<<"$poses")" >/dev/null
+  eebody="$(rpc "$TRACKING" visforce.v1.TrackingService/GetPose "$POSE")"
+  here="$(rpc "$MOTION" visforce.v1.MotionService/GetState)"
+  jq -c -n --argjson state "$here" --argjson pose "$eebody" \
+    '{X_base_tool: $state.XBaseTool, X_world_eebody: $pose.XWorldBody}' >>"$samples"
+done
+step "back to the start"
+rpc "$MOTION" visforce.v1.MotionService/MoveJoints \
+  "$(jq -c --argjson s "$SPEED" '{target: .joints, speed_fraction: $s}' <<<"$start")" >/dev/null
+step "SolveHandEye over $n samples: stored and active"
+jq -s -c '{samples: ., store: true, activate: true, created_by: "hand_eye.sh"}' "$samples" |
+  $GRPCURL $GRPCURL_TLS -d @ "$CALIBRATION" visforce.v1.CalibrationService/SolveHandEye
