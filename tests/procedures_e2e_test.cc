@@ -6,6 +6,7 @@
 // them.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <cmath>
@@ -23,6 +24,7 @@
 #include "tests/twin_processes.h"
 #include "visforce/v1/calibration.pb.h"
 #include "visforce/v1/cellsim.grpc.pb.h"
+#include "visforce/v1/coordinator.pb.h"
 #include "visforce/v1/metrology.pb.h"
 #include "visforce/v1/planning.pb.h"
 
@@ -355,6 +357,66 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   EXPECT_LT(world_m, 0.002);
   EXPECT_LT(base_tool_m, 0.004);
   EXPECT_LT(base_tool_rad, 0.005);
+}
+
+// job.sh with OPERATOR=twin: the whole job through the coordinator (6
+// hand-eye poses, 4 holes a side to keep it short), a line per event, the
+// prompts answered by the twin's hand, the job and its report at the end.
+// The job does not identify the payload yet, so on a go it ends at
+// APPROACH (motion's refusal), on a no-go at COMPUTE_TARGET; job.sh exits
+// 0 only for a job that succeeded.
+TEST_F(ProceduresOnTwin, JobRunsWithTheTwinAtThePrompts) {
+  const std::string options = absl::StrReplaceAll(
+      kTwinJobOptions, {{"hand_eye_poses { count: 12 }",
+                         "hand_eye_poses { count: 6 }"}});
+  Running coordinator = StartService(
+      "coordinator",
+      twin_->CoordinatorConfig(TempPath("proc_job.db"),
+                               TempPath("proc_reports"), options));
+  ASSERT_NE(coordinator.channel, nullptr);
+  const std::string spec = WriteTempFile("job.json", R"({
+    "workpiece_id": "WP-7", "mount_id": "M-3",
+    "hole_names": ["hole_01", "hole_04", "hole_05", "hole_08"],
+    "pin_holes": ["hole_01", "hole_08"],
+    "contact_force_n": 30, "force_threshold_n": 30, "torque_threshold_nm": 3
+  })");
+  const std::string reports = TempPath("proc_job_html");
+  ASSERT_EQ(mkdir(reports.c_str(), 0755), 0);
+  const Result r =
+      Run("job.sh", {spec, "procedures-test-1"}, 300,
+          {"COORDINATOR=" + coordinator.endpoints.grpc, "OPERATOR=twin",
+           "REPORT_DIR=" + reports});
+  const size_t json_at = r.out.find("\n{");
+  ASSERT_NE(json_at, std::string::npos) << r.out << r.err;
+  v1::Job job;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(
+                  r.out.substr(json_at + 1), &job)
+                  .ok())
+      << r.out;
+  EXPECT_EQ(r.exit_code, job.state() == v1::JOB_STATE_SUCCEEDED ? 0 : 1)
+      << r.err;
+  std::printf("%s\njob.sh: %s %s\n", r.out.substr(0, json_at).c_str(),
+              job.id().c_str(), job.failure().c_str());
+  // One line per event: the prompts of the probe calibration and the holes
+  // (answered by the twin's hand), each step done.
+  EXPECT_THAT(r.out, HasSubstr("PROBE_CALIBRATION            WAITING_FOR_OPERATOR"));
+  EXPECT_THAT(r.out, HasSubstr("the mount hole \"hole_08\""));
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_EQ(job.steps(i).state(), v1::JOB_STATE_SUCCEEDED)
+        << job.steps(i).message() << "\n" << r.out;
+  }
+  const std::string html = ReadFile(absl::StrCat(reports, "/", job.id(), ".html"));
+  EXPECT_THAT(html, HasSubstr("<html"));
+  EXPECT_THAT(html, HasSubstr(job.id()));
+  // The same request id again is the same job (CreateJob is idempotent),
+  // which StartJob refuses to start twice: grpcurl's error, exit 1.
+  const Result again =
+      Run("job.sh", {spec, "procedures-test-1"}, 60,
+          {"COORDINATOR=" + coordinator.endpoints.grpc, "OPERATOR=twin",
+           "REPORT_DIR=" + reports});
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_THAT(again.err, HasSubstr("Code: FailedPrecondition"));
+  StopAll({&coordinator});
 }
 
 }  // namespace
