@@ -4,8 +4,12 @@
 // For scripts/demo; on a real cell the operator is a person and the MES or
 // `visforce job run` drives the job.
 //
-//   visforce-twin-operator [--coordinator=HOST:PORT] [--cellsim=HOST:PORT]
+//   visforce-twin-operator [--cacert=FILE [--cert=FILE --key=FILE]
+//                           [--servername=NAME]]
+//                          [--coordinator=HOST:PORT] [--cellsim=HOST:PORT]
 //                          SPEC.json [REQUEST_ID]
+// TLS as the visforce CLI takes it (clients/tls_flags.h), for both
+// channels; plain text without --cacert.
 // Exit 0 if the job succeeded, 1 if not, 2 on bad usage.
 #include <cstdio>
 #include <fstream>
@@ -19,6 +23,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/strip.h"
 #include "absl/time/clock.h"
+#include "clients/tls_flags.h"
 #include "clients/twin_operator.h"
 #include "libs/coordinator/job_machine.h"
 #include "libs/service_kit/grpc_client_env.h"
@@ -33,8 +38,10 @@ namespace v1 = visforce::v1;
 int Main(int argc, char** argv) {
   std::string coordinator = "127.0.0.1:50050", cellsim = "127.0.0.1:50059";
   std::vector<std::string> args;
+  visforce::service_kit::TlsClientOptions tls_files;
   for (int i = 1; i < argc; ++i) {
     absl::string_view a = argv[i];
+    if (visforce::clients::ConsumeTlsFlag(a, tls_files)) continue;
     if (absl::ConsumePrefix(&a, "--coordinator=")) {
       coordinator = std::string(a);
     } else if (absl::ConsumePrefix(&a, "--cellsim=")) {
@@ -45,9 +52,14 @@ int Main(int argc, char** argv) {
   }
   if (args.empty() || args.size() > 2) {
     std::fprintf(stderr,
-                 "usage: visforce-twin-operator [--coordinator=HOST:PORT] "
-                 "[--cellsim=HOST:PORT] SPEC.json [REQUEST_ID]\n");
+                 "usage: visforce-twin-operator [--cacert=FILE "
+                 "[--cert=FILE --key=FILE] [--servername=NAME]] "
+                 "[--coordinator=HOST:PORT] [--cellsim=HOST:PORT] SPEC.json "
+                 "[REQUEST_ID]\n");
     return 2;
+  }
+  if (int code = visforce::clients::UseTlsFlags(tls_files); code != 0) {
+    return code;
   }
   std::ifstream in(args[0]);
   std::stringstream text;

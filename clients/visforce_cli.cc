@@ -50,12 +50,11 @@
 #include <grpcpp/support/byte_buffer.h>
 
 #include "clients/job_commands.h"
+#include "clients/tls_flags.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/reflection_client.h"
-#include "absl/strings/match.h"
 #include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/status.h"
-#include "libs/service_kit/transport_security.h"
 #include "libs/store/sqlite_db.h"
 
 namespace {
@@ -376,9 +375,6 @@ int GrpcurlDescribe(const std::string& address, const std::string& symbol) {
 // visforce grpcurl ARGS...: grpcurl's flags -plaintext, -d, -max-time (and
 // -format json, the only format) then ADDRESS and list/describe/METHOD.
 // METHOD may be pkg.Service/Method or pkg.Service.Method.
-int UseTls(visforce::service_kit::TlsClientOptions files, bool insecure,
-           bool grpcurl_names);
-
 // Without -plaintext it speaks TLS, as grpcurl does: -cacert (else the
 // system's CAs), -cert/-key for mutual TLS, -insecure to skip checking the
 // server's certificate, -servername for the name it must carry.
@@ -436,7 +432,8 @@ int Grpcurl(int argc, char** argv) {
     return 2;
   }
   if (!plaintext) {
-    if (int code = UseTls(tls_files, insecure, /*grpcurl_names=*/true);
+    if (int code = visforce::clients::UseClientTls(
+            tls_files, insecure, {"TLS", "-cacert", "-cert", "-key"});
         code != 0) {
       return code;
     }
@@ -453,31 +450,6 @@ int Grpcurl(int argc, char** argv) {
     if (dot != std::string::npos) method[dot] = '/';
   }
   return Call(address, method, data, /*grpcurl=*/true, max_time_s);
-}
-
-// From now on every channel (CreateClientChannel) speaks TLS with these
-// files. `insecure`: the server's certificate is not checked (-insecure).
-// 0, or the exit code after a line on stderr.
-int UseTls(visforce::service_kit::TlsClientOptions files, bool insecure,
-           bool grpcurl_names) {
-  namespace sk = visforce::service_kit;
-  // grpcurl without -cacert trusts the system's CAs; an empty CA file
-  // name means the same to the loader below.
-  const bool system_cas = files.ca_file().empty();
-  if (system_cas) files.set_ca_file("/etc/ssl/certs/ca-certificates.crt");
-  const sk::ClientTlsFieldNames names =
-      grpcurl_names ? sk::ClientTlsFieldNames{"TLS", "-cacert", "-cert", "-key"}
-                    : sk::ClientTlsFieldNames{"TLS", "--cacert", "--cert",
-                                              "--key"};
-  absl::StatusOr<std::optional<sk::ClientTls>> tls =
-      sk::LoadClientTls(files, names);
-  if (!tls.ok()) {
-    std::fprintf(stderr, "%s\n", std::string(tls.status().message()).c_str());
-    return 2;
-  }
-  (*tls)->verify_server = !insecure;
-  sk::SetDefaultClientTls(*tls);
-  return 0;
 }
 
 // The operator's backup and check of a store (calibration, metrology,
@@ -511,29 +483,14 @@ int main(int argc, char** argv) {
   // Leading TLS options, for every other command.
   visforce::service_kit::TlsClientOptions tls_files;
   int skip = 0;
-  for (int i = 1; i < argc; ++i, ++skip) {
-    const absl::string_view a = argv[i];
-    std::string* field = nullptr;
-    if (absl::StartsWith(a, "--cacert=")) field = tls_files.mutable_ca_file();
-    else if (absl::StartsWith(a, "--cert=")) field = tls_files.mutable_cert_file();
-    else if (absl::StartsWith(a, "--key=")) field = tls_files.mutable_key_file();
-    else if (absl::StartsWith(a, "--servername=")) {
-      field = tls_files.mutable_server_name();
-    }
-    if (field == nullptr) break;
-    *field = std::string(a.substr(a.find('=') + 1));
+  while (skip + 1 < argc &&
+         visforce::clients::ConsumeTlsFlag(argv[skip + 1], tls_files)) {
+    ++skip;
+  }
+  if (int code = visforce::clients::UseTlsFlags(tls_files); code != 0) {
+    return code;
   }
   if (skip > 0) {
-    if (tls_files.ca_file().empty()) {
-      std::fprintf(stderr,
-                   "--cert, --key and --servername need --cacert=FILE, the "
-                   "CA the server's certificate is issued by\n");
-      return 2;
-    }
-    if (int code = UseTls(tls_files, false, /*grpcurl_names=*/false);
-        code != 0) {
-      return code;
-    }
     // The command sees its arguments where it expects them.
     argv[skip] = argv[0];
     argv += skip;

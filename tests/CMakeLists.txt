@@ -15,7 +15,7 @@ target_compile_definitions(services_e2e_test PRIVATE
 add_dependencies(services_e2e_test
   visforce-tracking visforce-sensor visforce-calibration visforce-metrology
   visforce-planning visforce-motion visforce-coordinator visforce-cellsim
-  visforce)
+  visforce visforce-twin-operator)
 
 # The binaries as processes against the cell twin (configs, waits, metrics).
 visforce_library(visforce_tests_twin_processes

@@ -411,8 +411,10 @@ TEST(ServiceStartup, MetricsPortInUseExitsWithOneLine) {
 }
 
 // Runs the CLI to completion; (exit code, stdout + stderr).
-std::pair<int, std::string> RunCli(const std::vector<std::string>& args) {
-  std::vector<std::string> argv = {absl::StrCat(VISFORCE_BIN_DIR, "/visforce")};
+// build/bin/<binary> ARGS: its exit code and its output (stdout, stderr).
+std::pair<int, std::string> RunCli(const std::vector<std::string>& args,
+                                   const std::string& binary = "visforce") {
+  std::vector<std::string> argv = {absl::StrCat(VISFORCE_BIN_DIR, "/", binary)};
   argv.insert(argv.end(), args.begin(), args.end());
   auto process = Subprocess::Start(argv);
   EXPECT_TRUE(process.ok()) << process.status();
@@ -573,6 +575,24 @@ TEST(Cli, SpeaksTlsAsTheCellsIdentities) {
   std::tie(code, out) = grpcurl({"-plaintext", "-cacert", ca}, {address, "list"});
   EXPECT_EQ(code, 2) << out;
   std::tie(code, out) = RunCli({"--cert=" + c + "/mes.crt", "health", address});
+  EXPECT_EQ(code, 2) << out;
+  EXPECT_THAT(out, HasSubstr("need --cacert=FILE"));
+
+  // The twin's operator takes the CLI's TLS options: as "reader" the
+  // handshake holds and authorization refuses CreateJob by name.
+  const std::string spec = WriteTemp(
+      "cli_tls_spec.json",
+      R"({"hole_names": ["hole_01", "hole_02", "hole_03"], "pin_holes": ["hole_01"]})");
+  std::tie(code, out) = RunCli(
+      {"--cacert=" + ca, "--cert=" + c + "/reader.crt",
+       "--key=" + c + "/reader.key", "--coordinator=" + address, spec},
+      "visforce-twin-operator");
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_THAT(out, HasSubstr("CreateJob: \"reader\" may not call "
+                             "visforce.v1.CoordinatorService/CreateJob"));
+  std::tie(code, out) = RunCli(
+      {"--cert=" + c + "/mes.crt", "--coordinator=" + address, spec},
+      "visforce-twin-operator");
   EXPECT_EQ(code, 2) << out;
   EXPECT_THAT(out, HasSubstr("need --cacert=FILE"));
   process->Signal(SIGTERM);
