@@ -26,7 +26,9 @@
 #include "visforce/v1/cellsim.grpc.pb.h"
 #include "visforce/v1/coordinator.pb.h"
 #include "visforce/v1/metrology.pb.h"
+#include "visforce/v1/motion.grpc.pb.h"
 #include "visforce/v1/planning.pb.h"
+#include "visforce/v1/sensor.grpc.pb.h"
 
 namespace visforce::testing {
 namespace {
@@ -277,7 +279,7 @@ class ProceduresOnTwin : public ::testing::Test {
 };
 Twin* ProceduresOnTwin::twin_ = nullptr;
 
-// hand_eye.sh with 6 poses against the twin's true X_world_base and
+// hand_eye.sh with 12 poses (as the paper) against the twin's true X_world_base and
 // X_tool_eebody, the robot back where it started; then target.sh on the
 // twin's true hole sets (files): the target against the one the true
 // frames give. An unknown body stops hand_eye.sh before anything moves.
@@ -289,14 +291,14 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   EXPECT_THAT(unknown.err, HasSubstr("no_such_body"));
   ExpectJointsNear(TrueJoints(), start);
 
-  const Result r = Run("hand_eye.sh", {"6"}, 240, {"SPEED=0.5"});
+  const Result r = Run("hand_eye.sh", {"12"}, 240, {"SPEED=0.5"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   v1::SolveHandEyeResponse solved;
   ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(r.out, &solved).ok())
       << r.out;
   EXPECT_TRUE(solved.record().active());
   EXPECT_EQ(solved.record().created_by(), "hand_eye.sh");
-  EXPECT_EQ(solved.residuals_size(), 6);  // every pose sampled
+  EXPECT_EQ(solved.residuals_size(), 12);  // every pose sampled
   ExpectJointsNear(TrueJoints(), start);
   const v1::GroundTruth truth = Truth(twin_->cellsim);
   const auto [base_m, base_rad] =
@@ -306,9 +308,13 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   std::printf("hand-eye vs truth: X_world_base %.2f mm %.2f mrad, "
               "X_tool_eebody %.2f mm %.2f mrad\n",
               base_m * 1e3, base_rad * 1e3, tool_m * 1e3, tool_rad * 1e3);
-  EXPECT_LT(base_m, 0.003);
+  // Seen over four runs with 12 poses: X_world_base 1.0-2.8 mm (its
+  // rotation error times the lever arm from the tracker's origin),
+  // X_tool_eebody within 0.5 mm, both within 1.5 mrad. A wrong frame or
+  // sign errs by centimetres.
+  EXPECT_LT(base_m, 0.004);
   EXPECT_LT(base_rad, 0.003);
-  EXPECT_LT(tool_m, 0.003);
+  EXPECT_LT(tool_m, 0.002);
   EXPECT_LT(tool_rad, 0.003);
 
   v1::PointSet workpiece, mount;
@@ -354,9 +360,60 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
               "X_base_tool %.2f mm %.2f mrad\n",
               world_m * 1e3, world_rad * 1e3, base_tool_m * 1e3,
               base_tool_rad * 1e3);
+  // Seen: X_world_eebody within 0.6 mm and 2.5 mrad (the tracker's error
+  // in ee_body's rotation), X_base_tool within 1.1 mm and 4 mrad (that and
+  // the hand-eye's), with 12 poses.
   EXPECT_LT(world_m, 0.002);
-  EXPECT_LT(base_tool_m, 0.004);
-  EXPECT_LT(base_tool_rad, 0.005);
+  EXPECT_LT(world_rad, 0.004);
+  EXPECT_LT(base_tool_m, 0.003);
+  EXPECT_LT(base_tool_rad, 0.006);
+
+  // approach.sh with that target, a payload model in the sensor it checks:
+  // planned and run to the stand-off (0.05 m before the target along the
+  // tool's z), then refused by motion, whose own sensor (this twin runs
+  // none) has no payload model; insert.sh likewise, before a move.
+  Running sensor = StartService(
+      "sensor", absl::StrReplaceAll(
+                    LocalConfig("sensor"),
+                    {{"127.0.0.1:49153",
+                      absl::StrCat("127.0.0.1:", FreeUdpPort())}}));
+  ASSERT_NE(sensor.channel, nullptr);
+  {
+    grpc::ClientContext c;
+    v1::SetPayloadRequest set;
+    set.mutable_payload()->set_mass_kg(30);
+    set.mutable_payload()->mutable_p_sensor_com()->set_z(0.1);
+    set.mutable_payload()->mutable_bias()->set_frame("sensor");
+    v1::PayloadModel model;
+    const grpc::Status st =
+        v1::SensorService::NewStub(sensor.channel)->SetPayload(&c, set, &model);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+  }
+  const std::vector<std::string> with_sensor = {"SENSOR=" +
+                                                sensor.endpoints.grpc};
+  const Result a = Run("approach.sh", {WriteTempFile("target.json", t.out)},
+                       120, with_sensor);
+  EXPECT_EQ(a.exit_code, 1) << a.err;
+  EXPECT_THAT(a.err, HasSubstr("== Approach to contact"));
+  EXPECT_THAT(a.err, ::testing::ContainsRegex("Code: [A-Za-z]+\n  Message: "
+                                              ".*[Pp]ayload"));
+  {
+    grpc::ClientContext c;
+    v1::RobotState state;
+    ASSERT_TRUE(v1::MotionService::NewStub(twin_->motion.channel)
+                    ->GetState(&c, {}, &state)
+                    .ok());
+    const Eigen::Isometry3d X_target = Pose(target.x_base_tool_target());
+    const Eigen::Vector3d standoff_tool =
+        X_target.inverse() * Pose(state.x_base_tool()).translation();
+    EXPECT_NEAR(standoff_tool.z(), -0.05, 0.001);
+    EXPECT_NEAR(std::hypot(standoff_tool.x(), standoff_tool.y()), 0, 0.001);
+  }
+  const Result i = Run("insert.sh", {"0.02"}, 60, with_sensor);
+  EXPECT_EQ(i.exit_code, 1) << i.err;
+  EXPECT_THAT(i.err, ::testing::ContainsRegex("Code: [A-Za-z]+\n  Message: "
+                                              ".*[Pp]ayload"));
+  StopAll({&sensor});
 }
 
 // job.sh with OPERATOR=twin: the whole job through the coordinator (6
