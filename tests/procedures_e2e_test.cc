@@ -291,11 +291,55 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   EXPECT_THAT(unknown.err, HasSubstr("no_such_body"));
   ExpectJointsNear(TrueJoints(), start);
 
-  const Result r = Run("hand_eye.sh", {"12"}, 240, {"SPEED=0.5"});
+  // The F/T sensor on the twin's Net F/T, for the payload on the way.
+  v1::SimStatus sim;
+  {
+    grpc::ClientContext c;
+    ASSERT_TRUE(v1::CellSimService::NewStub(twin_->cellsim.channel)
+                    ->GetSimStatus(&c, {}, &sim)
+                    .ok());
+  }
+  Running sensor = StartService(
+      "sensor", absl::StrReplaceAll(LocalConfig("sensor"),
+                                    {{"127.0.0.1:49153", sim.netft_listen()}}));
+  ASSERT_NE(sensor.channel, nullptr);
+  ASSERT_TRUE(WaitFor([&] {
+    grpc::ClientContext c;
+    v1::GetWrenchResponse w;
+    return v1::SensorService::NewStub(sensor.channel)
+        ->GetWrench(&c, {}, &w)
+        .ok();
+  }));
+  const std::vector<std::string> with_sensor = {"SENSOR=" +
+                                                sensor.endpoints.grpc};
+
+  const Result r = Run("hand_eye.sh", {"12"}, 240,
+                       {"SPEED=0.3", "PAYLOAD=identify", with_sensor[0]});
   ASSERT_EQ(r.exit_code, 0) << r.err;
+  // Two replies: SolveHandEye's, then IdentifyPayload's.
+  // (a "{" at the start of a line opens a reply: nested ones are indented)
+  const size_t second = r.out.find("\n{");
+  ASSERT_NE(second, std::string::npos) << r.out;
   v1::SolveHandEyeResponse solved;
-  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(r.out, &solved).ok())
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(
+                  r.out.substr(0, second), &solved)
+                  .ok())
       << r.out;
+  v1::IdentifyPayloadResponse payload;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(
+                  r.out.substr(second + 1), &payload)
+                  .ok())
+      << r.out;
+  // The twin's load: the workpiece's mass in its scenario.
+  const std::string scenario = ReadFile(
+      absl::StrCat(VISFORCE_SOURCE_DIR, "/sim/scenarios/paper_default.textproto"));
+  const size_t mass_at = scenario.find("mass_kg: ");
+  ASSERT_NE(mass_at, std::string::npos);
+  const double mass_kg = std::stod(scenario.substr(mass_at + 9));
+  std::printf("payload: %.3f kg (twin %.1f kg), force residual rms %.3f N\n",
+              payload.payload().mass_kg(), mass_kg,
+              payload.payload().force_rms_n());
+  EXPECT_NEAR(payload.payload().mass_kg(), mass_kg, 0.5);
   EXPECT_TRUE(solved.record().active());
   EXPECT_EQ(solved.record().created_by(), "hand_eye.sh");
   EXPECT_EQ(solved.residuals_size(), 12);  // every pose sampled
@@ -368,29 +412,11 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   EXPECT_LT(base_tool_m, 0.003);
   EXPECT_LT(base_tool_rad, 0.006);
 
-  // approach.sh with that target, a payload model in the sensor it checks:
-  // planned and run to the stand-off (0.05 m before the target along the
-  // tool's z), then refused by motion, whose own sensor (this twin runs
-  // none) has no payload model; insert.sh likewise, before a move.
-  Running sensor = StartService(
-      "sensor", absl::StrReplaceAll(
-                    LocalConfig("sensor"),
-                    {{"127.0.0.1:49153",
-                      absl::StrCat("127.0.0.1:", FreeUdpPort())}}));
-  ASSERT_NE(sensor.channel, nullptr);
-  {
-    grpc::ClientContext c;
-    v1::SetPayloadRequest set;
-    set.mutable_payload()->set_mass_kg(30);
-    set.mutable_payload()->mutable_p_sensor_com()->set_z(0.1);
-    set.mutable_payload()->mutable_bias()->set_frame("sensor");
-    v1::PayloadModel model;
-    const grpc::Status st =
-        v1::SensorService::NewStub(sensor.channel)->SetPayload(&c, set, &model);
-    ASSERT_TRUE(st.ok()) << st.error_message();
-  }
-  const std::vector<std::string> with_sensor = {"SENSOR=" +
-                                                sensor.endpoints.grpc};
+  // approach.sh with that target, the identified payload model in the
+  // sensor it checks: planned and run to the stand-off (0.05 m before the
+  // target along the tool's z), then refused by motion, whose own sensor
+  // (StartTwin points it at none) has no payload model; insert.sh
+  // likewise, before a move.
   const Result a = Run("approach.sh", {WriteTempFile("target.json", t.out)},
                        120, with_sensor);
   EXPECT_EQ(a.exit_code, 1) << a.err;

@@ -33,6 +33,17 @@ rpc() {
 
 step() { printf '== %s\n' "$*" >&2; }
 
+# jq functions for quaternions as grpcurl prints them (parts that are zero
+# left out): the product and the inverse of unit quaternions.
+JQ_QUATERNIONS='def q: {w: (.w // 0), x: (.x // 0), y: (.y // 0), z: (.z // 0)};
+def qmul($a; $b): ($a | q) as $a | ($b | q) as $b |
+  {w: ($a.w * $b.w - $a.x * $b.x - $a.y * $b.y - $a.z * $b.z),
+   x: ($a.w * $b.x + $a.x * $b.w + $a.y * $b.z - $a.z * $b.y),
+   y: ($a.w * $b.y - $a.x * $b.z + $a.y * $b.w + $a.z * $b.x),
+   z: ($a.w * $b.z + $a.x * $b.y - $a.y * $b.x + $a.z * $b.w)};
+def qinv($a): $a | q | {w, x: -.x, y: -.y, z: -.z};'
+
+
 # Approach and Insert compensate gravity with sensor's payload model; check
 # it is there before anything moves (motion would refuse later, after the
 # move to the stand-off).

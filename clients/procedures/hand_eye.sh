@@ -7,6 +7,11 @@
 # enabling switch; on the twin nobody needs to do anything.
 #   hand_eye.sh [COUNT]   poses, default 12 (at least 3; 12 as the paper)
 # SPEED: fraction of the KR210's joint speed limits for the moves (0.2).
+# PAYLOAD=identify: also the F/T sensor's mean reading at each pose (sensor
+# GetWrench, 0.2 s) with the sensor's orientation, R_base_tool ·
+# R_flange_tool^-1 · R_flange_sensor (the base taken as level, z up), then
+# IdentifyPayload applied in sensor: the payload model Approach and Insert
+# compensate gravity with. Its reply follows SolveHandEye's.
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 COUNT="${1:-12}"
@@ -15,11 +20,17 @@ EE_BODY="${EE_BODY:-ee_body}"
 # The averaged pose of ee_body at each stop: a second of frames, refused if
 # the body moves (the tracker scatters its rotation by ~0.3 deg a frame).
 POSE="{\"body\": \"$EE_BODY\", \"window\": \"1s\", \"max_position_stddev_m\": 0.002, \"max_rotation_stddev_rad\": 0.03}"
+PAYLOAD="${PAYLOAD:-}"
 samples="$(mktemp)"
-trap 'rm -f "$samples"' EXIT
+wrenches="$(mktemp)"
+trap 'rm -f "$samples" "$wrenches"' EXIT
 
 step "$EE_BODY in view (tracking at $TRACKING), before anything moves"
 rpc "$TRACKING" visforce.v1.TrackingService/GetPose "$POSE" >/dev/null
+if [ "$PAYLOAD" = identify ]; then
+  step "the F/T sensor reads (sensor at $SENSOR)"
+  rpc "$SENSOR" visforce.v1.SensorService/GetWrench '{"window": "0.2s"}' >/dev/null
+fi
 step "where the robot stands (motion at $MOTION)"
 start="$(rpc "$MOTION" visforce.v1.MotionService/GetState)"
 step "$COUNT poses about it (calibration at $CALIBRATION)"
@@ -34,6 +45,18 @@ for ((i = 0; i < n; ++i)); do
   here="$(rpc "$MOTION" visforce.v1.MotionService/GetState)"
   jq -c -n --argjson state "$here" --argjson pose "$eebody" \
     '{X_base_tool: $state.XBaseTool, X_world_eebody: $pose.XWorldBody}' >>"$samples"
+  if [ "$PAYLOAD" = identify ]; then
+    wrench="$(rpc "$SENSOR" visforce.v1.SensorService/GetWrench '{"window": "0.2s"}')"
+    if status="$(jq -e '.mean.statusWord // empty' <<<"$wrench")"; then
+      step "pose $((i + 1)): the F/T sensor flags its reading (status word $status:" \
+        "saturated, in contact?); left out of the payload fit"
+      continue
+    fi
+    jq -c -n --argjson s "$here" --argjson w "$wrench" "$JQ_QUATERNIONS"'
+      {R_gravity_sensor: qmul(qmul($s.XBaseTool.orientation; qinv($s.XFlangeTool.orientation));
+                              $s.XFlangeSensor.orientation),
+       F_sensor: $w.mean.FSensor}' >>"$wrenches"
+  fi
 done
 step "back to the start"
 rpc "$MOTION" visforce.v1.MotionService/MoveJoints \
@@ -41,3 +64,8 @@ rpc "$MOTION" visforce.v1.MotionService/MoveJoints \
 step "SolveHandEye over $n samples: stored and active"
 jq -s -c '{samples: ., store: true, activate: true, created_by: "hand_eye.sh"}' "$samples" |
   $GRPCURL $GRPCURL_TLS -d @ "$CALIBRATION" visforce.v1.CalibrationService/SolveHandEye
+if [ "$PAYLOAD" = identify ]; then
+  step "IdentifyPayload over $(wc -l <"$wrenches") readings, applied (sensor at $SENSOR)"
+  jq -s -c '{samples: ., apply: true}' "$wrenches" |
+    $GRPCURL $GRPCURL_TLS -d @ "$SENSOR" visforce.v1.SensorService/IdentifyPayload
+fi
