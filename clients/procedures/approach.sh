@@ -42,10 +42,6 @@ jq -c -n --argjson t "$target" --arg id "$HAND_EYE_ID" --arg body "${EE_BODY:-ee
   '{X_base_tool_target: $t, guidance_body: $body, hand_eye_calibration_id: $id,
     contact_force_n: $force}' |
   $GRPCURL $GRPCURL_TLS -max-time 120 -d @ "$MOTION" visforce.v1.MotionService/Approach |
-  jq --unbuffered -c '{remainingM, lateralErrorM, force: .FTool.force, contact: (.contact // false)}' |
-  tee "$events"
-if ! tail -n 1 "$events" | jq -e '.contact' >/dev/null; then
-  echo "the approach ended without contact: $(tail -n 1 "$events")" >&2
-  exit 1
-fi
+  stream_events '{remainingM, lateralErrorM, force: .FTool.force, contact: (.contact // false)}' \
+    contact "the approach ended without contact" "$events"
 step "contact, $(tail -n 1 "$events" | jq -r '(.remainingM // 0) * 1e3') mm before the target: next insert.sh"

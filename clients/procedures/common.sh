@@ -44,6 +44,32 @@ def qmul($a; $b): ($a | q) as $a | ($b | q) as $b |
 def qinv($a): $a | q | {w, x: -.x, y: -.y, z: -.z};'
 
 
+# probe_into HOLE [PROMPT]: the probe tip into HOLE (e.g. mount_hole_03).
+# On the twin CellSim's hand puts it there (0.02 mm of tremor); on a cell
+# (CELLSIM= empty) the person is asked to (PROMPT, or the usual words).
+probe_into() {
+  if [ -n "$CELLSIM" ]; then
+    step "twin: the probe into $1"
+    rpc "$CELLSIM" visforce.v1.CellSimService/PlaceProbe \
+      "{\"hole\": \"$1\", \"tremor_m\": 0.00002}" >/dev/null
+  else
+    step "${2:-put the probe tip into $1 and hold it still}"
+  fi
+}
+
+# stream_events FILTER FIELD WHY FILE: a server stream's replies (stdin)
+# one line each as the jq FILTER makes them, also kept in FILE; fails with
+# "WHY: <last event>" unless the last one has FIELD true (silently if there
+# was none: grpcurl said why).
+stream_events() {
+  jq --unbuffered -c "$1" | tee "$4"
+  [ -s "$4" ] || return 1
+  if ! tail -n 1 "$4" | jq -e ".$2" >/dev/null; then
+    echo "$3: $(tail -n 1 "$4")" >&2
+    return 1
+  fi
+}
+
 # Approach and Insert compensate gravity with sensor's payload model; check
 # it is there before anything moves (motion would refuse later, after the
 # move to the stand-off).

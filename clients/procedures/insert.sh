@@ -26,10 +26,6 @@ step "payload model (sensor at $SENSOR)"
 need_payload
 step "Insert at $MOTION"
 $GRPCURL $GRPCURL_TLS -max-time 300 -d "$request" "$MOTION" visforce.v1.MotionService/Insert |
-  jq --unbuffered -c '{phase, depthM, force: .FTool.force, torque: .FTool.torque, seated: (.seated // false)}' |
-  tee "$events"
-if ! tail -n 1 "$events" | jq -e '.seated' >/dev/null; then
-  echo "not seated: $(tail -n 1 "$events")" >&2
-  exit 1
-fi
+  stream_events '{phase, depthM, force: .FTool.force, torque: .FTool.torque, seated: (.seated // false)}' \
+    seated "not seated" "$events"
 step "seated at depth $(tail -n 1 "$events" | jq -r '(.depthM // 0) * 1e3') mm"

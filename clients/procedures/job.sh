@@ -28,19 +28,16 @@ rpc "$COORDINATOR" $COORD/StartJob "{\"job_id\": \"$id\"}" >/dev/null
 
 # The operator's part of one prompt.
 operate() {
-  local step="$1" prompt="$2" hole answer=y
+  local step="$1" prompt="$2" answer=y
   case "$step" in
     STEP_KIND_MEASURE_WORKPIECE | STEP_KIND_MEASURE_MOUNT)
       if [ "$OPERATOR" = twin ]; then
-        hole="$(sed -n 's/.*the \(workpiece\|mount\) hole "\([^"]*\)".*/\1_\2/p' <<<"$prompt")"
-        rpc "$CELLSIM" visforce.v1.CellSimService/PlaceProbe \
-          "{\"hole\": \"$hole\", \"tremor_m\": 0.00002}" >/dev/null
+        probe_into "$(sed -n 's/.*the \(workpiece\|mount\) hole "\([^"]*\)".*/\1_\2/p' <<<"$prompt")"
       fi
       return ;;
     STEP_KIND_PROBE_CALIBRATION)
       if [ "$OPERATOR" = twin ]; then
-        rpc "$CELLSIM" visforce.v1.CellSimService/PlaceProbe \
-          "{\"hole\": \"$DIVOT\", \"tremor_m\": 0.00002}" >/dev/null
+        probe_into "$DIVOT"
         rpc "$CELLSIM" visforce.v1.CellSimService/PivotProbe >/dev/null
       fi ;;
   esac

@@ -6,12 +6,6 @@
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 HOLE="${1:?usage: measure_point.sh HOLE [RELATIVE_TO_BODY]}"
-if [ -n "$CELLSIM" ]; then
-  step "twin: the probe into $HOLE"
-  rpc "$CELLSIM" visforce.v1.CellSimService/PlaceProbe \
-    "{\"hole\": \"$HOLE\", \"tremor_m\": 0.00002}" >/dev/null
-else
-  step "put the probe tip into $HOLE and hold it still"
-fi
+probe_into "$HOLE"
 rpc "$METROLOGY" visforce.v1.MetrologyService/MeasurePoint \
   "{\"name\": \"$HOLE\", \"relative_to_body\": \"${2:-}\", \"dwell\": {\"dwell\": \"1s\", \"radius_m\": 0.0002, \"timeout\": \"30s\"}}"

@@ -31,13 +31,7 @@ $GRPCURL $GRPCURL_TLS -max-time $((${#} * 150)) -d "$request" \
   jq --unbuffered -c . |
   while read -r event; do
     if prompt="$(jq -er '.prompt' <<<"$event")"; then
-      if [ -n "$CELLSIM" ]; then
-        step "twin: the probe into ${SIDE}_${holes[next]}"
-        rpc "$CELLSIM" visforce.v1.CellSimService/PlaceProbe \
-          "{\"hole\": \"${SIDE}_${holes[next]}\", \"tremor_m\": 0.00002}" >/dev/null
-      else
-        step "$prompt"
-      fi
+      probe_into "${SIDE}_${holes[next]}" "$prompt"
       next=$((next + 1))
     elif jq -e '.point' <<<"$event" >/dev/null; then
       jq -r '.point.pointWorld | "  \(.name): \(.position.x) \(.position.y) \(.position.z) m"' \
