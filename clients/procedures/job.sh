@@ -42,6 +42,10 @@ operate() {
       fi ;;
   esac
   if [ "$OPERATOR" != twin ]; then
+    if ! { true </dev/tty; } 2>/dev/null; then
+      echo "no terminal to answer the prompt on (on the twin: OPERATOR=twin)" >&2
+      return 1
+    fi
     read -r -p "done? [y/n] " answer </dev/tty
   fi
   rpc "$COORDINATOR" $COORD/ConfirmOperatorStep \
