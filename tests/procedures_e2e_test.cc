@@ -249,7 +249,19 @@ class ProceduresOnTwin : public ::testing::Test {
     twin_->Stop();
     delete twin_;
   }
-  void SetUp() override { ASSERT_TRUE(twin_->ok()); }
+  // Motion guards every move against collisions by the F/T reading at the
+  // move's start: the scripts move only once that reading streams.
+  void SetUp() override {
+    ASSERT_TRUE(twin_->ok());
+    ASSERT_TRUE(WaitFor([] {
+      grpc::ClientContext c;
+      v1::RobotState s;
+      return v1::MotionService::NewStub(twin_->motion.channel)
+                 ->GetState(&c, {}, &s)
+                 .ok() &&
+             s.wrench_stream_connected() && s.wrench_age_s() < 0.05;
+    }));
+  }
 
   static Result Run(const std::string& script,
                     const std::vector<std::string>& args = {},
@@ -261,6 +273,7 @@ class ProceduresOnTwin : public ::testing::Test {
         "PLANNING=" + twin_->planning.endpoints.grpc,
         "METROLOGY=" + twin_->metrology.endpoints.grpc,
         "MOTION=" + twin_->motion.endpoints.grpc,
+        "SENSOR=" + twin_->sensor.endpoints.grpc,
         "CELLSIM=" + twin_->cellsim.endpoints.grpc};
     all.insert(all.end(), env.begin(), env.end());
     return RunScript(all, script, args, timeout_s);
@@ -279,10 +292,12 @@ class ProceduresOnTwin : public ::testing::Test {
 };
 Twin* ProceduresOnTwin::twin_ = nullptr;
 
-// hand_eye.sh with 12 poses (as the paper) against the twin's true X_world_base and
-// X_tool_eebody, the robot back where it started; then target.sh on the
-// twin's true hole sets (files): the target against the one the true
-// frames give. An unknown body stops hand_eye.sh before anything moves.
+// The procedure on the twin, script by script, each against its truth:
+// hand_eye.sh with 12 poses (as the paper) and the payload against the true
+// X_world_base, X_tool_eebody and load, the robot back where it started;
+// target.sh on the twin's true hole sets (files) against the target the
+// true frames give; approach.sh to a contact the twin has, insert.sh to
+// both pins seated. An unknown body stops hand_eye.sh before a move.
 TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   const std::vector<double> start = TrueJoints();
   const Result unknown = Run("hand_eye.sh", {"3"}, 60, {"EE_BODY=no_such_body"});
@@ -291,30 +306,8 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   EXPECT_THAT(unknown.err, HasSubstr("no_such_body"));
   ExpectJointsNear(TrueJoints(), start);
 
-  // The F/T sensor on the twin's Net F/T, for the payload on the way.
-  v1::SimStatus sim;
-  {
-    grpc::ClientContext c;
-    ASSERT_TRUE(v1::CellSimService::NewStub(twin_->cellsim.channel)
-                    ->GetSimStatus(&c, {}, &sim)
-                    .ok());
-  }
-  Running sensor = StartService(
-      "sensor", absl::StrReplaceAll(LocalConfig("sensor"),
-                                    {{"127.0.0.1:49153", sim.netft_listen()}}));
-  ASSERT_NE(sensor.channel, nullptr);
-  ASSERT_TRUE(WaitFor([&] {
-    grpc::ClientContext c;
-    v1::GetWrenchResponse w;
-    return v1::SensorService::NewStub(sensor.channel)
-        ->GetWrench(&c, {}, &w)
-        .ok();
-  }));
-  const std::vector<std::string> with_sensor = {"SENSOR=" +
-                                                sensor.endpoints.grpc};
-
-  const Result r = Run("hand_eye.sh", {"12"}, 240,
-                       {"SPEED=0.3", "PAYLOAD=identify", with_sensor[0]});
+  const Result r =
+      Run("hand_eye.sh", {"12"}, 240, {"SPEED=0.3", "PAYLOAD=identify"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // Two replies: SolveHandEye's, then IdentifyPayload's.
   // (a "{" at the start of a line opens a reply: nested ones are indented)
@@ -412,42 +405,43 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   EXPECT_LT(base_tool_m, 0.003);
   EXPECT_LT(base_tool_rad, 0.006);
 
-  // approach.sh with that target, the identified payload model in the
-  // sensor it checks: planned and run to the stand-off (0.05 m before the
-  // target along the tool's z), then refused by motion, whose own sensor
-  // (StartTwin points it at none) has no payload model; insert.sh
-  // likewise, before a move.
-  const Result a = Run("approach.sh", {WriteTempFile("target.json", t.out)},
-                       120, with_sensor);
-  EXPECT_EQ(a.exit_code, 1) << a.err;
-  EXPECT_THAT(a.err, HasSubstr("== Approach to contact"));
-  EXPECT_THAT(a.err, ::testing::ContainsRegex("Code: [A-Za-z]+\n  Message: "
-                                              ".*[Pp]ayload"));
-  {
-    grpc::ClientContext c;
-    v1::RobotState state;
-    ASSERT_TRUE(v1::MotionService::NewStub(twin_->motion.channel)
-                    ->GetState(&c, {}, &state)
-                    .ok());
-    const Eigen::Isometry3d X_target = Pose(target.x_base_tool_target());
-    const Eigen::Vector3d standoff_tool =
-        X_target.inverse() * Pose(state.x_base_tool()).translation();
-    EXPECT_NEAR(standoff_tool.z(), -0.05, 0.001);
-    EXPECT_NEAR(std::hypot(standoff_tool.x(), standoff_tool.y()), 0, 0.001);
+  // approach.sh with that target and the identified payload model: planned
+  // and run to the stand-off, then to pin contact under visual guidance;
+  // insert.sh from there with the depth approach.sh reports: seated, as
+  // the twin's truth has both pins.
+  const Result a =
+      Run("approach.sh", {WriteTempFile("target.json", t.out)}, 180);
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  const size_t next = a.err.rfind("next insert.sh ");
+  ASSERT_NE(next, std::string::npos) << a.err;
+  const std::string depth =
+      a.err.substr(next + 15, a.err.find('\n', next) - next - 15);
+  // The contact approach.sh reports is one the twin has: the workpiece
+  // on the pins' tips, short of the seat by at most the pins' length.
+  const v1::GroundTruth touching = Truth(twin_->cellsim);
+  const v1::Vector3& F = touching.f_tool_contact().force();
+  std::printf("contact: %s m before the seated pose, the twin's contact "
+              "force %.1f N\n",
+              depth.c_str(), std::hypot(F.x(), F.y(), F.z()));
+  EXPECT_GT(std::hypot(F.x(), F.y(), F.z()), 5.0);
+  EXPECT_GT(std::stod(depth), 0.0);
+  EXPECT_LT(std::stod(depth), 0.04);
+  const Result i = Run("insert.sh", {depth}, 180);
+  EXPECT_EQ(i.exit_code, 0) << i.err.substr(0, 4000);
+  const v1::GroundTruth seated = Truth(twin_->cellsim);
+  ASSERT_EQ(seated.pins_size(), 2);
+  for (const v1::PinState& pin : seated.pins()) {
+    EXPECT_TRUE(pin.seated()) << pin.hole() << " lateral offset "
+                              << pin.lateral_offset_m();
   }
-  const Result i = Run("insert.sh", {"0.02"}, 60, with_sensor);
-  EXPECT_EQ(i.exit_code, 1) << i.err;
-  EXPECT_THAT(i.err, ::testing::ContainsRegex("Code: [A-Za-z]+\n  Message: "
-                                              ".*[Pp]ayload"));
-  StopAll({&sensor});
 }
 
-// job.sh with OPERATOR=twin: the whole job through the coordinator (6
-// hand-eye poses, 4 holes a side to keep it short), a line per event, the
-// prompts answered by the twin's hand, the job and its report at the end.
-// The job does not identify the payload yet, so on a go it ends at
-// APPROACH (motion's refusal), on a no-go at COMPUTE_TARGET; job.sh exits
-// 0 only for a job that succeeded.
+// job.sh with OPERATOR=twin: a job through the coordinator (6 hand-eye
+// poses, 4 holes a side to keep it short), a line per event, the prompts
+// answered by the twin's hand, the job and its report at the end. The
+// spec's 0.01 mm registration limit makes COMPUTE_TARGET a no-go (the
+// twin's holes match to ~1 mm), so the job ends before anything moves to
+// the mount (approach.sh and insert.sh are run above) and job.sh exits 1.
 TEST_F(ProceduresOnTwin, JobRunsWithTheTwinAtThePrompts) {
   const std::string options = absl::StrReplaceAll(
       kTwinJobOptions, {{"hand_eye_poses { count: 12 }",
@@ -461,7 +455,8 @@ TEST_F(ProceduresOnTwin, JobRunsWithTheTwinAtThePrompts) {
     "workpiece_id": "WP-7", "mount_id": "M-3",
     "hole_names": ["hole_01", "hole_04", "hole_05", "hole_08"],
     "pin_holes": ["hole_01", "hole_08"],
-    "contact_force_n": 30, "force_threshold_n": 30, "torque_threshold_nm": 3
+    "contact_force_n": 30, "force_threshold_n": 30, "torque_threshold_nm": 3,
+    "max_registration_rms_m": 0.00001
   })");
   const std::string reports = TempPath("proc_job_html");
   ASSERT_EQ(mkdir(reports.c_str(), 0755), 0);
@@ -476,8 +471,11 @@ TEST_F(ProceduresOnTwin, JobRunsWithTheTwinAtThePrompts) {
                   r.out.substr(json_at + 1), &job)
                   .ok())
       << r.out;
-  EXPECT_EQ(r.exit_code, job.state() == v1::JOB_STATE_SUCCEEDED ? 0 : 1)
-      << r.err;
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(job.failure(),
+              HasSubstr("COMPUTE_TARGET: no-go: registration rms exceeds "
+                        "max_registration_rms_m"));
   std::printf("%s\njob.sh: %s %s\n", r.out.substr(0, json_at).c_str(),
               job.id().c_str(), job.failure().c_str());
   // One line per event: the prompts of the probe calibration and the holes

@@ -44,4 +44,11 @@ jq -c -n --argjson t "$target" --arg id "$HAND_EYE_ID" --arg body "${EE_BODY:-ee
   $GRPCURL $GRPCURL_TLS -max-time 120 -d @ "$MOTION" visforce.v1.MotionService/Approach |
   stream_events '{remainingM, lateralErrorM, force: .FTool.force, contact: (.contact // false)}' \
     contact "the approach ended without contact" "$events"
-step "contact, $(tail -n 1 "$events" | jq -r '(.remainingM // 0) * 1e3') mm before the target: next insert.sh"
+# What is left to the seated pose along its z (as the coordinator's INSERT
+# takes it): the seat depth insert.sh needs.
+state="$(rpc "$MOTION" visforce.v1.MotionService/GetState)"
+depth="$(jq -n --argjson s "$state" --argjson t "$target" "$JQ_QUATERNIONS"'
+  qzaxis($t.orientation) as $z | ($s.XBaseTool.position) as $p |
+  ((($t.position.x // 0) - ($p.x // 0)) * $z.x + (($t.position.y // 0) - ($p.y // 0)) * $z.y +
+   (($t.position.z // 0) - ($p.z // 0)) * $z.z) * 1e6 | round / 1e6')"
+step "contact, $depth m before the seated pose: next insert.sh $depth"

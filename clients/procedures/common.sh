@@ -34,14 +34,17 @@ rpc() {
 step() { printf '== %s\n' "$*" >&2; }
 
 # jq functions for quaternions as grpcurl prints them (parts that are zero
-# left out): the product and the inverse of unit quaternions.
+# left out): the product and the inverse of unit quaternions, and the z
+# axis of the frame a unit quaternion turns to.
 JQ_QUATERNIONS='def q: {w: (.w // 0), x: (.x // 0), y: (.y // 0), z: (.z // 0)};
 def qmul($a; $b): ($a | q) as $a | ($b | q) as $b |
   {w: ($a.w * $b.w - $a.x * $b.x - $a.y * $b.y - $a.z * $b.z),
    x: ($a.w * $b.x + $a.x * $b.w + $a.y * $b.z - $a.z * $b.y),
    y: ($a.w * $b.y - $a.x * $b.z + $a.y * $b.w + $a.z * $b.x),
    z: ($a.w * $b.z + $a.x * $b.y - $a.y * $b.x + $a.z * $b.w)};
-def qinv($a): $a | q | {w, x: -.x, y: -.y, z: -.z};'
+def qinv($a): $a | q | {w, x: -.x, y: -.y, z: -.z};
+def qzaxis($a): $a | q |
+  {x: (2 * (.x * .z + .w * .y)), y: (2 * (.y * .z - .w * .x)), z: (1 - 2 * (.x * .x + .y * .y))};'
 
 
 # probe_into HOLE [PROMPT]: the probe tip into HOLE (e.g. mount_hole_03).

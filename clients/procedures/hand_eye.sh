@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
 # Step 2: hand-eye calibration (AX = XB): the robot visits COUNT poses
-# around where it stands; at each the tool pose the robot reports and the
-# tracked ee_body pose make one sample; the solve gives X_world_base and
-# X_tool_eebody, stored and made active. The robot ends where it started.
+# around where it stands backed off BACKOFF_M (0.1 m) against the
+# insertion axis (the tool's z: the poses swing the workpiece by tens of
+# centimetres and the mount is in front; on the twin, poses around the
+# start itself drove it into the mount); at each the tool pose the robot
+# reports and the tracked ee_body pose make one sample; the solve gives
+# X_world_base and X_tool_eebody, stored and made active. The robot ends
+# where it started.
 # The moves are real: on a cell a person keeps the cell clear and holds the
 # enabling switch; on the twin nobody needs to do anything.
 #   hand_eye.sh [COUNT]   poses, default 12 (at least 3; 12 as the paper)
@@ -16,6 +20,7 @@ set -euo pipefail
 source "$(dirname "$0")/common.sh"
 COUNT="${1:-12}"
 SPEED="${SPEED:-0.2}"
+BACKOFF_M="${BACKOFF_M:-0.1}"
 EE_BODY="${EE_BODY:-ee_body}"
 # The averaged pose of ee_body at each stop: a second of frames, refused if
 # the body moves (the tracker scatters its rotation by ~0.3 deg a frame).
@@ -33,9 +38,14 @@ if [ "$PAYLOAD" = identify ]; then
 fi
 step "where the robot stands (motion at $MOTION)"
 start="$(rpc "$MOTION" visforce.v1.MotionService/GetState)"
-step "$COUNT poses about it (calibration at $CALIBRATION)"
+step "$COUNT poses about it, $BACKOFF_M m back (calibration at $CALIBRATION)"
 poses="$(rpc "$CALIBRATION" visforce.v1.CalibrationService/GenerateHandEyePoses \
-  "$(jq -c --argjson n "$COUNT" '{X_base_tool_nominal: .XBaseTool, count: $n}' <<<"$start")")"
+  "$(jq -c --argjson n "$COUNT" --argjson b "$BACKOFF_M" "$JQ_QUATERNIONS"'
+    .XBaseTool as $X | qzaxis($X.orientation) as $z |
+    {X_base_tool_nominal: ($X | .position = {x: ((.position.x // 0) - $b * $z.x),
+                                             y: ((.position.y // 0) - $b * $z.y),
+                                             z: ((.position.z // 0) - $b * $z.z)}),
+     count: $n}' <<<"$start")")"
 n="$(jq '.joints | length' <<<"$poses")"
 for ((i = 0; i < n; ++i)); do
   step "pose $((i + 1)) of $n"
