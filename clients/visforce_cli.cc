@@ -23,7 +23,9 @@
 //                                           the subset of grpcurl's command
 //                                           line the procedures use (server
 //                                           streaming included, one JSON
-//                                           object per message), so scripts
+//                                           object per message, fields by
+//                                           their JSON names: lowerCamelCase
+//                                           as grpcurl prints), so scripts
 //                                           written for grpcurl run with
 //                                           GRPCURL="visforce grpcurl"
 //
@@ -48,12 +50,11 @@
 #include <grpcpp/support/byte_buffer.h>
 
 #include "clients/job_commands.h"
+#include "clients/tls_flags.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/reflection_client.h"
-#include "absl/strings/match.h"
 #include "libs/service_kit/grpc_client_env.h"
 #include "libs/service_kit/status.h"
-#include "libs/service_kit/transport_security.h"
 #include "libs/store/sqlite_db.h"
 
 namespace {
@@ -163,10 +164,12 @@ std::string CamelCode(grpc::StatusCode code) {
   return out == "Ok" ? "OK" : out;
 }
 
-std::string ToJson(const google::protobuf::Message& message) {
+// `json_names`: fields by their JSON names (lowerCamelCase: X_base_tool ->
+// XBaseTool), as grpcurl prints them; else by their proto names.
+std::string ToJson(const google::protobuf::Message& message, bool json_names) {
   google::protobuf::util::JsonPrintOptions print;
   print.add_whitespace = true;
-  print.preserve_proto_field_names = true;
+  print.preserve_proto_field_names = !json_names;
   std::string out;
   (void)google::protobuf::util::MessageToJsonString(message, &out, print);
   return out;
@@ -187,7 +190,7 @@ std::string SliceBytes(grpc::ByteBuffer& buffer) {
 grpc::Status StreamCall(const std::shared_ptr<grpc::Channel>& channel,
                         grpc::ClientContext& context, const std::string& path,
                         const std::string& request_bytes,
-                        google::protobuf::Message& reply) {
+                        google::protobuf::Message& reply, bool json_names) {
   grpc::GenericStub stub(channel);
   grpc::CompletionQueue cq;
   void* tag;
@@ -214,7 +217,7 @@ grpc::Status StreamCall(const std::shared_ptr<grpc::Channel>& channel,
     if (!reply.ParseFromString(SliceBytes(buffer))) {
       return grpc::Status(grpc::StatusCode::INTERNAL, "unparsable reply");
     }
-    std::printf("%s\n", ToJson(reply).c_str());
+    std::printf("%s\n", ToJson(reply, json_names).c_str());
     std::fflush(stdout);
   }
   grpc::Status status;
@@ -226,10 +229,11 @@ grpc::Status StreamCall(const std::shared_ptr<grpc::Channel>& channel,
   return status;
 }
 
-// `grpcurl_errors`: a failed RPC is reported as grpcurl does
-// (`Code: InvalidArgument`); else with the code's proto name.
+// `grpcurl`: replies printed and a failed RPC reported as grpcurl does (JSON
+// names, `Code: InvalidArgument`); else with proto field names and the
+// code's proto name.
 int Call(const std::string& address, const std::string& full_method,
-         const std::string& json, bool grpcurl_errors = false,
+         const std::string& json, bool grpcurl = false,
          double max_time_s = 60) {
   const size_t slash = full_method.rfind('/');
   if (slash == std::string::npos || slash == 0) {
@@ -281,7 +285,7 @@ int Call(const std::string& address, const std::string& full_method,
       std::chrono::milliseconds(static_cast<int64_t>(max_time_s * 1e3)));
   grpc::Status status;
   if (method->server_streaming()) {
-    status = StreamCall(channel, context, path, bytes, *reply);
+    status = StreamCall(channel, context, path, bytes, *reply, grpcurl);
   } else {
     grpc::Slice slice(bytes);
     grpc::ByteBuffer request_buffer(&slice, 1), reply_buffer;
@@ -297,12 +301,12 @@ int Call(const std::string& address, const std::string& full_method,
                      method->output_type()->full_name().c_str());
         return 1;
       }
-      std::printf("%s\n", ToJson(*reply).c_str());
+      std::printf("%s\n", ToJson(*reply, grpcurl).c_str());
     }
   }
   if (!status.ok()) {
     std::fprintf(stderr, "ERROR:\n  Code: %s\n  Message: %s\n",
-                 grpcurl_errors
+                 grpcurl
                      ? CamelCode(status.error_code()).c_str()
                      : visforce::service_kit::StatusCodeName(status.error_code()),
                  status.error_message().c_str());
@@ -371,9 +375,6 @@ int GrpcurlDescribe(const std::string& address, const std::string& symbol) {
 // visforce grpcurl ARGS...: grpcurl's flags -plaintext, -d, -max-time (and
 // -format json, the only format) then ADDRESS and list/describe/METHOD.
 // METHOD may be pkg.Service/Method or pkg.Service.Method.
-int UseTls(visforce::service_kit::TlsClientOptions files, bool insecure,
-           bool grpcurl_names);
-
 // Without -plaintext it speaks TLS, as grpcurl does: -cacert (else the
 // system's CAs), -cert/-key for mutual TLS, -insecure to skip checking the
 // server's certificate, -servername for the name it must carry.
@@ -431,7 +432,8 @@ int Grpcurl(int argc, char** argv) {
     return 2;
   }
   if (!plaintext) {
-    if (int code = UseTls(tls_files, insecure, /*grpcurl_names=*/true);
+    if (int code = visforce::clients::UseClientTls(
+            tls_files, insecure, {"TLS", "-cacert", "-cert", "-key"});
         code != 0) {
       return code;
     }
@@ -447,32 +449,7 @@ int Grpcurl(int argc, char** argv) {
     const size_t dot = method.rfind('.');
     if (dot != std::string::npos) method[dot] = '/';
   }
-  return Call(address, method, data, /*grpcurl_errors=*/true, max_time_s);
-}
-
-// From now on every channel (CreateClientChannel) speaks TLS with these
-// files. `insecure`: the server's certificate is not checked (-insecure).
-// 0, or the exit code after a line on stderr.
-int UseTls(visforce::service_kit::TlsClientOptions files, bool insecure,
-           bool grpcurl_names) {
-  namespace sk = visforce::service_kit;
-  // grpcurl without -cacert trusts the system's CAs; an empty CA file
-  // name means the same to the loader below.
-  const bool system_cas = files.ca_file().empty();
-  if (system_cas) files.set_ca_file("/etc/ssl/certs/ca-certificates.crt");
-  const sk::ClientTlsFieldNames names =
-      grpcurl_names ? sk::ClientTlsFieldNames{"TLS", "-cacert", "-cert", "-key"}
-                    : sk::ClientTlsFieldNames{"TLS", "--cacert", "--cert",
-                                              "--key"};
-  absl::StatusOr<std::optional<sk::ClientTls>> tls =
-      sk::LoadClientTls(files, names);
-  if (!tls.ok()) {
-    std::fprintf(stderr, "%s\n", std::string(tls.status().message()).c_str());
-    return 2;
-  }
-  (*tls)->verify_server = !insecure;
-  sk::SetDefaultClientTls(*tls);
-  return 0;
+  return Call(address, method, data, /*grpcurl=*/true, max_time_s);
 }
 
 // The operator's backup and check of a store (calibration, metrology,
@@ -506,29 +483,14 @@ int main(int argc, char** argv) {
   // Leading TLS options, for every other command.
   visforce::service_kit::TlsClientOptions tls_files;
   int skip = 0;
-  for (int i = 1; i < argc; ++i, ++skip) {
-    const absl::string_view a = argv[i];
-    std::string* field = nullptr;
-    if (absl::StartsWith(a, "--cacert=")) field = tls_files.mutable_ca_file();
-    else if (absl::StartsWith(a, "--cert=")) field = tls_files.mutable_cert_file();
-    else if (absl::StartsWith(a, "--key=")) field = tls_files.mutable_key_file();
-    else if (absl::StartsWith(a, "--servername=")) {
-      field = tls_files.mutable_server_name();
-    }
-    if (field == nullptr) break;
-    *field = std::string(a.substr(a.find('=') + 1));
+  while (skip + 1 < argc &&
+         visforce::clients::ConsumeTlsFlag(argv[skip + 1], tls_files)) {
+    ++skip;
+  }
+  if (int code = visforce::clients::UseTlsFlags(tls_files); code != 0) {
+    return code;
   }
   if (skip > 0) {
-    if (tls_files.ca_file().empty()) {
-      std::fprintf(stderr,
-                   "--cert, --key and --servername need --cacert=FILE, the "
-                   "CA the server's certificate is issued by\n");
-      return 2;
-    }
-    if (int code = UseTls(tls_files, false, /*grpcurl_names=*/false);
-        code != 0) {
-      return code;
-    }
     // The command sees its arguments where it expects them.
     argv[skip] = argv[0];
     argv += skip;
