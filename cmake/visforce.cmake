@@ -37,11 +37,13 @@ function(visforce_library name)
   target_link_libraries(${name} PUBLIC ${ARG_DEPS})
 endfunction()
 
-# visforce_test(NAME SOURCES ... [DEPS ...] [LABELS ...])
+# visforce_test(NAME SOURCES ... [DEPS ...] [LABELS ...] [RESOURCE_LOCK lock])
+# RESOURCE_LOCK: ctest runs no two tests holding the same lock at once
+# (the real-time cell twin: two of them on 2 cores miss RSI cycles).
 # A GoogleTest binary; each TEST becomes its own ctest entry so ctest -j runs
 # them in parallel.
 function(visforce_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "RESOURCE_LOCK" "SOURCES;DEPS;LABELS" ${ARGN})
   _visforce_sources_missing(missing ${ARG_SOURCES})
   if(missing)
     return()
@@ -55,8 +57,12 @@ function(visforce_test name)
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
   endif()
+  set(lock)
+  if(ARG_RESOURCE_LOCK)
+    set(lock RESOURCE_LOCK ${ARG_RESOURCE_LOCK})
+  endif()
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
-    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 300)
+    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 300 ${lock})
 endfunction()
 
 # visforce_bench(NAME SOURCES ... [DEPS ...])
