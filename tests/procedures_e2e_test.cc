@@ -450,16 +450,15 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   }
 }
 
-// job.sh with OPERATOR=twin: a job through the coordinator (6 hand-eye
-// poses, 4 holes a side to keep it short), a line per event, the prompts
+// job.sh with OPERATOR=twin: a job through the coordinator (12 hand-eye
+// poses: with 6 the payload fit saw 28 deg of spread where it needs 30;
+// 4 holes a side to keep it short), a line per event, the prompts
 // answered by the twin's hand, the job and its report at the end. The
 // spec's 0.01 mm registration limit makes COMPUTE_TARGET a no-go (the
 // twin's holes match to ~1 mm), so the job ends before anything moves to
 // the mount (approach.sh and insert.sh are run above) and job.sh exits 1.
 TEST_F(ProceduresOnTwin, JobRunsWithTheTwinAtThePrompts) {
-  const std::string options = absl::StrReplaceAll(
-      kTwinJobOptions, {{"hand_eye_poses { count: 12 }",
-                         "hand_eye_poses { count: 6 }"}});
+  const std::string options = kTwinJobOptions;
   Running coordinator = StartService(
       "coordinator",
       twin_->CoordinatorConfig(TempPath("proc_job.db"),

@@ -140,6 +140,12 @@ absl::StatusOr<v1::IdentifyPayloadResponse> RemoteCellServices::IdentifyPayload(
                "sensor", addresses_.sensor, "IdentifyPayload", call_timeout_);
 }
 
+absl::StatusOr<v1::PayloadModel> RemoteCellServices::GetPayload() {
+  return Unary(*sensor_, &v1::SensorService::Stub::GetPayload,
+               v1::GetPayloadRequest(), "sensor", addresses_.sensor,
+               "GetPayload", call_timeout_);
+}
+
 absl::StatusOr<v1::GenerateHandEyePosesResponse>
 RemoteCellServices::GenerateHandEyePoses(
     const v1::GenerateHandEyePosesRequest& request) {

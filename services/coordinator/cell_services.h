@@ -43,6 +43,8 @@ class CellServices {
       const v1::GetWrenchRequest& request) = 0;
   virtual absl::StatusOr<v1::IdentifyPayloadResponse> IdentifyPayload(
       const v1::IdentifyPayloadRequest& request) = 0;
+  // NOT_FOUND while sensor has no payload model.
+  virtual absl::StatusOr<v1::PayloadModel> GetPayload() = 0;
   // calibration
   virtual absl::StatusOr<v1::GenerateHandEyePosesResponse> GenerateHandEyePoses(
       const v1::GenerateHandEyePosesRequest& request) = 0;
@@ -105,6 +107,7 @@ class RemoteCellServices final : public CellServices {
       const v1::GetWrenchRequest& request) override;
   absl::StatusOr<v1::IdentifyPayloadResponse> IdentifyPayload(
       const v1::IdentifyPayloadRequest& request) override;
+  absl::StatusOr<v1::PayloadModel> GetPayload() override;
   absl::StatusOr<v1::GenerateHandEyePosesResponse> GenerateHandEyePoses(
       const v1::GenerateHandEyePosesRequest& request) override;
   absl::StatusOr<v1::SolveHandEyeResponse> SolveHandEye(

@@ -47,6 +47,7 @@ class FakeCell : public CellServices {
   absl::Status approach_error;       // e.g. motion's UNIMPLEMENTED
   absl::Status payload_error;        // IdentifyPayload fails with it
   std::atomic<uint32_t> wrench_status{0};  // GetWrench's status word
+  bool held_payload = false;         // sensor already has a payload model
 
   std::atomic<int> moves{0}, stops{0}, executes{0}, approaches{0},
       inserts{0}, cancels{0};
@@ -100,6 +101,12 @@ class FakeCell : public CellServices {
     r.mutable_payload()->set_mass_kg(30.01);
     r.mutable_payload()->mutable_p_sensor_com()->set_z(0.21);
     return r;
+  }
+  absl::StatusOr<v1::PayloadModel> GetPayload() override {
+    if (!held_payload) return absl::NotFoundError("no payload model set");
+    v1::PayloadModel p;
+    p.set_mass_kg(29.9);
+    return p;
   }
   absl::StatusOr<v1::GenerateHandEyePosesResponse> GenerateHandEyePoses(
       const v1::GenerateHandEyePosesRequest& request) override {
@@ -435,6 +442,16 @@ class CoordinatorTest : public ::testing::Test {
                                              "/metrics");
     return body.ok() ? *body : "";
   }
+  // Creates and starts a job of `spec`, answers its prompts until it ends
+  // and returns it as stored.
+  v1::Job RunToTheEnd(const v1::JobSpec& spec) {
+    v1::Job job;
+    EXPECT_TRUE(Create(spec, &job).ok());
+    EXPECT_TRUE(Start(job.id(), &job).ok());
+    StartOperator(job.id());
+    StopOperator();
+    return Get(job.id());
+  }
   bool WaitForState(const std::string& id, v1::JobState state) {
     for (int i = 0; i < 1000; ++i) {
       if (Get(id).state() == state) return true;
@@ -712,15 +729,16 @@ TEST_F(CoordinatorTest, MotionRefusingApproachFailsThereWithItsMessage) {
   cell_->approach_error = absl::UnimplementedError(
       "Approach refused by motion at 127.0.0.1:50056 (motion_address): "
       "MotionService/Approach is not built yet");
+  cell_->held_payload = true;
   v1::JobSpec spec = Spec();
   spec.set_reuse_hand_eye(true);
   spec.set_reuse_probe_calibration(true);
-  v1::Job job;
-  ASSERT_TRUE(Create(spec, &job).ok());
-  ASSERT_TRUE(Start(job.id(), &job).ok());
-  StartOperator(job.id());
-  StopOperator();
-  job = Get(job.id());
+  const v1::Job job = RunToTheEnd(spec);
+  // A reused hand-eye keeps the payload model sensor holds (the few
+  // verification poses are not fitted).
+  EXPECT_THAT(job.steps(1).message(),
+              HasSubstr("payload 29.90 kg (the model sensor holds)"));
+  EXPECT_EQ(cell_->payload_samples_, 0);
   ASSERT_EQ(job.state(), v1::JOB_STATE_FAILED);
   EXPECT_THAT(job.failure(), HasSubstr("APPROACH: Approach refused by motion"));
   EXPECT_EQ(cell_->executes, 1);
@@ -736,12 +754,7 @@ TEST_F(CoordinatorTest, APayloadThatCannotBeIdentifiedFailsHandEye) {
       "orientations span 12.0 deg, at least 30 deg are needed");
   v1::JobSpec spec = Spec();
   spec.set_reuse_probe_calibration(true);
-  v1::Job job;
-  ASSERT_TRUE(Create(spec, &job).ok());
-  ASSERT_TRUE(Start(job.id(), &job).ok());
-  StartOperator(job.id());
-  StopOperator();
-  job = Get(job.id());
+  const v1::Job job = RunToTheEnd(spec);
   ASSERT_EQ(job.state(), v1::JOB_STATE_FAILED);
   EXPECT_THAT(job.failure(),
               HasSubstr("HAND_EYE: payload identification from the 4 "
@@ -757,12 +770,7 @@ TEST_F(CoordinatorTest, ASaturatedSensorAtAHandEyePoseFailsTheStep) {
   cell_->wrench_status = 0x10000;
   v1::JobSpec spec = Spec();
   spec.set_reuse_probe_calibration(true);
-  v1::Job job;
-  ASSERT_TRUE(Create(spec, &job).ok());
-  ASSERT_TRUE(Start(job.id(), &job).ok());
-  StartOperator(job.id());
-  StopOperator();
-  job = Get(job.id());
+  const v1::Job job = RunToTheEnd(spec);
   ASSERT_EQ(job.state(), v1::JOB_STATE_FAILED);
   EXPECT_THAT(job.failure(),
               HasSubstr("HAND_EYE: the F/T sensor reports status 0x00010000 "

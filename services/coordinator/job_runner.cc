@@ -604,6 +604,22 @@ absl::Status JobRunner::HandEye(Context& ctx) {
   ctx.hand_eye = record->record().hand_eye();
   if (auto s = Record("hand_eye_record", record->record()); !s.ok()) return s;
   ctx.produced = {ctx.hand_eye_id};
+  if (ctx.spec.reuse_hand_eye()) {
+    // The few verification poses may not turn the sensor enough for a fit:
+    // the payload model sensor holds stays, if it has one.
+    absl::StatusOr<v1::PayloadModel> held = cell_.GetPayload();
+    if (held.ok()) {
+      ctx.payload = *held;
+      absl::StrAppend(&ctx.message,
+                      absl::StrFormat("; payload %.2f kg (the model sensor "
+                                      "holds)",
+                                      held->mass_kg()));
+      return absl::OkStatus();
+    }
+    if (held.status().code() != absl::StatusCode::kNotFound) {
+      return held.status();
+    }
+  }
   return IdentifyPayload(ctx);
 }
 
