@@ -66,7 +66,8 @@ std::string TempPath(const std::string& name);
 // RSI connects to it), cellsim, sensor on its Net F/T and tracking on its
 // NatNet (at the addresses motion streams from), calibration
 // and metrology with fresh stores, planning; started once tracking sees
-// ee_body and motion is idle. Every process is checked (ASSERT in the
+// ee_body, motion is idle and streams fresh F/T and ee_body samples.
+// Every process is checked (ASSERT in the
 // caller: ok()).
 struct Twin {
   Running motion, cellsim, sensor, tracking, calibration, planning, metrology;
