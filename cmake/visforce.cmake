@@ -37,13 +37,14 @@ function(visforce_library name)
   target_link_libraries(${name} PUBLIC ${ARG_DEPS})
 endfunction()
 
-# visforce_test(NAME SOURCES ... [DEPS ...] [LABELS ...] [RESOURCE_LOCK lock])
-# RESOURCE_LOCK: ctest runs no two tests holding the same lock at once
-# (the real-time cell twin: two of them on 2 cores miss RSI cycles).
+# visforce_test(NAME SOURCES ... [DEPS ...] [LABELS ...] [RUN_SERIAL])
+# RUN_SERIAL: ctest runs each of its tests with no other test beside it
+# (the real-time cell twin: with another twin, or heavy unit tests, on the
+# other core its RSI link missed cycles and dropped).
 # A GoogleTest binary; each TEST becomes its own ctest entry so ctest -j runs
 # them in parallel.
 function(visforce_test name)
-  cmake_parse_arguments(ARG "" "RESOURCE_LOCK" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "RUN_SERIAL" "" "SOURCES;DEPS;LABELS" ${ARGN})
   _visforce_sources_missing(missing ${ARG_SOURCES})
   if(missing)
     return()
@@ -57,12 +58,12 @@ function(visforce_test name)
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
   endif()
-  set(lock)
-  if(ARG_RESOURCE_LOCK)
-    set(lock RESOURCE_LOCK ${ARG_RESOURCE_LOCK})
+  set(serial)
+  if(ARG_RUN_SERIAL)
+    set(serial RUN_SERIAL TRUE)
   endif()
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
-    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 300 ${lock})
+    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 300 ${serial})
 endfunction()
 
 # visforce_bench(NAME SOURCES ... [DEPS ...])

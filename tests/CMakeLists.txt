@@ -34,7 +34,7 @@ visforce_test(twin_round_trip_test
        visforce_geometry_proto visforce_api_proto
        gRPC::grpc++ absl::strings
   LABELS e2e
-  RESOURCE_LOCK realtime_twin)
+  RUN_SERIAL)
 add_dependencies(twin_round_trip_test
   visforce-cellsim visforce-tracking visforce-sensor visforce-motion)
 
@@ -45,7 +45,7 @@ visforce_test(metrology_twin_test
   DEPS visforce_tests_twin_processes visforce_geometry_proto
        visforce_api_proto gRPC::grpc++ absl::strings absl::str_format
   LABELS e2e
-  RESOURCE_LOCK realtime_twin)
+  RUN_SERIAL)
 add_dependencies(metrology_twin_test
   visforce-cellsim visforce-tracking visforce-calibration visforce-metrology
   visforce-planning)
@@ -64,7 +64,7 @@ visforce_test(prometheus_e2e_test
   DEPS visforce_tests_twin_processes visforce_service_kit_client
        visforce_health_proto protobuf::libprotobuf gRPC::grpc++ absl::strings absl::str_format
   LABELS e2e
-  RESOURCE_LOCK realtime_twin)
+  RUN_SERIAL)
 target_compile_definitions(prometheus_e2e_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(prometheus_e2e_test
@@ -80,7 +80,7 @@ visforce_test(security_twin_test
   DEPS visforce_tests_twin_processes visforce_service_kit_client
        visforce_service_kit visforce_api_proto gRPC::grpc++ absl::strings
   LABELS e2e
-  RESOURCE_LOCK realtime_twin)
+  RUN_SERIAL)
 target_compile_definitions(security_twin_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(security_twin_test visforce-cellsim visforce-motion)
@@ -103,7 +103,7 @@ visforce_test(procedures_e2e_test
   DEPS visforce_tests_twin_processes visforce_geometry_proto visforce_api_proto
        gRPC::grpc++ absl::strings
   LABELS e2e
-  RESOURCE_LOCK realtime_twin)
+  RUN_SERIAL)
 target_compile_definitions(procedures_e2e_test PRIVATE
   VISFORCE_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -131,7 +131,7 @@ visforce_test(coordinator_twin_test
        visforce_coordinator visforce_geometry_proto visforce_api_proto
        gRPC::grpc++ absl::strings absl::time
   LABELS e2e
-  RESOURCE_LOCK realtime_twin)
+  RUN_SERIAL)
 add_dependencies(coordinator_twin_test
   visforce-cellsim visforce-tracking visforce-calibration visforce-metrology
   visforce-planning visforce-motion visforce-coordinator)
@@ -158,7 +158,7 @@ visforce_test(mes_client_twin_test
   DEPS visforce_tests_twin_processes visforce_tests_browser visforce_coordinator
        visforce_api_proto gRPC::grpc++ absl::strings
   LABELS e2e
-  RESOURCE_LOCK realtime_twin)
+  RUN_SERIAL)
 target_compile_definitions(mes_client_twin_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   VISFORCE_PYTHON_STUBS_DIR="${CMAKE_BINARY_DIR}/clients/python"
