@@ -51,10 +51,7 @@ absl::StatusOr<ApproachTrialResult> RunApproachTrial(
   if (!seated.ok()) return seated.status();
   absl::StatusOr<ScenarioFrames> frames = GetFrames(scenario);
   if (!frames.ok()) return frames.status();
-  double pin_height = 0;
-  for (const PinInfo& pin : lm.physics().model_info().pins) {
-    pin_height = std::max(pin_height, pin.height_m);
-  }
+  const double pin_height = lm.physics().model_info().max_pin_height_m();
   // The seated workpiece frame's z points into the mount.
   Eigen::Isometry3d standoff = Eigen::Isometry3d::Identity();
   standoff.translation().z() =

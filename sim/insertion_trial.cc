@@ -152,10 +152,7 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   // motion's collision guard): a joint move to a stand-off with the pin
   // tips 50 mm out of the holes, then a straight tool line (MoveLinear,
   // 10 mm/s).
-  double pin_height = 0;
-  for (const PinInfo& pin : lm.physics().model_info().pins) {
-    pin_height = std::max(pin_height, pin.height_m);
-  }
+  const double pin_height = lm.physics().model_info().max_pin_height_m();
   Eigen::Isometry3d standoff = offset;
   standoff.translation().z() =
       std::min(offset.translation().z() - 0.010, -pin_height - 0.050);

@@ -118,7 +118,6 @@ void LockstepMotion::GatherInputs(double t_s) {
         in.F_sensor.torque = w->T_sensor;
         in.sequence = wrenches_.front().record.ft_sequence;
         in.status_word = wrenches_.front().record.status;
-        in.status_word = wrenches_.front().record.status;
         in.age_s = wrenches_.front().sample_s;  // sample time until below
         inputs_.wrench = in;
       }

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -90,6 +91,13 @@ struct ModelInfo {
   double weld_timeconst_s = 0;  // after MuJoCo's 2 * timestep floor
   Eigen::Isometry3d X_sensor_workpiece = Eigen::Isometry3d::Identity();
   Eigen::Matrix3d workpiece_inertia = Eigen::Matrix3d::Zero();  // at the com
+
+  // The tallest pin's height above the mount face (0 without pins).
+  double max_pin_height_m() const {
+    double h = 0;
+    for (const PinInfo& pin : pins) h = std::max(h, pin.height_m);
+    return h;
+  }
 };
 
 // Names used in the model.
