@@ -32,6 +32,19 @@ absl::StatusOr<Matrix6d> Covariance(const google::protobuf::RepeatedField<double
   return S;
 }
 
+// A point set's points by hole name, in world.
+absl::StatusOr<std::map<std::string, Eigen::Vector3d>> PointsByName(
+    const v1::PointSet& set) {
+  std::map<std::string, Eigen::Vector3d> points;
+  for (const v1::MeasuredPoint& p : set.points_world()) {
+    absl::StatusOr<Eigen::Vector3d> v =
+        geometry::FromProto(p.position(), "position");
+    if (!v.ok()) return v.status();
+    points[p.name()] = *v;
+  }
+  return points;
+}
+
 std::string Side(v1::StepKind kind) {
   return kind == v1::STEP_KIND_MEASURE_WORKPIECE ? "workpiece" : "mount";
 }
@@ -50,9 +63,8 @@ struct JobRunner::Context {
   v1::TargetPose target;
   v1::ApproachPlan plan;
   // The sensor's static readings at the hand-eye poses (payload
-  // identification) and the payload identified from them.
+  // identification).
   std::vector<v1::StaticWrenchSample> payload_samples;
-  v1::PayloadModel payload;
   // Of the running step.
   std::string message;
   std::vector<std::string> produced;
@@ -609,7 +621,6 @@ absl::Status JobRunner::HandEye(Context& ctx) {
     // the payload model sensor holds stays, if it has one.
     absl::StatusOr<v1::PayloadModel> held = cell_.GetPayload();
     if (held.ok()) {
-      ctx.payload = *held;
       absl::StrAppend(&ctx.message,
                       absl::StrFormat("; payload %.2f kg (the model sensor "
                                       "holds)",
@@ -640,15 +651,14 @@ absl::Status JobRunner::IdentifyPayload(Context& ctx) {
                      identified.status().message()));
   }
   if (auto s = Record("payload", *identified); !s.ok()) return s;
-  ctx.payload = identified->payload();
-  const v1::Vector3& com = ctx.payload.p_sensor_com();
+  const v1::PayloadModel& payload = identified->payload();
+  const v1::Vector3& com = payload.p_sensor_com();
   absl::StrAppend(
       &ctx.message,
       absl::StrFormat("; payload %.2f kg, centre of mass (%.0f, %.0f, %.0f) mm "
                       "in sensor, rms %.2f N / %.3f N·m",
-                      ctx.payload.mass_kg(), Mm(com.x()), Mm(com.y()),
-                      Mm(com.z()), ctx.payload.force_rms_n(),
-                      ctx.payload.torque_rms_nm()));
+                      payload.mass_kg(), Mm(com.x()), Mm(com.y()), Mm(com.z()),
+                      payload.force_rms_n(), payload.torque_rms_nm()));
   return absl::OkStatus();
 }
 
@@ -784,24 +794,21 @@ absl::Status JobRunner::ComputeTarget(Context& ctx) {
 
   // Go/no-go before any contact.
   GoNoGoInput in;
-  std::map<std::string, Eigen::Vector3d> errors, mount;
+  std::map<std::string, Eigen::Vector3d> errors;
   for (const v1::HoleMatchError& e : registration->errors()) {
     absl::StatusOr<Eigen::Vector3d> v = geometry::FromProto(e.error(), "error");
     if (!v.ok()) return v.status();
     errors[e.name()] = *v;
   }
-  for (const v1::MeasuredPoint& p : ctx.mount.points_world()) {
-    absl::StatusOr<Eigen::Vector3d> v =
-        geometry::FromProto(p.position(), "position");
-    if (!v.ok()) return v.status();
-    mount[p.name()] = *v;
-  }
+  absl::StatusOr<std::map<std::string, Eigen::Vector3d>> mount =
+      PointsByName(ctx.mount);
+  if (!mount.ok()) return mount.status();
   for (const std::string& pin : ctx.spec.pin_holes()) {
-    if (mount.count(pin) == 0 || errors.count(pin) == 0) {
+    if (mount->count(pin) == 0 || errors.count(pin) == 0) {
       return absl::FailedPreconditionError(absl::StrCat(
           "pin hole \"", pin, "\" has no measured point or matching error"));
     }
-    in.pins.push_back({pin, mount[pin], errors[pin]});
+    in.pins.push_back({pin, mount->at(pin), errors[pin]});
   }
   in.registration_rms_m = registration->rms_3d_m();
   auto X_world_base = geometry::FromProto(ctx.hand_eye.x_world_base(),
@@ -980,14 +987,17 @@ absl::StatusOr<InsertSetup> JobRunner::SetUpInsert(const Context& ctx) {
   }
   absl::StatusOr<Eigen::Vector3d> axis = InsertionAxis();
   if (!axis.ok()) return axis.status();
+  absl::StatusOr<std::map<std::string, Eigen::Vector3d>> mount =
+      PointsByName(ctx.mount);
+  if (!mount.ok()) return mount.status();
   std::vector<Eigen::Vector3d> pins_world;
   for (const std::string& pin : ctx.spec.pin_holes()) {
-    for (const v1::MeasuredPoint& p : ctx.mount.points_world()) {
-      if (p.name() != pin) continue;
-      auto v = geometry::FromProto(p.position(), "position");
-      if (!v.ok()) return v.status();
-      pins_world.push_back(*v);
+    const auto it = mount->find(pin);
+    if (it == mount->end()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("pin hole \"", pin, "\" has no measured point"));
     }
+    pins_world.push_back(it->second);
   }
   return ComputeInsertSetup(*X_world_base, *X_target, *X_contact, *axis,
                             pins_world);
