@@ -253,14 +253,7 @@ class ProceduresOnTwin : public ::testing::Test {
   // move's start: the scripts move only once that reading streams.
   void SetUp() override {
     ASSERT_TRUE(twin_->ok());
-    ASSERT_TRUE(WaitFor([] {
-      grpc::ClientContext c;
-      v1::RobotState s;
-      return v1::MotionService::NewStub(twin_->motion.channel)
-                 ->GetState(&c, {}, &s)
-                 .ok() &&
-             s.wrench_stream_connected() && s.wrench_age_s() < 0.05;
-    }));
+    ASSERT_TRUE(WaitFor([] { return MotionStreamsFresh(twin_->motion); }));
   }
 
   static Result Run(const std::string& script,

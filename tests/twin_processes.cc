@@ -131,17 +131,16 @@ bool MotionIdle(const Running& motion) {
          s.mode() == v1::MOTION_MODE_IDLE;
 }
 
-// Motion receives sensor's wrench and tracking's poses (fresh samples).
-bool MotionStreams(const Running& motion) {
+}  // namespace
+
+bool MotionStreamsFresh(const Running& motion) {
   grpc::ClientContext c;
   v1::RobotState s;
   return v1::MotionService::NewStub(motion.channel)->GetState(&c, {}, &s).ok() &&
          s.wrench_stream_connected() && s.pose_stream_connected() &&
-         s.wrench_age_s() >= -0.01 && s.wrench_age_s() < 0.1 &&
+         s.wrench_age_s() >= -0.01 && s.wrench_age_s() < 0.05 &&
          s.pose_age_s() >= -0.01 && s.pose_age_s() < 0.1;
 }
-
-}  // namespace
 
 bool Twin::ok() const {
   for (const Running* r :
@@ -237,8 +236,8 @@ std::unique_ptr<Twin> StartTwin(const std::string& tag) {
   if (!twin->ok()) return twin;
   EXPECT_TRUE(TrackingSees(twin->tracking, "ee_body"));
   EXPECT_TRUE(WaitFor([&] { return MotionIdle(twin->motion); }));
-  EXPECT_TRUE(WaitFor([&] { return MotionStreams(twin->motion); }))
-      << "motion did not subscribe to sensor's and tracking's streams";
+  EXPECT_TRUE(WaitFor([&] { return MotionStreamsFresh(twin->motion); }))
+      << "motion has no fresh samples from sensor's and tracking's streams";
   return twin;
 }
 

@@ -82,6 +82,9 @@ struct Twin {
 };
 // `tag` names the stores (TempPath).
 std::unique_ptr<Twin> StartTwin(const std::string& tag);
+// Motion streams fresh samples from sensor (under 50 ms old) and tracking
+// (under 100 ms): what its guarded moves need.
+bool MotionStreamsFresh(const Running& motion);
 
 // Coordinator options for a job on the twin, shortened where a step can be
 // without faking it: a 20 s pivot recording cap (metrology stops earlier

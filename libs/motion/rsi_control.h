@@ -97,13 +97,13 @@ struct RsiControlOptions {
   // sensor's rotation since then, |F₀| the start reading with its bias: an
   // upper bound); beyond, or with a non-zero sensor status word, the
   // motion fails (kCollision, kSensorFault; either on two consecutive
-  // cycles, so that one odd sample does not stop it) and the robot holds. Newtons;
-  // 0 turns the guard off (both checks). It is a crash guard, not a contact limit (the
-  // guided laws have their own, 80 N by default): the real-time twin reads
-  // a ~100 ms transient of up to ~600 N at the start of a joint move (not
-  // understood yet; no contact in its truth); the crashes it is for read
-  // kilonewtons (2.5 kN on a pin rim, 110 kN into the mount, the sensor
-  // saturated at 2.1 kN).
+  // cycles, so that one odd sample does not stop it) and the robot holds.
+  // Newtons; 0 turns the guard off (both checks). It is a crash guard, not
+  // a contact limit (the guided laws have their own, 80 N by default): the
+  // real-time twin's F/T reading rings at hundreds of newtons and more
+  // when the robot moves (no contact in its truth; its configs turn the
+  // guard off); the crashes it is for read kilonewtons (2.5 kN on a pin
+  // rim, 110 kN into the mount, the sensor saturated at 2.1 kN).
   double collision_force_n = 1500;
   double max_guard_wrench_age_s = 0.05;
 };
