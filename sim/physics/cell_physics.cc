@@ -138,7 +138,8 @@ absl::StatusOr<std::unique_ptr<CellPhysics>> CellPhysics::Create(
   mj.force_adr = mj.m->sensor_adr[force];
   mj.torque_adr = mj.m->sensor_adr[torque];
 
-  p->q_now_ = p->q_from_ = p->q_to_ = *q0;
+  p->q_now_ = p->q_from_ = p->q_to_ = p->q_ramp_ = *q0;
+  p->arm_.fill(*q0);
   p->ApplyServoTarget(*q0, *q0);
   mj_forward(mj.m, mj.d);
   // Let the payload settle on the servo, then start the clock.
@@ -163,10 +164,21 @@ absl::Status CellPhysics::SetJoints(const geometry::Joints& q, double ramp_s) {
     return absl::InvalidArgumentError(
         absl::StrFormat("SetJoints: ramp_s must be >= 0 (got %g)", ramp_s));
   }
-  q_from_ = q_now_;
+  q_from_ = q_ramp_;
   q_to_ = q;
   ramp_steps_ = std::lround(ramp_s / step_s());
   ramp_done_ = 0;
+  if (ramp_steps_ == 0) arm_.fill(q);  // a jump is not smoothed
+  return absl::OkStatus();
+}
+
+absl::Status CellPhysics::SetArmSmoothing(double hz) {
+  if (!(hz >= 0) || !std::isfinite(hz)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "SetArmSmoothing: hz must be finite and >= 0 (got %g)", hz));
+  }
+  arm_alpha_ = hz > 0 ? 1 - std::exp(-2 * M_PI * hz * step_s()) : 0;
+  arm_.fill(q_now_);
   return absl::OkStatus();
 }
 
@@ -205,24 +217,43 @@ void CellPhysics::ApplyServoTarget(const geometry::Joints& q_at,
 
 void CellPhysics::Step() {
   const geometry::Joints q_prev = q_now_;
-  bool ramping = false;
   if (ramp_done_ < ramp_steps_) {
     ++ramp_done_;
     const double s = static_cast<double>(ramp_done_) / ramp_steps_;
     for (int i = 0; i < 6; ++i) {
-      q_now_[i] = q_from_[i] + s * (q_to_[i] - q_from_[i]);
+      q_ramp_[i] = q_from_[i] + s * (q_to_[i] - q_from_[i]);
     }
-    ramping = true;
   } else {
-    q_now_ = q_to_;
+    q_ramp_ = q_to_;
+  }
+  if (arm_alpha_ > 0) {
+    for (int i = 0; i < 6; ++i) {
+      arm_[0][i] += arm_alpha_ * (q_ramp_[i] - arm_[0][i]);
+      arm_[1][i] += arm_alpha_ * (arm_[0][i] - arm_[1][i]);
+      arm_[2][i] += arm_alpha_ * (arm_[1][i] - arm_[2][i]);
+    }
+    q_now_ = arm_[2];
+    // Within a nanoradian of the joints: there (the lags never quite are).
+    bool settled = true;
+    for (int i = 0; i < 6; ++i) {
+      settled = settled && std::abs(q_now_[i] - q_ramp_[i]) < 1e-9 &&
+                std::abs(arm_[0][i] - q_ramp_[i]) < 1e-9;
+    }
+    if (settled) {
+      q_now_ = q_ramp_;
+      arm_.fill(q_ramp_);
+    }
+  } else {
+    q_now_ = q_ramp_;
   }
   // MuJoCo solves the weld at the state the step starts from, so the target
   // is the commanded pose of that instant with the commanded velocity over
   // the step. A jump (ramp 0) is applied at once, at rest.
-  if (ramping) {
-    ApplyServoTarget(q_prev, q_now_);
-  } else {
+  const bool jump = ramp_steps_ == 0 && ramp_done_ == 0 && q_now_ != q_prev;
+  if (jump || q_now_ == q_prev) {
     ApplyServoTarget(q_now_, q_now_);
+  } else {
+    ApplyServoTarget(q_prev, q_now_);
   }
   for (int i = 0; i < 6; ++i) travel_[i] += std::abs(q_now_[i] - q_prev[i]);
   mj_step(mj_->m, mj_->d);

@@ -57,6 +57,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -130,6 +131,14 @@ class CellPhysics : public CellTruth {
   // finite or ramp_s < 0. Joint limits are not checked here (the controller
   // model does).
   absl::Status SetJoints(const geometry::Joints& q, double ramp_s = 0);
+  // The arm between the axes and the flange as a low-pass: with hz > 0 the
+  // servo target follows the (ramped) joint state through three cascaded
+  // first-order lags of corner `hz` (in simulated time), so that axes
+  // arriving in steps move the payload smoothly, as a real arm's structure
+  // does; at rest it sits exactly on the joints. 0 (the default) = off, the
+  // target is the ramped joint state. A jump (SetJoints with ramp 0) is not
+  // smoothed. InvalidArgument unless hz is finite and >= 0.
+  absl::Status SetArmSmoothing(double hz);
   // The joint state driving the servo target now, and the one it ramps to.
   const geometry::Joints& joints() const { return q_now_; }
   const geometry::Joints& target_joints() const { return q_to_; }
@@ -230,6 +239,9 @@ class CellPhysics : public CellTruth {
   geometry::Joints q_now_{};
   geometry::Joints q_from_{};
   geometry::Joints q_to_{};
+  geometry::Joints q_ramp_{};  // the ramp's state before the arm's low-pass
+  std::array<geometry::Joints, 3> arm_{};  // the low-pass's stages
+  double arm_alpha_ = 0;                   // per step; 0 = off
   geometry::Joints travel_{};
   long ramp_steps_ = 0;
   long ramp_done_ = 0;

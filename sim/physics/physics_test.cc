@@ -637,5 +637,58 @@ TEST(CellPhysicsTest, ProbeIsWhereTheCallerPutsIt) {
   EXPECT_TRUE(p->X_world("probe_body")->isApprox(X));
 }
 
+// The real-time twin's robot: axes that change every 4 ms RSI cycle, handed
+// to the physics once per 2 ms chunk. Stepped, the payload rings on the F/T
+// weld; through the arm's low-pass it reads its weight with the small drag
+// of a moving arm, and at rest sits exactly on the axes again.
+struct StairRun {
+  double worst_moving_n = 0;  // max |F - F_rest| while A1 turns steadily
+  double worst_rest_n = 0;    // the same over the last 0.1 s after the stop
+  geometry::Joints rest_error{};
+};
+
+StairRun RunStairs(double smoothing_hz) {
+  StairRun run;
+  auto p = Make(Default());
+  EXPECT_TRUE(p->SetArmSmoothing(smoothing_hz).ok());
+  const geometry::Joints q0 = p->joints();
+  const Eigen::Vector3d f_rest = p->F_sensor().force;
+  geometry::Joints q = q0;
+  constexpr double kRate = 0.1;  // rad/s on A1: ~0.2 m/s at the payload
+  constexpr double kChunkS = 0.002;
+  for (int chunk = 0; chunk < 400; ++chunk) {
+    if (chunk % 2 == 0 && chunk < 300) q[0] += kRate * kRsiCycleS;
+    EXPECT_TRUE(p->SetJoints(q, kChunkS).ok());
+    p->StepFor(kChunkS);
+    const double dF = (p->F_sensor().force - f_rest).norm();
+    if (chunk > 100 && chunk < 300) {
+      run.worst_moving_n = std::max(run.worst_moving_n, dF);
+    }
+    if (chunk >= 350) run.worst_rest_n = std::max(run.worst_rest_n, dF);
+  }
+  for (int i = 0; i < 6; ++i) run.rest_error[i] = p->joints()[i] - q[i];
+  return run;
+}
+
+TEST(CellPhysicsTest, ArmSmoothingStopsTheRingingOfAxesInSteps) {
+  const StairRun stepped = RunStairs(0);
+  const StairRun smooth = RunStairs(20);
+  std::printf("A1 at 0.1 rad/s in 4 ms steps: |dF| %.0f N stepped, %.1f N "
+              "through a 20 Hz arm; at rest %.2f N\n",
+              stepped.worst_moving_n, smooth.worst_moving_n,
+              smooth.worst_rest_n);
+  EXPECT_GT(stepped.worst_moving_n, 300);  // what the twin read before
+  EXPECT_LT(smooth.worst_moving_n, 10);
+  EXPECT_LT(smooth.worst_rest_n, 1);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(smooth.rest_error[i], 0) << i;
+}
+
+TEST(CellPhysicsTest, ArmSmoothingRefusesABadCorner) {
+  auto p = Make(Default());
+  EXPECT_EQ(p->SetArmSmoothing(-1).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(p->SetArmSmoothing(std::nan("")).code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace visforce::sim
