@@ -23,6 +23,9 @@ absl::StatusOr<std::unique_ptr<RealtimeCell>> RealtimeCell::Create(
     const Scenario& scenario) {
   auto physics = CellPhysics::Create(scenario);
   if (!physics.ok()) return physics.status();
+  if (absl::Status s = (*physics)->SetArmSmoothing(kArmSmoothingHz); !s.ok()) {
+    return s;
+  }
   auto robot = devices::RobotController::Create(scenario.robot(),
                                                 scenario.seed());
   if (!robot.ok()) return robot.status();
@@ -41,10 +44,16 @@ RealtimeCell::RealtimeCell(const Scenario& scenario,
                            devices::FtSensor ft, devices::Tracker tracker)
     : scenario_(scenario),
       physics_(std::move(physics)),
-      truth_(physics_.get(), &mu_),
+      truth_({"ee_body", "probe_body", "tool", "sensor", "workpiece", "mount",
+              "flange", "flange_command", "base"}),
       robot_model_(std::move(robot)),
       ft_model_(std::move(ft)),
-      tracker_model_(std::move(tracker)) {}
+      tracker_model_(std::move(tracker)) {
+  absl::MutexLock lock(&mu_);
+  PublishTruth();
+}
+
+void RealtimeCell::PublishTruth() { truth_.Publish(*physics_); }
 
 RealtimeCell::~RealtimeCell() { Stop(); }
 
@@ -80,6 +89,10 @@ absl::Status RealtimeCell::Start(const RealtimeCellOptions& options) {
   netft_options.bind_host = netft_hp->host;
   netft_options.port = netft_hp->port;
   netft_options.loss_seed = scenario_.seed();
+  if (options.rsi_realtime_priority > 1) {
+    netft_options.realtime = true;
+    netft_options.realtime_priority = options.rsi_realtime_priority - 1;
+  }
   auto netft = wire::NetFtEmulator::Start(netft_options, *std::move(ft_model_),
                                           &truth_);
   ft_model_.reset();
@@ -123,6 +136,7 @@ void RealtimeCell::Stop() {
 void RealtimeCell::WithPhysics(absl::FunctionRef<void(CellPhysics&)> f) {
   absl::MutexLock lock(&mu_);
   f(*physics_);
+  PublishTruth();
 }
 
 void RealtimeCell::SetProbeMotion(ProbeMotion motion) {
@@ -133,6 +147,7 @@ void RealtimeCell::SetProbeMotion(ProbeMotion motion) {
       physics_->SetProbePose(*pose).IgnoreError();
     }
   }
+  PublishTruth();
 }
 
 double RealtimeCell::sim_time_s() const {
@@ -170,6 +185,7 @@ void RealtimeCell::Run() {
         }
       }
       physics_->StepFor(wall_s);
+      PublishTruth();
       const double window_wall_s =
           std::chrono::duration<double>(now - window_start).count();
       if (window_wall_s >= 1.0 || real_time_factor_ == 0) {

@@ -10,8 +10,12 @@
 // behind instead of the thread spinning to catch up: real_time_factor()
 // reports simulated seconds per wall second over the last second.
 //
-// The F/T and Motive emulators read the truth through a LockedTruthSource on
-// the physics mutex, which the physics thread holds while stepping.
+// The F/T and Motive emulators read the truth from a snapshot the physics
+// thread publishes after each chunk (and after WithPhysics and
+// SetProbeMotion), never from the physics itself: a device keeps its rate
+// while physics steps, or is descheduled holding its lock. With
+// rsi_realtime_priority set, the Net F/T emulator's thread runs SCHED_FIFO
+// too, one below the RSI controller's.
 #ifndef VISFORCE_SIM_REALTIME_CELL_H_
 #define VISFORCE_SIM_REALTIME_CELL_H_
 
@@ -40,7 +44,8 @@ struct RealtimeCellOptions {
   std::string rsi_target = "127.0.0.1:49152";   // HOST:PORT, RSI goes there
   std::string netft_listen = "127.0.0.1:49153";  // HOST:PORT (port 0 = free)
   std::string natnet_listen = "127.0.0.1:1510";  // HOST:PORT (port 0 = free)
-  // SCHED_FIFO priority of the RSI controller's thread; 0 = normal.
+  // SCHED_FIFO priority of the RSI controller's thread (the Net F/T
+  // emulator's gets one less); 0 = normal.
   int rsi_realtime_priority = 0;
 };
 
@@ -54,6 +59,10 @@ class RealtimeCell {
  public:
   static constexpr double kChunkS = 0.002;
   static constexpr double kMaxChunkS = 0.02;
+  // The physics' arm low-pass (CellPhysics::SetArmSmoothing): the robot's
+  // axes change every RSI cycle but reach the physics once per chunk, so
+  // without it the payload moves in steps and the F/T weld rings.
+  static constexpr double kArmSmoothingHz = 20;
 
   // Builds the physics (validating the scenario: InvalidArgument naming the
   // field) and the device models; binds nothing, starts nothing.
@@ -93,13 +102,15 @@ class RealtimeCell {
                devices::RobotController robot, devices::FtSensor ft,
                devices::Tracker tracker);
   void Run();
+  // Copies the physics into truth_ (mu_ held).
+  void PublishTruth() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const Scenario scenario_;
   mutable absl::Mutex mu_;
   std::unique_ptr<CellPhysics> physics_ ABSL_PT_GUARDED_BY(mu_);
   ProbeMotion probe_motion_ ABSL_GUARDED_BY(mu_);
   double real_time_factor_ ABSL_GUARDED_BY(mu_) = 0;
-  wire::LockedTruthSource truth_;
+  wire::SnapshotTruthSource truth_;
   std::optional<devices::RobotController> robot_model_;
   std::optional<devices::FtSensor> ft_model_;
   std::optional<devices::Tracker> tracker_model_;
