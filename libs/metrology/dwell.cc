@@ -114,6 +114,11 @@ bool DwellDetector::Add(const ProbeTip& tip) {
   return settled_;
 }
 
+// A tip farther from its block's mean than this many times the median
+// distance is a jump, not the tracker's noise (Gaussian noise, even all
+// along one axis, passes 8 median distances once in ~10^7 frames).
+constexpr double kJumpOverMedian = 8;
+
 Stillness DwellDetector::Judge() const {
   const int k = options_.blocks;
   const double t0 = window_.back().time_s - options_.dwell_s;
@@ -138,16 +143,31 @@ Stillness DwellDetector::Judge() const {
   }
   const int n = static_cast<int>(window_.size());
   const Eigen::Vector3d mean = total / n;
-  double within = 0;  // sum of |p - block mean|^2
+  // The tracker's scatter about the block means, robust to a jump: a tip
+  // far beyond the median scatter (the probe still at the previous point
+  // when the window opened) is not noise, so it does not widen the
+  // allowance; it stays in its block's mean, where the drift shows it.
+  std::vector<double> distance(n);
   for (int i = 0; i < n; ++i) {
     const int b = block_of[i];
-    within += (Position(window_[i]) - sum[b] / count[b]).squaredNorm();
+    distance[i] = (Position(window_[i]) - sum[b] / count[b]).norm();
+  }
+  std::vector<double> sorted = distance;
+  std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
+  const double jump = kJumpOverMedian * sorted[n / 2];
+  double within = 0;  // sum of |p - block mean|^2 over the tips that are noise
+  int noise_tips = 0;
+  for (int i = 0; i < n; ++i) {
+    if (distance[i] <= jump) {
+      within += distance[i] * distance[i];
+      ++noise_tips;
+    }
   }
   double drift = 0;
   for (int b = 0; b < k; ++b) {
     drift = std::max(drift, (sum[b] / count[b] - mean).norm());
   }
-  const double trace_within = within / std::max(1, n - k);
+  const double trace_within = within / std::max(1, noise_tips - k);
   s.drift_m = drift;
   s.noise_m = std::sqrt(trace_within / (static_cast<double>(n) / k));
   s.allowance_m = options_.radius_m + options_.noise_sigmas * s.noise_m;

@@ -10,7 +10,9 @@
 // of the window mean, where sigma_block = sqrt(trace(S_w) / n_block) is the
 // tracker's noise on a block mean, S_w the covariance of the tips about
 // their own block's mean (the within-block scatter, which the hand's drift
-// barely reaches). The drift of a window is max_b |m_b - m|; the stillest
+// barely reaches; a tip beyond 8 times the median distance from its block's
+// mean is a jump, kept in the means but not counted as noise). The drift of
+// a window is max_b |m_b - m|; the stillest
 // window seen is kept for the operator ("the best was 0.8 mm").
 //
 // The window must be contiguous: a frame without a tip (the probe or the

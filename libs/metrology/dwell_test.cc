@@ -55,6 +55,31 @@ TEST(DwellDetectorTest, AStillTipInTrackerNoiseSettlesAfterTheDwell) {
   }
 }
 
+// The job's first hole of a set: metrology's stream opens with the probe
+// still in the previous set's last hole, 0.65 m away, and the twin's hand
+// moves it a frame later. That one tip inflated the within-block scatter it
+// was judged by (to ~8 mm a block mean), so the window passed with it and
+// its mean was 2.7 mm off. A jump is not noise: the window settles only
+// once the tip has left it, and the point is where the hand holds it.
+TEST(DwellDetectorTest, ATipFromThePreviousHoleIsNotAveragedIn) {
+  for (uint32_t seed = 1; seed <= 20; ++seed) {
+    DwellDetector d({});
+    Noise noise(seed);
+    const Eigen::Vector3d previous(0.1, 0.7, 0.9), p(0.5, 0.2, 1.1);
+    EXPECT_FALSE(d.Add(Tip(0, previous + noise())));
+    int64_t frame = 1;
+    while (!d.Add(Tip(frame, p + noise())) && frame < 10 * kRate) ++frame;
+    ASSERT_TRUE(d.settled()) << seed;
+    for (const ProbeTip& tip : d.window()) {
+      EXPECT_LT((tip.p_world_tip - p).norm(), 10 * kMm) << seed;
+    }
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const ProbeTip& tip : d.window()) mean += tip.p_world_tip;
+    mean /= d.window().size();
+    EXPECT_LT((mean - p).norm(), 0.3 * kMm) << seed;
+  }
+}
+
 TEST(DwellDetectorTest, ADriftingTipNeverSettlesAndTheBestIsKept) {
   DwellDetector d({});
   Noise noise(3);
