@@ -41,6 +41,7 @@ class FakeCell : public CellServices {
   absl::Status tracking_error;       // TrackingStatus fails with it
   absl::Status move_error;           // MoveJoints fails with it ...
   int fail_move_at = -1;             // ... at this move (0-based)
+  bool rsi_down = false;             // GetState: no RSI link
   double registration_rms_m = 0.0004;
   bool block_measure = false;        // MeasurePointSet blocks (abort test)
   int measure_lost_at = -1;          // metrology lost at this prompt (0-based)
@@ -239,6 +240,14 @@ class FakeCell : public CellServices {
     *s.mutable_x_flange_tool() = Identity("flange", "tool");
     *s.mutable_x_flange_sensor() = Identity("flange", "sensor");
     s.mutable_joints()->add_positions(0);
+    if (rsi_down) {
+      // What motion answers before its first telegram: no pose at all.
+      v1::RobotState down;
+      down.set_mode(v1::MOTION_MODE_DISCONNECTED);
+      down.mutable_rsi()->set_last_telegram_age_s(-1);
+      down.mutable_rsi()->set_listen_address("127.0.0.1:49152");
+      return down;
+    }
     return s;
   }
   absl::StatusOr<v1::MoveResult> MoveJoints(
@@ -778,6 +787,20 @@ TEST_F(CoordinatorTest, ASaturatedSensorAtAHandEyePoseFailsTheStep) {
   EXPECT_EQ(cell_->moves, 1);  // the first pose, then nothing
   EXPECT_EQ(cell_->payload_samples_, 0);
   EXPECT_EQ(cell_->stops, 1);
+}
+
+// Motion up but the robot's RSI program not running: its state has no
+// pose. HAND_EYE fails saying so, before any move, instead of refusing a
+// zero quaternion it would have read as the robot's pose.
+TEST_F(CoordinatorTest, NoRsiLinkFailsHandEyeSayingSoBeforeAnyMove) {
+  cell_->rsi_down = true;
+  const v1::Job job = RunToTheEnd(Spec());
+  ASSERT_EQ(job.state(), v1::JOB_STATE_FAILED);
+  EXPECT_THAT(job.failure(),
+              HasSubstr("HAND_EYE: motion has no RSI link to the robot (mode "
+                        "DISCONNECTED, no telegram yet, answering on "
+                        "127.0.0.1:49152): start the RSI program"));
+  EXPECT_EQ(cell_->moves, 0);
 }
 
 TEST_F(CoordinatorTest, AbortStopsTheRobotBeforeItAnswers) {

@@ -468,10 +468,25 @@ absl::Status JobRunner::CheckTracker(Context& ctx) {
   return absl::OkStatus();
 }
 
+absl::StatusOr<v1::RobotState> JobRunner::RobotState() {
+  absl::StatusOr<v1::RobotState> state = cell_.GetState();
+  if (!state.ok()) return state.status();
+  if (state->mode() == v1::MOTION_MODE_DISCONNECTED) {
+    const double age = state->rsi().last_telegram_age_s();
+    return absl::FailedPreconditionError(absl::StrCat(
+        "motion has no RSI link to the robot (mode DISCONNECTED, ",
+        age < 0 ? std::string("no telegram yet")
+                : absl::StrFormat("last telegram %.1f s ago", age),
+        ", answering on ", state->rsi().listen_address(),
+        "): start the RSI program on the robot controller"));
+  }
+  return state;
+}
+
 absl::StatusOr<v1::HandEyeSample> JobRunner::SampleHere(Context& ctx) {
   absl::StatusOr<v1::GetPoseResponse> pose = EeBodyPose();
   if (!pose.ok()) return pose.status();
-  absl::StatusOr<v1::RobotState> state = cell_.GetState();
+  absl::StatusOr<v1::RobotState> state = RobotState();
   if (!state.ok()) return state.status();
   v1::HandEyeSample sample;
   *sample.mutable_x_base_tool() = state->x_base_tool();
@@ -535,7 +550,7 @@ absl::StatusOr<std::vector<v1::HandEyeSample>> JobRunner::SampleHandEyePoses(
 }
 
 absl::Status JobRunner::HandEye(Context& ctx) {
-  absl::StatusOr<v1::RobotState> state = cell_.GetState();
+  absl::StatusOr<v1::RobotState> state = RobotState();
   if (!state.ok()) return state.status();
   ctx.start = *state;
   ctx.payload_samples.clear();
@@ -775,7 +790,7 @@ absl::Status JobRunner::ComputeTarget(Context& ctx) {
 
   absl::StatusOr<v1::GetPoseResponse> pose = EeBodyPose();
   if (!pose.ok()) return pose.status();
-  absl::StatusOr<v1::RobotState> state = cell_.GetState();
+  absl::StatusOr<v1::RobotState> state = RobotState();
   if (!state.ok()) return state.status();
   v1::ComputeTargetPoseRequest target_request;
   *target_request.mutable_workpiece_to_mount() =
@@ -862,7 +877,7 @@ absl::Status JobRunner::ComputeTarget(Context& ctx) {
 }
 
 absl::Status JobRunner::Plan(Context& ctx) {
-  absl::StatusOr<v1::RobotState> state = cell_.GetState();
+  absl::StatusOr<v1::RobotState> state = RobotState();
   if (!state.ok()) return state.status();
   v1::PlanApproachRequest request;
   *request.mutable_x_base_tool_current() = state->x_base_tool();
@@ -974,7 +989,7 @@ absl::StatusOr<Eigen::Vector3d> JobRunner::InsertionAxis() const {
 }
 
 absl::StatusOr<InsertSetup> JobRunner::SetUpInsert(const Context& ctx) {
-  absl::StatusOr<v1::RobotState> state = cell_.GetState();
+  absl::StatusOr<v1::RobotState> state = RobotState();
   if (!state.ok()) return state.status();
   auto X_world_base =
       geometry::FromProto(ctx.hand_eye.x_world_base(), "X_world_base");

@@ -105,6 +105,9 @@ class JobRunner {
   // One hand-eye sample here, and the sensor's static reading into
   // ctx.payload_samples.
   absl::StatusOr<v1::HandEyeSample> SampleHere(Context& ctx);
+  // Motion's state with the robot's pose: FailedPrecondition while motion
+  // has no RSI link (no pose to move from or sample).
+  absl::StatusOr<v1::RobotState> RobotState();
   // IdentifyPayload (applied in sensor) from ctx.payload_samples.
   absl::Status IdentifyPayload(Context& ctx);
   // options' insertion_axis_tool (unit), +z by default.
