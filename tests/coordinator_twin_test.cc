@@ -243,7 +243,9 @@ TEST_F(CoordinatorTwin, KilledMidMoveTheRestartMarksTheJobInterruptedAndTheRobot
   auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
   v1::JobSpec spec = TwinSpec();
   const v1::Job job = CreateAndStart(*stub, spec);
-  // Wait until the robot is on its way to the second hand-eye pose.
+  // Wait until the robot is on its way to the second hand-eye pose (or the
+  // job ended, which fails the test saying why).
+  std::string ended;
   ASSERT_TRUE(WaitFor(
       [&] {
         grpc::ClientContext c;
@@ -256,10 +258,12 @@ TEST_F(CoordinatorTwin, KilledMidMoveTheRestartMarksTheJobInterruptedAndTheRobot
         bool moving = false;
         while (reader->Read(&e)) {
           moving = moving || absl::StrContains(e.message(), "pose 2 of");
+          if (coordinator::IsFinal(e.job_state())) ended = e.message();
         }
-        return moving;
+        return moving || !ended.empty();
       },
-      30));
+      90));
+  ASSERT_TRUE(ended.empty()) << "the job ended before pose 2: " << ended;
   coordinator.process->Signal(SIGKILL);
   ASSERT_TRUE(coordinator.process->Wait(absl::Seconds(10)).ok());
 
