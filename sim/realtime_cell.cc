@@ -89,10 +89,6 @@ absl::Status RealtimeCell::Start(const RealtimeCellOptions& options) {
   netft_options.bind_host = netft_hp->host;
   netft_options.port = netft_hp->port;
   netft_options.loss_seed = scenario_.seed();
-  if (options.rsi_realtime_priority > 1) {
-    netft_options.realtime = true;
-    netft_options.realtime_priority = options.rsi_realtime_priority - 1;
-  }
   auto netft = wire::NetFtEmulator::Start(netft_options, *std::move(ft_model_),
                                           &truth_);
   ft_model_.reset();
@@ -178,7 +174,12 @@ void RealtimeCell::Run() {
     const geometry::Joints q = rsi_->robot().actual;
     {
       absl::MutexLock lock(&mu_);
-      physics_->SetJoints(q, wall_s).IgnoreError();  // finite by construction
+      // A new reading of the axes: ramp to it over one RSI cycle, the time
+      // the robot took to get there (the chunk's wall time jitters).
+      if (q != physics_->target_joints()) {
+        physics_->SetJoints(q, scenario_.robot().rsi_cycle_s())
+            .IgnoreError();  // finite by construction
+      }
       if (probe_motion_) {
         if (auto pose = probe_motion_(*physics_, physics_->time_s())) {
           physics_->SetProbePose(*pose).IgnoreError();

@@ -3,8 +3,10 @@
 // around it.
 //
 // Physics thread: every kChunkS of wall time it reads the robot's actual
-// joints from the KUKA emulator's controller, ramps the physics servo to them
-// over the chunk (CellPhysics::SetJoints(q, chunk)), applies the probe motion
+// joints from the KUKA emulator's controller and, when they changed, ramps
+// the physics servo to them over one RSI cycle (CellPhysics::SetJoints; the
+// arm's low-pass, kArmSmoothingHz, smooths what is left of the steps),
+// applies the probe motion
 // and steps the physics by the wall time elapsed (at most kMaxChunkS per
 // iteration). When stepping is slower than real time, simulated time falls
 // behind instead of the thread spinning to catch up: real_time_factor()
@@ -13,9 +15,9 @@
 // The F/T and Motive emulators read the truth from a snapshot the physics
 // thread publishes after each chunk (and after WithPhysics and
 // SetProbeMotion), never from the physics itself: a device keeps its rate
-// while physics steps, or is descheduled holding its lock. With
-// rsi_realtime_priority set, the Net F/T emulator's thread runs SCHED_FIFO
-// too, one below the RSI controller's.
+// while physics steps, or is descheduled holding its lock. (The Net F/T
+// emulator's thread stays at normal priority: SCHED_FIFO there made the
+// twin's RSI replies late enough to stop RSI in 2 of 3 e2e jobs.)
 #ifndef VISFORCE_SIM_REALTIME_CELL_H_
 #define VISFORCE_SIM_REALTIME_CELL_H_
 
@@ -44,8 +46,7 @@ struct RealtimeCellOptions {
   std::string rsi_target = "127.0.0.1:49152";   // HOST:PORT, RSI goes there
   std::string netft_listen = "127.0.0.1:49153";  // HOST:PORT (port 0 = free)
   std::string natnet_listen = "127.0.0.1:1510";  // HOST:PORT (port 0 = free)
-  // SCHED_FIFO priority of the RSI controller's thread (the Net F/T
-  // emulator's gets one less); 0 = normal.
+  // SCHED_FIFO priority of the RSI controller's thread; 0 = normal.
   int rsi_realtime_priority = 0;
 };
 
@@ -60,9 +61,11 @@ class RealtimeCell {
   static constexpr double kChunkS = 0.002;
   static constexpr double kMaxChunkS = 0.02;
   // The physics' arm low-pass (CellPhysics::SetArmSmoothing): the robot's
-  // axes change every RSI cycle but reach the physics once per chunk, so
-  // without it the payload moves in steps and the F/T weld rings.
-  static constexpr double kArmSmoothingHz = 20;
+  // axes change every RSI cycle but reach the physics at a chunk's jittery
+  // wall time, so without it the payload moves in steps and the F/T weld
+  // rings (a 2 deg A1 move at 20 % read 3.6 kN; 64 N through it). Its lag,
+  // 3 / (2 pi 50 Hz) = 9.5 ms, adds to the force loops' delay.
+  static constexpr double kArmSmoothingHz = 50;
 
   // Builds the physics (validating the scenario: InvalidArgument naming the
   // field) and the device models; binds nothing, starts nothing.

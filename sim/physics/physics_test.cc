@@ -672,9 +672,9 @@ StairRun RunStairs(double smoothing_hz) {
 
 TEST(CellPhysicsTest, ArmSmoothingStopsTheRingingOfAxesInSteps) {
   const StairRun stepped = RunStairs(0);
-  const StairRun smooth = RunStairs(20);
+  const StairRun smooth = RunStairs(50);
   std::printf("A1 at 0.1 rad/s in 4 ms steps: |dF| %.0f N stepped, %.1f N "
-              "through a 20 Hz arm; at rest %.2f N\n",
+              "through a 50 Hz arm; at rest %.2f N\n",
               stepped.worst_moving_n, smooth.worst_moving_n,
               smooth.worst_rest_n);
   EXPECT_GT(stepped.worst_moving_n, 300);  // what the twin read before
