@@ -3,6 +3,9 @@
 // twin's true contact wrench and pin states).
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+
 #include "sim/insertion_trial.h"
 #include "sim/scenario_loader.h"
 
@@ -56,18 +59,27 @@ TEST(InsertLockstep, BeyondCaptureIsDetectedAndBackedOff) {
 }
 
 // Faults mid-insert, on the cone (1.5 mm off, 4 s in): the sensor stream
-// stalls -> the law stops within 2 RSI cycles of its max_wrench_age_s
-// (8 ms) with the setpoint frozen (no back-off: nothing to guide it); the
-// RSI link drops -> the move fails, link lost.
-TEST(InsertLockstep, WrenchStallStopsWithinTwoCycles) {
+// stalls -> from the cycle its last sample is older than max_wrench_age_s
+// (8 ms, within 2 RSI cycles) the setpoint holds, and after
+// max_wrench_gap_s (50 ms) of that the law fails, the setpoint frozen (no
+// back-off: nothing to guide it); the RSI link drops -> the move fails,
+// link lost.
+TEST(InsertLockstep, WrenchStallHoldsWithinTwoCyclesThenStops) {
   InsertionTrialSpec spec;
   spec.dx_m = 1.5e-3;
   int cycle = 0;
   int stopped_cycle = 0;
+  motion::Joints held{};
+  bool moved_while_stale = false;
   spec.observer = [&](LockstepMotion& m) {
     if (++cycle == 1000) m.SetWrenchStalled(true);
+    const motion::ControlSnapshot& snap = m.control().snapshot();
+    if (cycle == 1003) held = snap.commanded;
+    if (cycle > 1003 && stopped_cycle == 0 && snap.commanded != held) {
+      moved_while_stale = true;
+    }
     if (stopped_cycle == 0 &&
-        m.control().snapshot().move.result == motion::MoveResult::kFailed) {
+        snap.move.result == motion::MoveResult::kFailed) {
       stopped_cycle = cycle;
     }
   };
@@ -78,10 +90,13 @@ TEST(InsertLockstep, WrenchStallStopsWithinTwoCycles) {
   EXPECT_EQ(r->stop.reason, motion::StopReason::kWrenchStale)
       << motion::FormatStop(r->stop);
   EXPECT_FALSE(r->backed_off);  // no inputs to guide a retraction
+  EXPECT_FALSE(moved_while_stale);
   // The last fresh sample is at most 2 cycles old on the cycle after the
-  // stall, older on the third.
-  EXPECT_GT(stopped_cycle, 1000);
-  EXPECT_LE(stopped_cycle, 1003);
+  // stall, older on the third: held from then, failed 50 ms later.
+  const int gap_cycles = static_cast<int>(
+      std::ceil(spec.params.max_wrench_gap_s / 0.004));
+  EXPECT_GT(stopped_cycle, 1000 + gap_cycles);
+  EXPECT_LE(stopped_cycle, 1003 + gap_cycles + 1);
 }
 
 TEST(InsertLockstep, RsiLinkLossFailsTheMove) {

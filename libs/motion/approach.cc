@@ -63,6 +63,7 @@ class ApproachLaw : public MotionLaw {
   double since_frame_s_ = 0;  // since the last frame that updated C
   double gap_s_ = 0;          // age of the newest valid frame
   double v_axial_ = 0;        // along the goal's tool z, m/s
+  double stale_s_ = 0;        // time the wrench has been stale (held)
   Eigen::Vector3d v_lateral_ = Eigen::Vector3d::Zero();  // base
 };
 
@@ -81,14 +82,26 @@ LawStep ApproachLaw::Step(const CycleState& s) {
     history_size_ = std::min(history_size_ + 1, kHistory);
   }
 
-  // The wrench: present and fresh, or stop where we are.
+  // The wrench: present and fresh, or stop where we are. Slow (the last
+  // stretch before the pins), the setpoint holds while it is stale, and the
+  // approach fails once that lasts longer than max_wrench_gap_s; faster, a
+  // standstill would itself read as a contact (the payload's inertia), so
+  // it fails at once.
   const std::optional<WrenchInput>& w = s.inputs->wrench;
   if (!w.has_value() || !(w->age_s <= p_.max_wrench_age_s)) {
+    stale_s_ += elapsed;
+    if (w.has_value() && stale_s_ <= p_.max_wrench_gap_s &&
+        std::abs(v_axial_) + v_lateral_.norm() <= p_.slow_speed_mps * 1.001) {
+      v_axial_ = 0;
+      v_lateral_.setZero();
+      return out;
+    }
     return Halt(
         out, StopReason::kWrenchStale,
         w.has_value() ? w->age_s : std::numeric_limits<double>::infinity(),
         p_.max_wrench_age_s, s.ipoc);
   }
+  stale_s_ = 0;
   const geometry::Wrench c = ContactWrenchInTool(
       *s.kinematics, *s.cell, p_.payload, s.measured, w->F_sensor);
   const double force = c.force.norm();
@@ -282,6 +295,7 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
            {p.max_correction_m, "max_correction_m"},
            {p.max_tracking_gap_s, "max_tracking_gap_s"},
            {p.max_wrench_age_s, "max_wrench_age_s"},
+           {p.max_wrench_gap_s, "max_wrench_gap_s"},
            {p.abort_force_n, "abort_force_n"},
            {p.abort_torque_nm, "abort_torque_nm"},
            {p.overtravel_m, "overtravel_m"},

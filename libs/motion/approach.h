@@ -46,7 +46,9 @@
 //          kTrackingStale: the newest valid tracker frame older than
 //          max_tracking_gap_s (or none that long since the start): the
 //          setpoint freezes (halt);
-//          kWrenchStale: wrench older than max_wrench_age_s (or none);
+//          kWrenchStale: wrench older than max_wrench_age_s (or none), at
+//          once above slow_speed_mps, after max_wrench_gap_s of holding
+//          the setpoint at or below it;
 //          kForceLimit / kTorqueLimit: |F| / |T| above the abort limits;
 //          kWorkspaceLimit: the tracker disagrees with the robot by more
 //          than max_correction_m at the tool (a wrong hand-eye or body);
@@ -96,6 +98,9 @@ struct ApproachParams {
   double max_correction_m = 0.010;
   double max_tracking_gap_s = 0.050;
   double max_wrench_age_s = 0.008;  // two 4 ms RSI cycles
+  // At slow_speed_mps or below a stale wrench holds the setpoint until it
+  // has been stale this long (then kWrenchStale); faster it fails at once.
+  double max_wrench_gap_s = 0.05;
   double abort_force_n = 150.0;
   // The pins sit ~0.45 m from the tool origin in the shipped cell: the
   // switch at 30 N is already ~14 N·m there.

@@ -57,7 +57,12 @@ class InsertLaw : public MotionLaw {
   double depth_ = 0;  // setpoint travel along the start's tool z
   double backoff_from_ = 0;
   bool complying_ = false;
+  // Releasing the load the insertion started with (above the abort limits).
+  bool releasing_ = false;
+  double release_force_n_ = 0;
+  double release_torque_nm_ = 0;
   bool filter_started_ = false;
+  double stale_s_ = 0;  // time the wrench has been stale (held meanwhile)
   bool passed_lead_in_ = false;  // the holes are on the shanks
   double quiet_s_ = 0;           // time without a side load or tilt torque
   Eigen::Vector3d F_ = Eigen::Vector3d::Zero();  // filtered contact wrench
@@ -85,9 +90,17 @@ LawStep InsertLaw::Step(const CycleState& s) {
   const double dt = s.cycle_s;
   time_s_ += dt;
 
-  // The wrench: present and fresh, or stop where we are.
+  // The wrench: present and fresh, or stop where we are: hold the setpoint
+  // (the robot stands still, nothing moves on an old wrench) and fail once
+  // it has been stale for longer than max_wrench_gap_s.
   const std::optional<WrenchInput>& w = s.inputs->wrench;
   if (!w.has_value() || !(w->age_s <= p_.max_wrench_age_s)) {
+    stale_s_ += dt;
+    if (w.has_value() && stale_s_ <= p_.max_wrench_gap_s) {
+      v_prev_.setZero();  // stood still: the acceleration bound on resuming
+      omega_prev_.setZero();
+      return out;
+    }
     out.result = MoveResult::kFailed;
     out.stop = StopDetail{StopReason::kWrenchStale,
                           w.has_value() ? w->age_s
@@ -95,6 +108,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
                           p_.max_wrench_age_s, -1, s.ipoc};
     return out;
   }
+  stale_s_ = 0;
   const geometry::Wrench c = ContactWrenchInTool(
       *s.kinematics, *s.cell, p_.payload, s.commanded, w->F_sensor);
   // First-order low-pass (the first sample initialises it).
@@ -123,8 +137,40 @@ LawStep InsertLaw::Step(const CycleState& s) {
 
   Eigen::Vector3d v = Eigen::Vector3d::Zero();  // tool frame
   Eigen::Vector3d omega = Eigen::Vector3d::Zero();
+  // Starting above the abort limits: the approach's stop left the pins
+  // loaded (its contact switch trips at 30 N, but a stiff contact keeps
+  // rising over the loop's delay; on the real-time twin a pin's cone held
+  // 14 N·m). Release first, straight back along z, until both fall under
+  // the response thresholds; failing only if that gets worse or takes more
+  // than backoff_m.
+  if (time_s_ <= dt * 1.5 &&
+      (F.norm() > p_.abort_force_n || torque > p_.abort_torque_nm)) {
+    releasing_ = true;
+    release_force_n_ = F.norm();
+    release_torque_nm_ = torque;
+  }
+  if (releasing_ && phase_ != MotionPhase::kBackingOff) {
+    const double force_limit = std::max(p_.abort_force_n, 1.2 * release_force_n_);
+    const double torque_limit =
+        std::max(p_.abort_torque_nm, 1.2 * release_torque_nm_);
+    if (F.norm() < p_.force_threshold_n && torque < p_.torque_threshold_nm) {
+      releasing_ = false;  // from the next cycle on, the insertion
+    } else if (F.norm() > force_limit) {
+      Abort({StopReason::kForceLimit, F.norm(), force_limit, -1, s.ipoc});
+    } else if (torque > torque_limit) {
+      Abort({StopReason::kTorqueLimit, torque, torque_limit, -1, s.ipoc});
+    } else if (-depth_ > p_.backoff_m) {
+      Abort(F.norm() / p_.abort_force_n > torque / p_.abort_torque_nm
+                ? StopDetail{StopReason::kForceLimit, F.norm(),
+                             p_.abort_force_n, -1, s.ipoc}
+                : StopDetail{StopReason::kTorqueLimit, torque,
+                             p_.abort_torque_nm, -1, s.ipoc});
+    }
+  }
   if (phase_ == MotionPhase::kBackingOff) {
     v.z() = -p_.backoff_speed_mps;
+  } else if (releasing_) {
+    v.z() = -p_.max_speed_mps;
   } else {
     // Abort limits, stroke, time.
     if (F.norm() > p_.abort_force_n) {
@@ -409,6 +455,7 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
            {p.backoff_m, "backoff_m"},
            {p.backoff_speed_mps, "backoff_speed_mps"},
            {p.max_wrench_age_s, "max_wrench_age_s"},
+           {p.max_wrench_gap_s, "max_wrench_gap_s"},
            {p.max_acceleration_mps2, "max_acceleration_mps2"},
            {p.max_angular_acceleration_rad_s2,
             "max_angular_acceleration_rad_s2"},

@@ -27,9 +27,15 @@
 //        kNoProgress — stuck deeper than that, short of the seat (jammed);
 //        kStrokeExceeded — deeper than max_stroke_m;
 //        kTimeExceeded — longer than timeout_s;
+//   starting above abort_force_n / abort_torque_nm (the approach's stop left
+//        the pins loaded): first back along -z at max_speed_mps until |F_xy|
+//        and |T| fall under the response thresholds, then insert; failed
+//        (kForceLimit / kTorqueLimit, after backing off) if the load grows
+//        past 1.2 times where it started or is not released within backoff_m;
 //   failed without backing off (the setpoint freezes: the inputs that would
 //        guide a retraction are gone): kWrenchStale (older than
-//        max_wrench_age_s), kSingularity.
+//        max_wrench_age_s for longer than max_wrench_gap_s; the setpoint
+//        holds from the first stale cycle), kSingularity.
 #ifndef VISFORCE_LIBS_MOTION_INSERT_H_
 #define VISFORCE_LIBS_MOTION_INSERT_H_
 
@@ -159,6 +165,11 @@ struct InsertParams {
   double backoff_m = 0.005;
   double backoff_speed_mps = 0.002;
   double max_wrench_age_s = 0.008;  // two 4 ms RSI cycles
+  // A wrench older than max_wrench_age_s holds the setpoint (the robot
+  // stands still); stale for longer than this, the insertion fails
+  // kWrenchStale. On the 2-core twin the F/T stream misses 8 ms about once
+  // in 2,500 cycles, for one or two cycles.
+  double max_wrench_gap_s = 0.05;
   // Every decision uses the contact wrench low-pass filtered (first order)
   // with this time constant: a stiff contact chatters, and single samples
   // of it swing between zero and twice the mean. 0 = raw samples.
