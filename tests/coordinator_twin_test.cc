@@ -3,11 +3,10 @@
 // coordinator, with the twin's operator (clients/twin_operator.h) acting on
 // the prompts. Judged against the twin's ground truth.
 //
-// The job does not identify the payload yet, so a job that reaches APPROACH
-// fails there with motion's refusal (no payload model in sensor to
-// compensate gravity with); this test asserts exactly that, and everything
-// before it (hand-eye against the true X_world_base, holes measured,
-// go/no-go, plan).
+// A job that reaches APPROACH either seats or fails at APPROACH or INSERT
+// with motion's reason and the robot stopped; this test asserts that, and
+// everything before it (hand-eye against the true X_world_base, holes
+// measured, go/no-go, plan).
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -181,15 +180,17 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   EXPECT_THAT(job.steps(1).message(), HasSubstr("payload 30.0"));
   const v1::GroundTruth after = Truth();
   // The go/no-go decides on the twin's measurement scatter: the pin hole
-  // hole_01's lateral matching error varies run to run (0.5-3 mm seen).
+  // hole_01's lateral matching error varies run to run (0.5-3 mm seen
+  // before metrology's dwell stopped averaging in a tip from the previous
+  // hole; ~0.5 mm since).
   // A no-go must refuse before anything moves and say why with the
   // numbers; a go must move to the stand-off (motion's ExecuteTrajectory)
   // and approach under the tracker, then either seat (the operator
   // fastens, the job succeeds, the twin's pins are in their holes) or fail
   // at APPROACH or INSERT with motion's reason and the robot stopped. (On
-  // the real-time twin the F/T reading carries the physics' ringing: the
-  // approach has been seen to stop at a "contact" the truth does not
-  // show, and the insertion on wrench_stale when the machine is loaded.)
+  // the loaded 2-core machine the insertion has ended on torque_limit and
+  // on an RSI link loss, and has seated the pins in the truth before the
+  // law declared it.)
   if (job.steps(5).state() == v1::JOB_STATE_FAILED) {
     EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
     EXPECT_THAT(job.failure(),

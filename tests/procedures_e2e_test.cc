@@ -403,9 +403,8 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   // guidance; insert.sh from there with the depth approach.sh reports.
   // Judged as scripts: exit 0 with the next step's line, or exit 1 with
   // motion's refusal as grpcurl prints it. The control's own quality is
-  // issue 9's: on the real-time twin the F/T reading rings, and the
-  // approach has stopped at a "contact" the truth does not show (then the
-  // insertion is not tried) and the insertion on wrench_stale.
+  // issue 9's: on the loaded real-time twin the insertion has ended on
+  // torque_limit and on an RSI link loss.
   const Result a =
       Run("approach.sh", {WriteTempFile("target.json", t.out)}, 180);
   if (a.exit_code != 0) {
