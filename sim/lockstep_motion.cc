@@ -263,11 +263,8 @@ absl::Status LockstepMotion::MoveTrueWorkpieceLinearTo(
   absl::StatusOr<geometry::Joints> q = EncoderJointsForTrue(X_mount_workpiece);
   if (!q.ok()) return q.status();
   // The controller's own (nominal) tool pose at those encoder joints.
-  absl::StatusOr<kinematics::Kr210Kinematics> kinematics =
-      kinematics::Kr210Kinematics::Create(control_->cell().kinematics);
-  if (!kinematics.ok()) return kinematics.status();
   absl::StatusOr<Eigen::Isometry3d> X_base_tool =
-      kinematics->Forward(*q, control_->cell().X_flange_tool);
+      control_->kinematics().Forward(*q, control_->cell().X_flange_tool);
   if (!X_base_tool.ok()) return X_base_tool.status();
   return RunPrepared(
       motion::PrepareMoveLinear(control_->cell(), control_->snapshot(),

@@ -44,8 +44,7 @@ RealtimeCell::RealtimeCell(const Scenario& scenario,
                            devices::FtSensor ft, devices::Tracker tracker)
     : scenario_(scenario),
       physics_(std::move(physics)),
-      truth_({"ee_body", "probe_body", "tool", "sensor", "workpiece", "mount",
-              "flange", "flange_command", "base"}),
+      truth_({CellPhysics::kBodies.begin(), CellPhysics::kBodies.end()}),
       robot_model_(std::move(robot)),
       ft_model_(std::move(ft)),
       tracker_model_(std::move(tracker)) {

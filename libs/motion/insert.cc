@@ -154,7 +154,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
     const double torque_limit =
         std::max(p_.abort_torque_nm, 1.2 * release_torque_nm_);
     if (F.norm() < p_.force_threshold_n && torque < p_.torque_threshold_nm) {
-      releasing_ = false;  // from the next cycle on, the insertion
+      releasing_ = false;  // released: this cycle already inserts
     } else if (F.norm() > force_limit) {
       Abort({StopReason::kForceLimit, F.norm(), force_limit, -1, s.ipoc});
     } else if (torque > torque_limit) {

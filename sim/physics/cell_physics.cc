@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "libs/geometry/proto_conversions.h"
 #include "sim/scenario_loader.h"
 
@@ -249,8 +250,7 @@ void CellPhysics::Step() {
   // MuJoCo solves the weld at the state the step starts from, so the target
   // is the commanded pose of that instant with the commanded velocity over
   // the step. A jump (ramp 0) is applied at once, at rest.
-  const bool jump = ramp_steps_ == 0 && ramp_done_ == 0 && q_now_ != q_prev;
-  if (jump || q_now_ == q_prev) {
+  if (ramp_steps_ == 0 || q_now_ == q_prev) {
     ApplyServoTarget(q_now_, q_now_);
   } else {
     ApplyServoTarget(q_prev, q_now_);
@@ -290,10 +290,8 @@ absl::StatusOr<Eigen::Isometry3d> CellPhysics::X_world(
   if (body == "flange_command") {
     return frames_.X_world_base * errors_.robot.X_base_flange(q_now_, travel_);
   }
-  return absl::NotFoundError(absl::StrCat(
-      "no body \"", body,
-      "\" (known: ee_body, probe_body, tool, sensor, workpiece, mount, "
-      "flange, flange_command, base)"));
+  return absl::NotFoundError(absl::StrCat("no body \"", body, "\" (known: ",
+                                          absl::StrJoin(kBodies, ", "), ")"));
 }
 
 geometry::Wrench CellPhysics::F_sensor() const {

@@ -165,9 +165,12 @@ class CellPhysics : public CellTruth {
   // body: it differs from the commanded one by the servo's sag),
   // "flange_command" (X_world_base * FK_true(q, travel), the servo's
   // target) and
-  // "base". NotFound for any other name.
+  // "base" (kBodies). NotFound for any other name.
   absl::StatusOr<Eigen::Isometry3d> X_world(
       const std::string& body) const override;
+  static constexpr std::array<const char*, 9> kBodies = {
+      "ee_body",  "probe_body", "tool",           "sensor", "workpiece",
+      "mount",    "flange",     "flange_command", "base"};
 
   // See the sign convention at the top. Gravity + inertia + contact, no
   // bias, no noise.
