@@ -151,6 +151,79 @@ TEST(ApproachLockstep, ContactIsDetectedWithinTwoCycles) {
       static_cast<long long>(r->end_cycle), r->coast_m * 1e6, r->peak_force_n);
 }
 
+// The F/T stream stalls in the fast phase (at 20 mm/s, 50 mm from the
+// pins): nothing moves on the old wrench, but stopping there would read
+// as a contact (the payload's inertia), so the setpoint coasts on along
+// its twist, braking; a stall shorter than max_wrench_gap_s (50 ms) is
+// ridden out and the approach ends at the contact; a longer one fails
+// kWrenchStale once the gap has passed.
+struct StallRun {
+  absl::StatusOr<ApproachTrialResult> result;
+  bool moved_while_stale = false;
+  double speed_before_mps = 0;  // commanded tool speed, last fresh cycle
+  double speed_stale_mps = 0;   // the largest while stale
+};
+
+StallRun RunWithWrenchStall(uint64_t seed, double stall_at_s,
+                            double stall_s) {
+  ApproachTrialSpec spec;
+  spec.seed = seed;
+  StallRun run;
+  bool stalled = false;
+  motion::Joints last{};
+  Eigen::Vector3d last_p = Eigen::Vector3d::Zero();
+  spec.observer = [&](LockstepMotion& m, double t) {
+    const motion::ControlSnapshot& snap = m.control().snapshot();
+    absl::StatusOr<Eigen::Isometry3d> fk = m.control().kinematics().Forward(
+        snap.commanded, m.control().cell().X_flange_tool);
+    ASSERT_TRUE(fk.ok());
+    const double speed = (fk->translation() - last_p).norm() / 0.004;
+    if (stalled) {
+      if (snap.commanded != last) run.moved_while_stale = true;
+      run.speed_stale_mps = std::max(run.speed_stale_mps, speed);
+    } else if (t < stall_at_s) {
+      run.speed_before_mps = speed;
+    }
+    const bool stall = t >= stall_at_s && t < stall_at_s + stall_s;
+    if (stall != stalled) m.SetWrenchStalled(stall);
+    stalled = stall;
+    last = snap.commanded;
+    last_p = fk->translation();
+  };
+  run.result = RunApproachTrial(PaperDefault(), spec);
+  return run;
+}
+
+TEST(ApproachLockstep, AShortWrenchStallAtSpeedCoastsAndTheApproachGoesOn) {
+  StallRun run = RunWithWrenchStall(41, 0.6, 0.030);
+  ASSERT_TRUE(run.result.ok()) << run.result.status();
+  EXPECT_EQ(run.result->move.result, motion::MoveResult::kDone)
+      << motion::FormatStop(run.result->move.stop);
+  EXPECT_EQ(run.result->move.phase, motion::MotionPhase::kContact);
+  EXPECT_GT(run.speed_before_mps, 0.015);  // it was in the fast phase
+  EXPECT_TRUE(run.moved_while_stale);      // coasting, not stopped
+  EXPECT_LE(run.speed_stale_mps, run.speed_before_mps + 1e-4);  // braking
+  std::printf("stall of 30 ms at %.1f mm/s: coasted at up to %.1f mm/s, %s\n",
+              run.speed_before_mps * 1e3, run.speed_stale_mps * 1e3,
+              motion::FormatStop(run.result->move.stop).c_str());
+}
+
+TEST(ApproachLockstep, AWrenchStallLongerThanTheGapFailsWrenchStale) {
+  constexpr double kStallAtS = 0.6;
+  StallRun run = RunWithWrenchStall(41, kStallAtS, 10.0);
+  ASSERT_TRUE(run.result.ok()) << run.result.status();
+  const ApproachTrialResult& r = *run.result;
+  ASSERT_EQ(r.move.result, motion::MoveResult::kFailed);
+  EXPECT_EQ(r.move.stop.reason, motion::StopReason::kWrenchStale)
+      << motion::FormatStop(r.move.stop);
+  // The last fresh sample is up to 2 cycles older than the stall; failed
+  // once stale for longer than the gap.
+  const double gap = ApproachTrialSpec().params.max_wrench_gap_s;
+  EXPECT_GT(r.time_s, kStallAtS + gap);
+  EXPECT_LT(r.time_s, kStallAtS + gap + 0.02);
+  EXPECT_EQ(r.setpoint_moved_rad, 0.0);  // frozen after the failure
+}
+
 // The tracker loses ee_body mid-approach: the law halts within the gap
 // (the setpoint stops), and the true robot stops.
 TEST(ApproachLockstep, TrackerLostHalts) {

@@ -64,6 +64,10 @@ class ApproachLaw : public MotionLaw {
   double gap_s_ = 0;          // age of the newest valid frame
   double v_axial_ = 0;        // along the goal's tool z, m/s
   double stale_s_ = 0;        // time the wrench has been stale (held)
+  // The last cycle's goal axis and rotation rate (base), for a coast.
+  bool have_twist_ = false;
+  Eigen::Vector3d z_ = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d w_base_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d v_lateral_ = Eigen::Vector3d::Zero();  // base
 };
 
@@ -82,19 +86,42 @@ LawStep ApproachLaw::Step(const CycleState& s) {
     history_size_ = std::min(history_size_ + 1, kHistory);
   }
 
-  // The wrench: present and fresh, or stop where we are. Slow (the last
-  // stretch before the pins), the setpoint holds while it is stale, and the
-  // approach fails once that lasts longer than max_wrench_gap_s; faster, a
-  // standstill would itself read as a contact (the payload's inertia), so
-  // it fails at once.
+  // The wrench: present and fresh, or no new motion on it. Slow (the last
+  // stretch before the pins), the setpoint holds while it is stale. Faster,
+  // a standstill would itself read as a contact (the payload's inertia), so
+  // the setpoint coasts on, braking at max_acceleration_mps2 along the last
+  // twist; it may only do that beyond the slow zone, where the pins are
+  // further than the blind travel (max_speed x max_wrench_gap_s, 1 mm by
+  // default). Either way the approach fails once the wrench has been stale
+  // longer than max_wrench_gap_s.
   const std::optional<WrenchInput>& w = s.inputs->wrench;
   if (!w.has_value() || !(w->age_s <= p_.max_wrench_age_s)) {
     stale_s_ += elapsed;
-    if (w.has_value() && stale_s_ <= p_.max_wrench_gap_s &&
-        std::abs(v_axial_) + v_lateral_.norm() <= p_.slow_speed_mps * 1.001) {
-      v_axial_ = 0;
-      v_lateral_.setZero();
-      return out;
+    if (w.has_value() && stale_s_ <= p_.max_wrench_gap_s) {
+      if (std::abs(v_axial_) + v_lateral_.norm() <=
+          p_.slow_speed_mps * 1.001) {
+        v_axial_ = 0;
+        v_lateral_.setZero();
+        return out;
+      }
+      if (phase_ == MotionPhase::kGuided && have_twist_) {
+        const double a = p_.max_acceleration_mps2;
+        v_axial_ -= std::clamp(v_axial_, -a * dt, a * dt);
+        v_lateral_ -= ClampNorm(v_lateral_, a * dt);
+        const Eigen::Matrix3d Rt = X_sp_.linear().transpose();
+        const Eigen::Vector3d v_tool = Rt * (v_axial_ * z_ + v_lateral_);
+        const Eigen::Vector3d w_tool = Rt * w_base_;
+        const Eigen::Isometry3d X_next =
+            ApplyBodyTwist(X_sp_, v_tool, w_tool, dt);
+        Joints q{};
+        if (SolveNear(*s.kinematics, *s.cell, X_next, s.commanded, &q) &&
+            CheckSingularity(s.cell->kinematics, *s.cell, q) ==
+                Singularity::kNone) {
+          X_sp_ = X_next;
+          out.setpoint = q;
+          return out;
+        }
+      }
     }
     return Halt(
         out, StopReason::kWrenchStale,
@@ -253,6 +280,9 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   }
   X_sp_ = X_next;
   out.setpoint = q;
+  z_ = z;
+  w_base_ = w_base;
+  have_twist_ = true;
   r.phase = phase_;
   r.V_tool = ToVec3(v_tool);
   r.W_tool = ToVec3(w_tool);

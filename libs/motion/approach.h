@@ -46,9 +46,14 @@
 //          kTrackingStale: the newest valid tracker frame older than
 //          max_tracking_gap_s (or none that long since the start): the
 //          setpoint freezes (halt);
-//          kWrenchStale: wrench older than max_wrench_age_s (or none), at
-//          once above slow_speed_mps, after max_wrench_gap_s of holding
-//          the setpoint at or below it;
+//          kWrenchStale: wrench older than max_wrench_age_s (or none) for
+//          longer than max_wrench_gap_s. Meanwhile nothing moves on the old
+//          wrench: at or below slow_speed_mps the setpoint holds; faster
+//          (only beyond slow_distance_m, where the blind travel of
+//          max_speed_mps x max_wrench_gap_s cannot reach the pins) it
+//          coasts along the last twist, braking at max_acceleration_mps2,
+//          because a standstill from speed reads as a contact (the
+//          payload's inertia); a fresh wrench resumes the profile;
 //          kForceLimit / kTorqueLimit: |F| / |T| above the abort limits;
 //          kWorkspaceLimit: the tracker disagrees with the robot by more
 //          than max_correction_m at the tool (a wrong hand-eye or body);
@@ -98,8 +103,10 @@ struct ApproachParams {
   double max_correction_m = 0.010;
   double max_tracking_gap_s = 0.050;
   double max_wrench_age_s = 0.008;  // two 4 ms RSI cycles
-  // At slow_speed_mps or below a stale wrench holds the setpoint until it
-  // has been stale this long (then kWrenchStale); faster it fails at once.
+  // A stale wrench holds the setpoint (at slow_speed_mps or below) or
+  // brakes it (faster, beyond slow_distance_m) until it has been stale this
+  // long, then kWrenchStale. On the 2-core twin the F/T stream misses 8 ms
+  // about once in 2,500 cycles.
   double max_wrench_gap_s = 0.05;
   double abort_force_n = 150.0;
   // The pins sit ~0.45 m from the tool origin in the shipped cell: the
