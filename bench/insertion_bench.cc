@@ -10,7 +10,8 @@
 //                   [--verbose] [--trace=N (every N-th cycle of trial 0)]
 //                   [--push_n= --max_speed_mps= --shank_speed_mps=
 //                    --lateral_gain= --angular_gain= --tilt_gain=
-//                    --pivot_gain= --seat_zone_m= --follow_lead=
+//                    --pivot_gain= --min_pivot_radius_m= --seat_dwell_s=
+//                    --seat_zone_m= --follow_lead=
 //                    --wrench_filter_s= (InsertParams overrides)]
 //                   [scenario.textproto]
 #include <algorithm>
@@ -84,6 +85,9 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--cone_tilt_gain",
              &params.cone_tilt_gain_rad_s_per_nm) ||
         Flag(argv[i], "--pivot_min_push_n", &params.pivot_min_push_n) ||
+        Flag(argv[i], "--min_pivot_radius_m", &params.min_pivot_radius_m) ||
+        Flag(argv[i], "--seat_dwell_s", &params.seat_dwell_s) ||
+        Flag(argv[i], "--max_s", &max_s) ||
         Flag(argv[i], "--seat_zone_m", &params.seat_zone_m) ||
         Flag(argv[i], "--hold_below_thresholds", &hold) ||
         Flag(argv[i], "--guide_pins", &pins) ||

@@ -68,6 +68,19 @@ class InsertLaw : public MotionLaw {
   Eigen::Vector3d F_ = Eigen::Vector3d::Zero();  // filtered contact wrench
   Eigen::Vector3d T_ = Eigen::Vector3d::Zero();
   double seated_s_ = 0;
+  // The face's bearing (seat zone): the direction from the tool axis of the
+  // first off-centre centre of pressure since the push came on, and whether
+  // a later one lay on the opposite side: the face bears on both sides of
+  // the axis, so it lies flat on the mount (a stiff flat face's pressure
+  // jumps between its corners; on one corner it would not move across).
+  bool have_bearing_ = false;
+  Eigen::Vector2d bearing_dir_ = Eigen::Vector2d::Zero();
+  bool flat_ = false;
+  // The wrench filtered at kBearingFilterS for the bearing.
+  static constexpr double kBearingFilterS = 0.1;
+  static constexpr double kFlatCrossM = 0.05;
+  Eigen::Vector3d T_slow_ = Eigen::Vector3d::Zero();
+  double push_slow_ = 0;
   double seat_from_depth_ = 0;  // depth when the seated dwell began
   double blocked_s_ = 0;
   double progress_depth_ = 0;  // depth at the last progress mark
@@ -121,6 +134,16 @@ LawStep InsertLaw::Step(const CycleState& s) {
   } else {
     F_ += alpha * (c.force - F_);
     T_ += alpha * (c.torque - T_);
+  }
+  {
+    const double beta = dt / (kBearingFilterS + dt);
+    if (time_s_ <= dt * 1.5) {
+      T_slow_ = T_;
+      push_slow_ = -F_.z();
+    } else {
+      T_slow_ += beta * (T_ - T_slow_);
+      push_slow_ += beta * (-F_.z() - push_slow_);
+    }
   }
   const Eigen::Vector3d& F = F_;
   const Eigen::Vector3d& T = T_;
@@ -226,7 +249,26 @@ LawStep InsertLaw::Step(const CycleState& s) {
         complying_ = false;
       }
       const bool comply = complying_ || !p_.hold_below_thresholds;
-      if (comply) {
+      if (!seat_zone || push < p_.follow_force_n) {
+        have_bearing_ = false;
+        flat_ = false;
+      } else if (push_slow_ > p_.pivot_min_push_n && side < push) {
+        // On the slow filter: an impact swings the centre of pressure
+        // across the face for a few cycles.
+        const Eigen::Vector2d cop(T_slow_.y() / push_slow_,
+                                  -T_slow_.x() / push_slow_);
+        // The first bearing is off-centre (a corner or an edge); the face
+        // lies flat once the push has come back along it to within
+        // kFlatCrossM of the axis or beyond: the far side bears too (on one
+        // corner or edge it stays out there).
+        if (!have_bearing_ && cop.norm() >= p_.min_pivot_radius_m) {
+          bearing_dir_ = cop.normalized();
+          have_bearing_ = true;
+        } else if (have_bearing_ && cop.dot(bearing_dir_) < kFlatCrossM) {
+          flat_ = true;
+        }
+      }
+      if (comply && !flat_) {
         // A side load above half the push is a hole riding a cone, whose
         // axial stiffness is the contact's times sin^2 of its half-angle
         // (the lateral axes comply): the tilt may close fast there. A push
@@ -279,18 +321,28 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // point follows from the wrench: T_xy = p x F_z for a force on the
       // face plane.
       if (p_.pivot_gain_rad_s_per_nm > 0 && push > p_.pivot_min_push_n &&
-          side < push) {
+          side < push && !flat_) {
         const Eigen::Vector3d c(T.y() / push, -T.x() / push, 0);
         // Near the middle it is the face pressed flat (its pressure's
-        // centre is anywhere in the middle): nothing to turn about.
+        // centre is anywhere in the middle): nothing to turn about. And
+        // the point must hold over the slow filter too: a face rocking
+        // between its corners has one there only for a moment.
+        const Eigen::Vector3d c_slow =
+            push_slow_ > p_.pivot_min_push_n
+                ? Eigen::Vector3d(T_slow_.y() / push_slow_,
+                                  -T_slow_.x() / push_slow_, 0)
+                : Eigen::Vector3d::Zero();
         if (c.norm() >= p_.min_pivot_radius_m &&
-            c.norm() <= p_.max_pivot_radius_m) {
-          // The far side comes down at 2 |w| |c|: no faster than the seat
-          // speed, as the face meets the mount there next.
+            c.norm() <= p_.max_pivot_radius_m &&
+            c_slow.norm() >= p_.min_pivot_radius_m &&
+            c_slow.dot(c) > 0.7 * c_slow.norm() * c.norm()) {
+          // The far side, up to |c| + max_pivot_radius from the point,
+          // comes down no faster than the seat speed, as the face meets
+          // the mount there next.
           const Eigen::Vector3d w = ClampNorm(
               Eigen::Vector3d(p_.pivot_gain_rad_s_per_nm * T.x(),
                               p_.pivot_gain_rad_s_per_nm * T.y(), 0),
-              p_.seat_speed_mps / std::max(2 * c.norm(), 1e-3));
+              p_.seat_speed_mps / (c.norm() + p_.max_pivot_radius_m));
           omega += w;
           v -= w.cross(c);
         }
@@ -313,12 +365,17 @@ LawStep InsertLaw::Step(const CycleState& s) {
         omega = ClampNorm(omega, p_.max_angular_speed_rad_s);
       }
       // Seated, blocked, stuck.
-      const bool at_push =
-          std::abs(push - p_.insertion_force_n) <= p_.seat_force_tolerance_n;
+      // On the slow filter: a face pressed flat on a stiff mount rocks
+      // between its corners at a few hertz.
+      const bool at_push = std::abs(push_slow_ - p_.insertion_force_n) <=
+                           p_.seat_force_tolerance_n;
       const bool deep_enough = depth_ >= earliest_seat;
       // The push spread over the face: its centre of pressure within
       // seat_cop_radius_m of the tool axis, not on a corner or one pin.
-      const bool spread = tilt <= push * p_.seat_cop_radius_m;
+      // Or it has borne on both sides of the axis (flat_).
+      const bool spread =
+          flat_ || std::hypot(T_slow_.x(), T_slow_.y()) <=
+                       push_slow_ * p_.seat_cop_radius_m;
       // And no progress: the setpoint has not moved on by more than
       // seat_progress_m since the dwell began (a face still closing its
       // tilt creeps on at the seat speed).
@@ -329,9 +386,14 @@ LawStep InsertLaw::Step(const CycleState& s) {
       } else {
         seated_s_ += dt;
       }
+      // Blocked within the lead-in's length of the start (where a tip
+      // outside its hole stands on the face): deeper, the push is the face
+      // met early (a tilted face's corner, ~5 mm early at 1 deg), which
+      // the pivot lays down.
       const bool blocked = push >= p_.insertion_force_n -
                                        p_.seat_force_tolerance_n &&
-                           !deep_enough && side < p_.side_load_n;
+                           !deep_enough && side < p_.side_load_n &&
+                           depth_ < p_.lead_in_length_m;
       blocked_s_ = blocked ? blocked_s_ + dt : 0;
       if (depth_ - progress_depth_ >= p_.min_progress_m) {
         progress_depth_ = depth_;

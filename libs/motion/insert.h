@@ -21,9 +21,10 @@
 //        kForceLimit / kTorqueLimit — |F| / |T| above abort_force_n /
 //          abort_torque_nm;
 //        kBeyondCapture — blocked before the holes took the pins' cones:
-//          the push reached short of the seat with no side load, or no
-//          progress for no_progress_s within half the lead-in's length of
-//          the start (the pin's tip stands on the face outside its hole);
+//          the push reached short of the seat with no side load within
+//          lead_in_length_m of the start, or no progress for no_progress_s
+//          within half of it (the pin's tip stands on the face outside its
+//          hole);
 //        kNoProgress — stuck deeper than that, short of the seat (jammed);
 //        kStrokeExceeded — deeper than max_stroke_m;
 //        kTimeExceeded — longer than timeout_s;
@@ -113,10 +114,14 @@ struct InsertParams {
   // the tilt torque, so the rest of the face comes down while the point
   // keeps its load. 0 turns it off. The point must lie between
   // min_pivot_radius_m (nearer, it is the face pressed flat) and
-  // max_pivot_radius_m of the tool axis.
+  // max_pivot_radius_m of the tool axis. (0.25 m left a face 0.4 deg off
+  // on a corner at 0.23 m, closing at the tilt gain: 80 s.) Once the push,
+  // filtered at 0.1 s, has come back from such a point to within 5 cm of
+  // the axis the face lies flat (the far side bears too): no more pivot
+  // or tilt there; a stiff flat face otherwise rocks between its corners.
   double pivot_gain_rad_s_per_nm = 3e-4;
   double pivot_min_push_n = 2.0;
-  double min_pivot_radius_m = 0.25;
+  double min_pivot_radius_m = 0.15;
   double max_pivot_radius_m = 0.5;
   // The two guide pins' positions in the tool frame (the workpiece holes
   // that take them), m; or none. With them each pin's side load is taken
@@ -144,7 +149,9 @@ struct InsertParams {
   // Seated: push within seat_force_tolerance_n of the insertion force, at
   // least seat_depth - tolerance deep, the push spread over the face (its
   // centre of pressure, |T_xy| / push, within seat_cop_radius_m of the tool
-  // axis: not on a corner or one pin), without progress, for seat_dwell_s.
+  // axis: not on a corner or one pin; or the face found flat, above),
+  // without progress, for seat_dwell_s. The push and the centre of
+  // pressure here are filtered at 0.1 s.
   double seat_force_tolerance_n = 2.0;
   double seat_cop_radius_m = 0.25;
   // ... and no progress: the setpoint moves on by less than this over the
@@ -152,7 +159,8 @@ struct InsertParams {
   double seat_progress_m = 1e-5;
   double seat_dwell_s = 0.2;
   // Blocked short of the seat (push reached, depth below seat_depth -
-  // tolerance) for blocked_dwell_s: beyond capture if |F_xy| stays under
+  // tolerance and below lead_in_length_m: deeper it is the face met early
+  // at a corner) for blocked_dwell_s: beyond capture if |F_xy| stays under
   // side_load_n, else (after no_progress_s without min_progress_m of
   // depth) no progress.
   double blocked_dwell_s = 0.3;
