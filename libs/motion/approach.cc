@@ -64,6 +64,8 @@ class ApproachLaw : public MotionLaw {
   double gap_s_ = 0;          // age of the newest valid frame
   double v_axial_ = 0;        // along the goal's tool z, m/s
   double stale_s_ = 0;        // time the wrench has been stale (held)
+  bool settled_ = false;      // the wrench has settled before the move
+  double quiet_s_ = 0;        // time it has been under half the switch
   // The last cycle's goal axis and rotation rate (base), for a coast.
   bool have_twist_ = false;
   Eigen::Vector3d z_ = Eigen::Vector3d::UnitZ();
@@ -153,6 +155,18 @@ LawStep ApproachLaw::Step(const CycleState& s) {
     r.phase = phase_;
     return Halt(out, StopReason::kTorqueLimit, torque, p_.abort_torque_nm,
                 s.ipoc);
+  }
+  if (!settled_) {
+    // Before the first move: the wrench must settle (the move to the
+    // stand-off stops the payload; its inertia rings for a moment and read
+    // 31 N on the real-time twin, a contact the truth did not have). Held
+    // still meanwhile; a load that stays is taken for what it is.
+    quiet_s_ = force < 0.5 * p_.contact_force_n ? quiet_s_ + elapsed : 0;
+    settled_ = quiet_s_ >= p_.settle_s || time_s_ >= p_.max_settle_s;
+    if (!settled_) {
+      r.phase = phase_;
+      return out;
+    }
   }
   if (force > p_.contact_force_n) {
     // Contact: the setpoint freezes on this cycle; Insert takes over.
@@ -329,6 +343,8 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
            {p.abort_force_n, "abort_force_n"},
            {p.abort_torque_nm, "abort_torque_nm"},
            {p.overtravel_m, "overtravel_m"},
+           {p.settle_s, "settle_s"},
+           {p.max_settle_s, "max_settle_s"},
            {p.timeout_s, "timeout_s"},
        }) {
     if (absl::Status s = CheckPositive(v, name); !s.ok()) return s;

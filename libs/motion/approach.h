@@ -6,7 +6,8 @@
 // when the target comes from the same tracker's view of the mount; one of
 // X_tool_eebody does not, and is what is left, with the tracker's bias.)
 //
-// Each new tracker frame the law maps the tracked ee_body through the
+// It first holds still until the wrench settles (settle_s, below). Each
+// new tracker frame the law maps the tracked ee_body through the
 // hand-eye into a tool pose in base,
 //   X_base_tool_tracked = X_world_base^-1 · X_world_eebody · X_tool_eebody^-1,
 // compares it with the robot's own FK at the frame's exposure (the FK of
@@ -113,6 +114,12 @@ struct ApproachParams {
   // switch at 30 N is already ~14 N·m there.
   double abort_torque_nm = 60.0;
   double overtravel_m = 0.002;
+  // Before moving, the setpoint holds until the contact |F| has stayed under
+  // half of contact_force_n for settle_s (the stop at the stand-off rings
+  // through the payload's inertia), or for max_settle_s at most (a load
+  // that stays is then judged as it is: above contact_force_n, a contact).
+  double settle_s = 0.2;
+  double max_settle_s = 2.0;
   double timeout_s = 60.0;
 };
 

@@ -90,5 +90,69 @@ TEST_F(PrepareApproachTest, BadParametersAreNamed) {
   EXPECT_THAT(s.message(), HasSubstr("tool mismatch"));
 }
 
+// The law stepped by hand, open loop, no payload (the contact wrench is
+// the reading): the stop at the stand-off rings through the payload's
+// inertia, and a reading over the switch before the first move is not a
+// contact until it has had time to settle.
+class ApproachSettleTest : public PrepareApproachTest {
+ protected:
+  ApproachSettleTest() {
+    params_.closed_loop = false;
+    params_.payload.mass_kg = 0;
+  }
+  // Steps the law `cycles` times with |F| = force_n along sensor x.
+  LawStep Run(MotionLaw& law, int cycles, double force_n) {
+    CycleInputs inputs;
+    inputs.wrench = WrenchInput{};
+    inputs.wrench->F_sensor.force = Eigen::Vector3d(force_n, 0, 0);
+    CycleState s;
+    s.inputs = &inputs;
+    s.cell = &cell_;
+    s.kinematics = &kin_;
+    LawStep out;
+    for (int i = 0; i < cycles; ++i) {
+      s.law_cycles = ++law_cycles_;
+      s.measured = s.commanded = commanded_;
+      out = law.Step(s);
+      commanded_ = out.setpoint;
+      if (out.result != MoveResult::kRunning) break;
+    }
+    return out;
+  }
+  Joints commanded_ = kInitial;
+  uint64_t law_cycles_ = 0;
+};
+
+TEST_F(ApproachSettleTest, RingingAtTheStartIsWaitedOutThenItMoves) {
+  auto law = PrepareApproach(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  // 0.1 s at 40 N (over the 30 N switch): held, no contact.
+  LawStep out = Run(**law, 25, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kRunning);
+  EXPECT_EQ(commanded_, kInitial);
+  // Quiet, but not yet for settle_s (0.2 s): still held.
+  out = Run(**law, 40, 0.0);
+  EXPECT_EQ(out.result, MoveResult::kRunning);
+  EXPECT_EQ(commanded_, kInitial);
+  // Then it moves, and 40 N is a contact.
+  out = Run(**law, 20, 0.0);
+  EXPECT_NE(commanded_, kInitial);
+  out = Run(**law, 1, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kDone);
+  EXPECT_EQ((*law)->phase(), MotionPhase::kContact);
+}
+
+TEST_F(ApproachSettleTest, ALoadThatStaysIsAContactAfterMaxSettle) {
+  auto law = PrepareApproach(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  const int max_settle_cycles =
+      static_cast<int>(std::lround(params_.max_settle_s / 0.004));
+  LawStep out = Run(**law, max_settle_cycles - 2, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kRunning);
+  out = Run(**law, 4, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kDone);
+  EXPECT_EQ(commanded_, kInitial);  // never moved
+}
+
 }  // namespace
 }  // namespace visforce::motion

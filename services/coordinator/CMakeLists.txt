@@ -27,3 +27,7 @@ visforce_test(job_store_test
 visforce_test(coordinator_service_test
   SOURCES coordinator_service_test.cc
   DEPS visforce_coordinator_service visforce_service_kit_client gRPC::grpc++)
+
+visforce_test(cell_services_test
+  SOURCES cell_services_test.cc
+  DEPS visforce_coordinator_service)

@@ -21,6 +21,11 @@ absl::Status RemoteError(const grpc::Status& s, absl::string_view service,
     case grpc::StatusCode::DEADLINE_EXCEEDED:
       return absl::UnavailableError(
           absl::StrCat(where, " did not answer ", what, " in time"));
+    case grpc::StatusCode::ABORTED:
+      // Ran and ended short (a move that stopped, an insertion that did
+      // not seat): not a refusal.
+      return absl::AbortedError(
+          absl::StrCat(what, " at ", where, " failed: ", s.error_message()));
     case grpc::StatusCode::CANCELLED:
       return absl::CancelledError(absl::StrCat(what, " at ", where,
                                                " was cancelled"));
