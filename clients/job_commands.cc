@@ -230,15 +230,19 @@ int JobCommand(int argc, char** argv) {
       }
       list.set_state(state);
     }
-    grpc::ClientContext c;
-    v1::ListJobsResponse jobs;
-    grpc::Status s = stub->ListJobs(&c, list, &jobs);
-    if (!s.ok()) return Failed(s, "ListJobs");
-    for (const v1::Job& job : jobs.jobs()) {
-      std::printf("%s  %-22s %s\n", job.id().c_str(),
-                  coordinator::StateName(job.state()).c_str(),
-                  job.failure().c_str());
-    }
+    // Every page (the service returns 50 jobs a page by default).
+    do {
+      grpc::ClientContext c;
+      v1::ListJobsResponse jobs;
+      grpc::Status s = stub->ListJobs(&c, list, &jobs);
+      if (!s.ok()) return Failed(s, "ListJobs");
+      for (const v1::Job& job : jobs.jobs()) {
+        std::printf("%s  %-22s %s\n", job.id().c_str(),
+                    coordinator::StateName(job.state()).c_str(),
+                    job.failure().c_str());
+      }
+      list.set_page_token(jobs.next_page_token());
+    } while (!list.page_token().empty());
     return 0;
   }
   if (verb == "abort" && (args.size() == 2 || args.size() == 3)) {

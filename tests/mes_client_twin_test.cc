@@ -74,6 +74,15 @@ TEST(MesClientTwin, RunsTheJobAnswersThePromptsAndFetchesTheReport) {
     EXPECT_EQ(job.steps(i).state(), v1::JOB_STATE_SUCCEEDED)
         << coordinator::StepName(job.steps(i).kind()) << ": " << job.failure();
   }
+  // Once the insertion started the MES aborted the job (AbortJob stops the
+  // robot before it answers); a job that ended before (a no-go, an
+  // approach that failed) is judged as it ended.
+  const v1::JobStep& insert = job.steps(8);
+  ASSERT_EQ(insert.kind(), v1::STEP_KIND_INSERT);
+  if (insert.state() != v1::JOB_STATE_CREATED) {
+    EXPECT_EQ(job.state(), v1::JOB_STATE_ABORTED) << job.failure();
+    EXPECT_THAT(job.failure(), HasSubstr("line stop from the MES (test)"));
+  }
   if (job.state() != v1::JOB_STATE_SUCCEEDED) {
     // Where it stopped is in the report as in the record.
     for (const v1::JobStep& s : job.steps()) {

@@ -2,7 +2,10 @@
 the cell twin, driven by tests/mes_client_twin_test.cc: a job from the
 paper's spec, its prompts answered by the twin's operator (the Python
 version of clients/twin_operator.h: the probe placed and pivoted through
-CellSimService), the report fetched and written to the given files.
+CellSimService), and the job aborted by the MES once its insertion starts
+(AbortJob, as on a line stop: the whole job to seated is
+CoordinatorTwin.RunsTheWholeJobFromHandEyeToTheInsertion's part), the
+report fetched and written to the given files.
 
     mes_client_twin_test.py CLIENT_DIR STUBS_DIR COORDINATOR CELLSIM SPEC \
         HTML JSON
@@ -28,20 +31,27 @@ from visforce.v1 import cellsim_pb2, cellsim_pb2_grpc  # noqa: E402
 
 PROMPT_HOLE = re.compile(r'the (workpiece|mount) hole "([^"]+)"')
 DIVOT = "mount_hole_09"
+ABORT_REASON = "line stop from the MES (test)"
 TREMOR_M = 0.00002
 
 
 class TwinOperator:
     """Acts on the prompts as a person at the cell would, on the twin."""
 
-    def __init__(self, address):
+    def __init__(self, address, client):
         self.twin = cellsim_pb2_grpc.CellSimServiceStub(
             grpc.insecure_channel(address))
+        self.client = client
         self.probe_out = False
         self.prompts = 0
+        self.aborted = False
 
     def on_event(self, event):
         mes_client.print_event(event)
+        # The MES stops the line as the insertion starts.
+        if event.step == pb.STEP_KIND_INSERT and not self.aborted:
+            self.aborted = True
+            self.client.abort_job(event.job_id, ABORT_REASON)
         # The measurements are over: the hand takes the probe away.
         if (self.probe_out
                 and event.job_state != pb.JOB_STATE_WAITING_FOR_OPERATOR
@@ -69,8 +79,8 @@ class TwinOperator:
 
 
 def main():
-    hand = TwinOperator(cellsim)
     client = mes_client.MesClient(coordinator)
+    hand = TwinOperator(cellsim, client)
     job = client.run(spec, request_id="mes-twin-test",
                      on_event=hand.on_event, on_prompt=hand.on_prompt)
     if job.state not in (pb.JOB_STATE_SUCCEEDED, pb.JOB_STATE_FAILED,

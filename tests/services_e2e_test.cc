@@ -21,7 +21,9 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_replace.h"
+#include "absl/strings/str_split.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "libs/service_kit/client/dev_certificates.h"
 #include "libs/service_kit/client/http_get.h"
@@ -505,6 +507,35 @@ TEST(Cli, HealthServicesAndCallAgainstARunningService) {
                                 R"({"servce": "x"})"});
   EXPECT_EQ(code, 2) << out;
   EXPECT_THAT(out, HasSubstr("servce"));
+}
+
+// `visforce job list` follows the pages: 55 jobs (the service's pages hold
+// 50) all listed, each once, newest first.
+TEST(Cli, JobListPrintsEveryPage) {
+  const std::string config = WriteTemp(
+      "cli_list_coordinator.textproto",
+      absl::StrCat("database_path: \"", ::testing::TempDir(), "/", getpid(),
+                   "_cli_list_coordinator.db\"\n"));
+  auto [process, address] = StartCoordinator(config);
+  ASSERT_NE(process, nullptr);
+  constexpr int kJobs = 55;
+  for (int i = 0; i < kJobs; ++i) {
+    auto [code, out] = RunCli(
+        {"call", address, "visforce.v1.CoordinatorService/CreateJob",
+         absl::StrCat(R"({"request_id": "list-)", i, R"(", "spec": )",
+                      R"({"hole_names": ["hole_01", "hole_02", "hole_03"], )",
+                      R"("pin_holes": ["hole_01", "hole_03"]}})")});
+    ASSERT_EQ(code, 0) << out;
+  }
+  auto [code, out] = RunCli({"job", "--coordinator=" + address, "list"});
+  ASSERT_EQ(code, 0) << out;
+  const std::vector<std::string> lines =
+      absl::StrSplit(out, '\n', absl::SkipEmpty());
+  ASSERT_EQ(lines.size(), static_cast<size_t>(kJobs)) << out;
+  for (int i = 0; i < kJobs; ++i) {
+    EXPECT_THAT(lines[i], ::testing::StartsWith(
+                              absl::StrFormat("job-%06d  CREATED", kJobs - i)));
+  }
 }
 
 // The CLI and its grpcurl mode over TLS, as the cell's identities, against
