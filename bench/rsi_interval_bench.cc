@@ -1,10 +1,18 @@
-// How regular the emulated KUKA controller's 4 ms RSI telegrams are: runs a
-// KukaRsiEmulator against an RsiServer that answers at once, on loopback,
-// for --seconds (default 5), with SCHED_FIFO when permitted, and prints the
-// interval percentiles seen by the sender and by the receiver.
+// How regular the emulated KUKA controller's 4 ms RSI telegrams are, judged
+// against the machine's own floor measured in the same run (issue 9 §3: on
+// a shared VM with CPU steal only the ratio means something):
+//  1. the floor: a trivial loop at the sender's priority (SCHED_FIFO 80
+//     when permitted) sleeping to absolute 4 ms deadlines (clock_nanosleep,
+//     TIMER_ABSTIME), for --seconds;
+//  2. a KukaRsiEmulator against an RsiServer that answers at once, on
+//     loopback, for as long.
+// Prints each figure's share of intervals within 4 +- 1 ms beside the
+// floor's (and the ratio: the goal is >= 0.98), the server's reply
+// turnaround p50/p99/p99.9/max (goal: p99.9 <= 0.5 ms) and late replies.
 //
 //   rsi_interval_bench [seconds] [--no-realtime]
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -13,10 +21,13 @@
 #include <thread>
 #include <vector>
 
+#include <time.h>
+
 #include "absl/synchronization/mutex.h"
 #include "libs/drivers/rsi/rsi_server.h"
 #include "sim/devices/robot_controller.h"
 #include "sim/wire/kuka_rsi_emulator.h"
+#include "sim/wire/realtime.h"
 
 namespace {
 
@@ -25,6 +36,42 @@ namespace wire = visforce::sim::wire;
 namespace devices = visforce::sim::devices;
 
 double Ms(double s) { return s * 1e3; }
+
+// The floor: 4 ms absolute deadlines on CLOCK_MONOTONIC, the interval
+// between wake-ups kept.
+void FloorLoop(double seconds, bool realtime, wire::IntervalWindow* out,
+               std::string* priority) {
+  if (realtime) {
+    const absl::Status s = wire::TryRealtimePriority(80);
+    *priority = s.ok() ? "yes" : std::string(s.message());
+  } else {
+    *priority = "not requested";
+  }
+  constexpr long kCycleNs = 4'000'000;
+  timespec next{};
+  clock_gettime(CLOCK_MONOTONIC, &next);
+  timespec last = next;
+  const long cycles = static_cast<long>(seconds / 0.004);
+  for (long i = 0; i < cycles; ++i) {
+    next.tv_nsec += kCycleNs;
+    if (next.tv_nsec >= 1'000'000'000) {
+      next.tv_nsec -= 1'000'000'000;
+      ++next.tv_sec;
+    }
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr) ==
+           EINTR) {
+    }
+    timespec now{};
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    out->Add(static_cast<double>(now.tv_sec - last.tv_sec) +
+             1e-9 * static_cast<double>(now.tv_nsec - last.tv_nsec));
+    last = now;
+  }
+}
+
+double Within1ms(const wire::IntervalWindow& w) {
+  return w.ShareWithin(0.003, 0.005);
+}
 
 }  // namespace
 
@@ -43,12 +90,24 @@ int main(int argc, char** argv) {
     }
   }
 
+  // 1. The floor, on its own thread (the priority is per thread).
+  wire::IntervalWindow floor(1 << 20);
+  std::string floor_priority;
+  std::thread([&] { FloorLoop(seconds, realtime, &floor, &floor_priority); })
+      .join();
+
+  // 2. RSI.
   absl::Mutex mu;
   wire::IntervalWindow received(1 << 20);
+  wire::IntervalWindow turnaround(1 << 20);
   wire::SteadyClock::time_point last{};
   rsi::RsiServerOptions so;
   so.bind_host = "127.0.0.1";
   so.port = 0;
+  so.on_reply = [&](absl::Duration t) {
+    absl::MutexLock lock(&mu);
+    turnaround.Add(absl::ToDoubleSeconds(t));
+  };
   auto server = rsi::RsiServer::Start(so, [&](const rsi::RobotState&) {
     const auto now = wire::SteadyClock::now();
     absl::MutexLock lock(&mu);
@@ -96,8 +155,18 @@ int main(int argc, char** argv) {
   (*server)->Stop();
 
   const wire::KukaRsiCounters c = (*emulator)->counters();
-  std::printf("RSI interval bench: %.1f s, cycle 4 ms, loopback\n", seconds);
-  std::printf("  realtime (SCHED_FIFO) for the sender: %s\n",
+  std::printf("RSI interval bench: %.1f s each, cycle 4 ms, loopback\n",
+              seconds);
+  std::printf("  floor (a loop sleeping to absolute 4 ms deadlines), "
+              "SCHED_FIFO: %s\n",
+              floor_priority.c_str());
+  std::printf(
+      "  floor            within 4+-1 ms %6.2f %%  p50 %.3f  p99 %.3f  "
+      "p99.9 %.3f  max %.3f ms (%zu intervals)\n",
+      100 * Within1ms(floor), Ms(floor.Percentile(0.5)),
+      Ms(floor.Percentile(0.99)), Ms(floor.Percentile(0.999)),
+      Ms(floor.Max()), floor.total());
+  std::printf("  RSI sender, SCHED_FIFO: %s\n",
               !realtime    ? "not requested"
               : c.realtime ? "yes"
                            : c.realtime_error.c_str());
@@ -109,23 +178,32 @@ int main(int argc, char** argv) {
       static_cast<unsigned long long>(c.late_replies),
       static_cast<unsigned long long>(c.stale_replies),
       static_cast<unsigned long long>(c.overruns));
+  const double floor_share = Within1ms(floor);
+  auto ratio = [&](double share) {
+    return floor_share > 0 ? share / floor_share : 0.0;
+  };
   std::printf(
-      "  send interval    p50 %.3f ms  p99 %.3f ms  max %.3f ms "
-      "(%zu intervals)\n",
+      "  send interval    within 4+-1 ms %6.2f %% (%.3fx the floor)  p50 "
+      "%.3f  p99 %.3f  max %.3f ms (%zu intervals)\n",
+      100 * c.interval_within_1ms, ratio(c.interval_within_1ms),
       Ms(c.interval_p50_s), Ms(c.interval_p99_s), Ms(c.interval_max_s),
       c.intervals);
   absl::MutexLock lock(&mu);
   std::printf(
-      "  receive interval p50 %.3f ms  p99 %.3f ms  max %.3f ms "
-      "(%zu intervals)\n",
+      "  receive interval within 4+-1 ms %6.2f %% (%.3fx the floor)  p50 "
+      "%.3f  p99 %.3f  max %.3f ms (%zu intervals)\n",
+      100 * Within1ms(received), ratio(Within1ms(received)),
       Ms(received.Percentile(0.5)), Ms(received.Percentile(0.99)),
       Ms(received.Max()), received.total());
   const rsi::RsiServerCounters sc = (*server)->counters();
   std::printf(
-      "  server: telegrams %llu, missed cycles (IPOC gaps) %llu, "
-      "max turnaround %.3f ms\n",
+      "  server: telegrams %llu, missed cycles (IPOC gaps) %llu, late "
+      "replies %llu; turnaround p50 %.3f  p99 %.3f  p99.9 %.3f  max %.3f "
+      "ms\n",
       static_cast<unsigned long long>(sc.telegrams),
       static_cast<unsigned long long>(sc.missed_cycles),
-      absl::ToDoubleMilliseconds(sc.max_turnaround));
+      static_cast<unsigned long long>(sc.late_replies),
+      Ms(turnaround.Percentile(0.5)), Ms(turnaround.Percentile(0.99)),
+      Ms(turnaround.Percentile(0.999)), Ms(turnaround.Max()));
   return 0;
 }

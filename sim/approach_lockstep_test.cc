@@ -123,6 +123,42 @@ TEST(ApproachLockstep, ClosedLoopBeatsOpenLoopWellInsideTheCaptureRadius) {
   EXPECT_LT(mean(closed), mean(open) / 2);
 }
 
+// A hand-eye 2 mrad off (the real-time twin's calibrations come out at
+// 1.8-2.2 mrad rms): the first tracker frames turn the goal at once. The
+// law's turn rate is acceleration-bound, so the payload's inertia does not
+// read as a contact: the law's contact |F| stays under 2.5 N until the
+// truth touches (an unbounded rate step reads 3.6 N here, bounded 1.8 N),
+// and the approach ends at the true contact. (On the real-time twin a rate
+// step read 31-42 N and ended approaches at the stand-off, 50 mm short of
+// the pins.)
+TEST(ApproachLockstep, AnOrientationCorrectionAtTheStartIsNoContact) {
+  ApproachTrialSpec spec;
+  spec.seed = 14;
+  spec.hand_eye_error_rad = 2e-3;
+  double peak_before_touch_n = 0;
+  bool touched = false;
+  spec.observer = [&](LockstepMotion& m, double) {
+    touched = touched || m.cycle_contact_mean().force.norm() > 1.0;
+    if (touched) return;
+    const motion::Vec3& f = m.control().snapshot().F_tool;
+    peak_before_touch_n = std::max(
+        peak_before_touch_n, std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]));
+  };
+  absl::StatusOr<ApproachTrialResult> r =
+      RunApproachTrial(PaperDefault(), spec);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->move.result, motion::MoveResult::kDone)
+      << motion::FormatStop(r->move.stop);
+  ASSERT_GE(r->force_crossed_cycle, 0);
+  EXPECT_GE(r->end_cycle, r->force_crossed_cycle);
+  EXPECT_LT(peak_before_touch_n, 2.5);
+  std::printf("before the pins: law |F| peak %.2f N; contact at cycle %lld, "
+              "ended at %lld\n",
+              peak_before_touch_n,
+              static_cast<long long>(r->force_crossed_cycle),
+              static_cast<long long>(r->end_cycle));
+}
+
 // The law ends within 2 cycles of the F/T sensor's reports crossing the
 // threshold (raw, less the reading at rest: independent of the law's
 // gravity compensation), and the robot stops there. The contact at the

@@ -104,6 +104,7 @@ LawStep ApproachLaw::Step(const CycleState& s) {
           p_.slow_speed_mps * 1.001) {
         v_axial_ = 0;
         v_lateral_.setZero();
+        w_base_.setZero();
         return out;
       }
       if (phase_ == MotionPhase::kGuided && have_twist_) {
@@ -278,8 +279,15 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   const Eigen::Vector3d v_lateral_goal = ClampNorm(
       p_.guidance_gain_per_s * e_lateral, zone * p_.max_lateral_speed_mps);
   v_lateral_ += ClampNorm(v_lateral_goal - v_lateral_, a * dt);
-  const Eigen::Vector3d w_base = ClampNorm(p_.guidance_gain_per_s * e_rotation,
-                                           zone * p_.max_angular_speed_rad_s);
+  // The turn's rate changes at most max_angular_acceleration: a step (the
+  // first tracker frame's orientation correction, ~2 mrad x 4/s in one
+  // cycle) swings the 30 kg payload 0.3 m out and read as a 31-42 N
+  // "contact" at the stand-off.
+  const Eigen::Vector3d w_goal = ClampNorm(
+      p_.guidance_gain_per_s * e_rotation, zone * p_.max_angular_speed_rad_s);
+  const Eigen::Vector3d w_base =
+      w_base_ + ClampNorm(w_goal - w_base_,
+                          p_.max_angular_acceleration_rad_s2 * dt);
   const Eigen::Vector3d v_base = v_axial_ * z + v_lateral_;
 
   const Eigen::Matrix3d Rt = X_sp_.linear().transpose();
@@ -332,6 +340,8 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
            {p.slow_speed_mps, "slow_speed_mps"},
            {p.slow_distance_m, "slow_distance_m"},
            {p.max_acceleration_mps2, "max_acceleration_mps2"},
+           {p.max_angular_acceleration_rad_s2,
+            "max_angular_acceleration_rad_s2"},
            {p.guidance_gain_per_s, "guidance_gain_per_s"},
            {p.max_lateral_speed_mps, "max_lateral_speed_mps"},
            {p.max_angular_speed_rad_s, "max_angular_speed_rad_s"},

@@ -24,7 +24,8 @@
 // braking at max_acceleration_mps2 to slow_speed_mps at slow_distance_m
 // from the target and slow_speed_mps from there on, while the lateral and
 // rotational error close at guidance_gain_per_s (rate-limited to
-// max_lateral_speed_mps / max_angular_speed_rad_s, both scaled by
+// max_lateral_speed_mps / max_angular_speed_rad_s, the turn's rate
+// changing at most max_angular_acceleration_rad_s2, both scaled by
 // slow_speed / max_speed in the slow zone: a pin's cone turns a lateral
 // motion into contact force just as an axial one, and a turn about the tool
 // moves holes half a metre away). Joints by differential IK from the
@@ -97,6 +98,10 @@ struct ApproachParams {
   double slow_distance_m = 0.030;  // covers the pins' length + uncertainty
   // (the slow speed: see the note on the cell's stiffness above)
   double max_acceleration_mps2 = 0.05;
+  // The turn's rate changes at most this fast: the sensor weighs the
+  // payload's inertia too (30 kg turning 0.2 rad/s^2 with its centre of
+  // mass 0.3 m out reads ~2 N).
+  double max_angular_acceleration_rad_s2 = 0.2;
   double guidance_gain_per_s = 4.0;
   double max_lateral_speed_mps = 0.005;
   double max_angular_speed_rad_s = 0.02;

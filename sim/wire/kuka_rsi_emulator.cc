@@ -65,6 +65,9 @@ KukaRsiCounters KukaRsiEmulator::counters() const {
   c.interval_p50_s = intervals_.Percentile(0.5);
   c.interval_p99_s = intervals_.Percentile(0.99);
   c.interval_max_s = intervals_.Max();
+  const double cycle_s = std::chrono::duration<double>(cycle_).count();
+  c.interval_within_1ms =
+      intervals_.ShareWithin(cycle_s - 0.001, cycle_s + 0.001);
   return c;
 }
 

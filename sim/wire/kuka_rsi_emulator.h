@@ -71,6 +71,8 @@ struct KukaRsiCounters {
   double interval_p50_s = 0;
   double interval_p99_s = 0;
   double interval_max_s = 0;
+  // Share of the kept intervals within 4 +- 1 ms (the cycle +- 1 ms).
+  double interval_within_1ms = 0;
   std::string last_error;
 };
 

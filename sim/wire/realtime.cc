@@ -64,6 +64,13 @@ double IntervalWindow::Percentile(double q) const {
   return s[rank - 1];
 }
 
+double IntervalWindow::ShareWithin(double lo, double hi) const {
+  if (samples_.empty()) return 0;
+  const auto n = std::count_if(samples_.begin(), samples_.end(),
+                               [&](double v) { return v >= lo && v <= hi; });
+  return static_cast<double>(n) / static_cast<double>(samples_.size());
+}
+
 double IntervalWindow::Max() const {
   if (samples_.empty()) return 0;
   return *std::max_element(samples_.begin(), samples_.end());

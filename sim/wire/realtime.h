@@ -52,6 +52,8 @@ class IntervalWindow {
   // Nearest-rank percentile of the window, q in [0, 1]; 0 when empty.
   double Percentile(double q) const;
   double Max() const;
+  // The share of the window in [lo, hi]; 0 when empty.
+  double ShareWithin(double lo, double hi) const;
 
  private:
   size_t capacity_;

@@ -24,6 +24,15 @@ TEST(IntervalWindowTest, NearestRankPercentilesOverTheLastSamples) {
   EXPECT_EQ(w.Max(), 150);
 }
 
+TEST(IntervalWindowTest, ShareWithinCountsTheKeptSamplesInTheRange) {
+  IntervalWindow w(4);
+  EXPECT_EQ(w.ShareWithin(0, 1), 0);
+  for (double v : {0.0035, 0.0040, 0.0051, 0.0049, 0.0030}) w.Add(v);
+  // Kept: 0.0040, 0.0051, 0.0049, 0.0030; in [3, 5] ms: three (the ends
+  // count).
+  EXPECT_DOUBLE_EQ(w.ShareWithin(0.003, 0.005), 0.75);
+}
+
 TEST(WaitReadableTest, ReadableOrDeadline) {
   absl::StatusOr<drivers::udp::UdpSocket> a =
       drivers::udp::UdpSocket::Bind("127.0.0.1", 0);
