@@ -27,6 +27,9 @@ Scenario PaperDefault() {
 TEST(InsertLockstep, SeatsWhenAligned) {
   InsertionTrialSpec spec;
   spec.dx_m = 10e-6;
+  // Aligned, the pins are not felt before the face: the shank speed never
+  // applies (InsertParams::lead_in_length_m), ~70 s.
+  spec.max_s = 90.0;
   absl::StatusOr<InsertionTrialResult> r =
       RunInsertionTrial(PaperDefault(), spec);
   ASSERT_TRUE(r.ok()) << r.status();
@@ -36,6 +39,44 @@ TEST(InsertLockstep, SeatsWhenAligned) {
   EXPECT_LE(r->peak_torque_nm, 6.0);
   EXPECT_LE(r->peak_push_n, spec.params.insertion_force_n + 10.0);
   EXPECT_LT(r->time_s, 90.0);
+}
+
+// Started 15 mm short of the pins (an approach that stopped on a false
+// contact), 1.5 mm off: nothing is felt for the first 15 mm, so the
+// lead-in is not taken for passed and the pins' cones are met at the cone
+// speed (0.5 mm/s), not the shank's (2 mm/s, which on the real-time twin
+// met them at 9.5 N·m and aborted): it seats within the lateral
+// bound and the true |F| stays under the abort limit.
+TEST(InsertLockstep, StartedShortOfThePinsMeetsThemAtTheConeSpeed) {
+  InsertionTrialSpec spec;
+  spec.dx_m = 1.5e-3;
+  spec.start_clearance_m = 0.015;
+  spec.max_s = 150.0;
+  double fastest_at_touch_mps = 0;
+  bool touched = false;
+  double last_depth = 0;
+  spec.observer = [&](LockstepMotion& m) {
+    if (m.records().empty()) return;
+    const double depth = m.records().back().depth_m;
+    if (!touched && m.cycle_contact_mean().force.norm() > 1.0) {
+      touched = true;
+      fastest_at_touch_mps = (depth - last_depth) / 0.004;
+    }
+    last_depth = depth;
+  };
+  absl::StatusOr<InsertionTrialResult> r =
+      RunInsertionTrial(PaperDefault(), spec);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_TRUE(touched);
+  EXPECT_LE(fastest_at_touch_mps, spec.params.max_speed_mps * 1.01);
+  EXPECT_TRUE(r->law_done) << motion::FormatStop(r->stop);
+  EXPECT_TRUE(r->pins_seated);
+  EXPECT_LT(r->peak_force_n, spec.params.abort_force_n);
+  std::printf("met the pins at %.2f mm/s; %s in %.1f s, peak |F| %.1f N, "
+              "|T| %.2f N·m\n",
+              fastest_at_touch_mps * 1e3,
+              r->law_done ? "seated" : motion::FormatStop(r->stop).c_str(),
+              r->time_s, r->peak_force_n, r->peak_torque_nm);
 }
 
 // 4.5 mm off, outside the pins' 3.05 mm capture: the pin tip stands on the

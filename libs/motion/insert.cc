@@ -64,6 +64,8 @@ class InsertLaw : public MotionLaw {
   bool filter_started_ = false;
   double stale_s_ = 0;  // time the wrench has been stale (held meanwhile)
   bool passed_lead_in_ = false;  // the holes are on the shanks
+  bool touched_ = false;         // the pins felt (at the start, normally)
+  double touch_depth_ = 0;       // the depth where first felt
   double quiet_s_ = 0;           // time without a side load or tilt torque
   Eigen::Vector3d F_ = Eigen::Vector3d::Zero();  // filtered contact wrench
   Eigen::Vector3d T_ = Eigen::Vector3d::Zero();
@@ -220,9 +222,18 @@ LawStep InsertLaw::Step(const CycleState& s) {
           side > p_.follow_force_n || tilt > p_.follow_torque_nm ||
           push > p_.follow_force_n;
       quiet_s_ = touching ? 0 : quiet_s_ + dt;
-      // Latched: once past, brushes against the shanks do not slow it.
-      passed_lead_in_ = passed_lead_in_ ||
-                        (depth_ >= p_.lead_in_length_m && quiet_s_ >= 0.2);
+      if (touching && !touched_) {
+        touched_ = true;
+        touch_depth_ = depth_;
+      }
+      // Latched: once past, brushes against the shanks do not slow it. The
+      // lead-in counts from the first touch (at the start, after an
+      // approach's contact): an insertion started short of the pins meets
+      // them at the cone speed, not the shank's.
+      passed_lead_in_ =
+          passed_lead_in_ ||
+          (touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m &&
+           quiet_s_ >= 0.2);
       double cap =
           seat_zone ? p_.seat_speed_mps
                     : (passed_lead_in_ ? p_.shank_speed_mps : p_.max_speed_mps);

@@ -81,9 +81,10 @@ struct InsertParams {
   // |T| / torque_threshold) to zero at the thresholds.
   double max_speed_mps = 5e-4;
   double axial_gain_mps_per_n = 1e-4;
-  // Past the lead-in (deeper than lead_in_length_m, the pins' cone length,
-  // and nothing felt for 0.2 s) the holes slide along the shanks at up to
-  // shank_speed_mps.
+  // Past the lead-in (lead_in_length_m, the pins' cone length, deeper than
+  // where the pins were first felt, and nothing felt for 0.2 s) the holes
+  // slide along the shanks at up to shank_speed_mps. Never felt (started
+  // short of the pins: a false contact), it stays at max_speed_mps.
   double lead_in_length_m = 0.011;  // the 10 mm cones + 1 mm
   double shank_speed_mps = 2e-3;
   double seat_zone_m = 0.002;
