@@ -11,6 +11,7 @@ visforce_proto_library(visforce_service_options_proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/protos
   DEPS visforce_server_options_proto visforce_api_proto)
 
+add_subdirectory(common)
 add_subdirectory(tracking)
 add_subdirectory(sensor)
 add_subdirectory(calibration)

@@ -176,12 +176,16 @@ void Twin::Stop() {
 
 std::unique_ptr<Twin> StartTwin(const std::string& tag) {
   auto twin = std::make_unique<Twin>();
-  // Calibration first: motion's Approach reads the hand-eye from it.
+  // Calibration first: motion's Approach reads the hand-eye from it. It
+  // asks motion for the tool (its owner) only when asked for hand-eye poses,
+  // so motion's address is chosen now and motion starts next.
+  const std::string motion_address = absl::StrCat("127.0.0.1:", FreeTcpPort());
   twin->calibration = StartService(
       "calibration",
       absl::StrReplaceAll(LocalConfig("calibration"),
                           {{"visforce-calibration.db",
-                            TempPath(tag + "_cal.db")}}));
+                            TempPath(tag + "_cal.db")},
+                           {"127.0.0.1:50056", motion_address}}));
   if (twin->calibration.channel == nullptr) return twin;
   // Motion subscribes to sensor's and tracking's streams (reconnecting
   // until they serve): their addresses are chosen now, they start after
@@ -195,7 +199,8 @@ std::unique_ptr<Twin> StartTwin(const std::string& tag) {
                                      {"127.0.0.1:50051", tracking_address},
                                      {"127.0.0.1:50052", sensor_address},
                                      {"127.0.0.1:50053",
-                                      twin->calibration.endpoints.grpc}}));
+                                      twin->calibration.endpoints.grpc}}),
+      motion_address);
   if (twin->motion.channel == nullptr) return twin;
   grpc::ClientContext c;
   v1::RobotState state;

@@ -10,7 +10,8 @@ visforce_library(visforce_calibration_store
 visforce_library(visforce_calibration_service
   SOURCES calibration_service.cc
   HEADERS calibration_service.h
-  DEPS visforce_calibration_store visforce_service_options_proto
+  DEPS visforce_calibration_store visforce_tool_source
+       visforce_service_options_proto
        visforce_api_proto visforce_service_kit visforce_calibration
        visforce_kinematics visforce_geometry_proto visforce_geometry)
 

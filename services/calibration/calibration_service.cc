@@ -1,12 +1,14 @@
 #include "services/calibration/calibration_service.h"
 
 #include <cmath>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "libs/service_kit/config.h"
 #include "libs/calibration/hand_eye.h"
 #include "libs/calibration/pivot.h"
 #include "libs/calibration/pose_generator.h"
@@ -282,6 +284,20 @@ absl::StatusOr<ParsedOptions> ValidateOptions(
         options.x_flange_tool(), "X_flange_tool", "flange", "tool");
     if (!X.ok()) return X.status();
     parsed.X_flange_tool = *X;
+    parsed.has_X_flange_tool = true;
+  }
+  if (!options.motion_address().empty()) {
+    if (absl::Status s = service_kit::CheckAddress(options.motion_address(),
+                                                   "motion_address");
+        !s.ok()) {
+      return s;
+    }
+  }
+  if (!(options.motion_timeout_s() >= 0) ||
+      !std::isfinite(options.motion_timeout_s())) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "motion_timeout_s = %g: must be >= 0 seconds (0 = 5 s)",
+        options.motion_timeout_s()));
   }
   return parsed;
 }
@@ -289,10 +305,10 @@ absl::StatusOr<ParsedOptions> ValidateOptions(
 CalibrationServiceImpl::CalibrationServiceImpl(
     std::unique_ptr<CalibrationStore> store,
     kinematics::Kr210Kinematics kinematics,
-    const Eigen::Isometry3d& X_flange_tool, service_kit::Metrics& metrics)
+    std::shared_ptr<services::ToolSource> tool, service_kit::Metrics& metrics)
     : store_(std::move(store)),
       kinematics_(std::move(kinematics)),
-      X_flange_tool_(X_flange_tool),
+      tool_(std::move(tool)),
       solves_(metrics.AddCounter(
           "solves_total",
           "Calibration solves by kind, method and status code")),
@@ -636,8 +652,10 @@ absl::Status CalibrationServiceImpl::DoGenerateHandEyePoses(
     if (angle > 0) options.max_view_angle_rad = angle;
   }
 
+  absl::StatusOr<Eigen::Isometry3d> tool = tool_->X_flange_tool();
+  if (!tool.ok()) return tool.status();
   kinematics::IkOptions ik;
-  ik.X_flange_tool = X_flange_tool_;
+  ik.X_flange_tool = *tool;
   const ReachabilityPredicate reachable = [&](const Eigen::Isometry3d& X) {
     return kinematics_.CheckReachable(X, ik).ok();
   };
@@ -748,9 +766,24 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
   absl::StatusOr<std::unique_ptr<CalibrationStore>> store =
       CalibrationStore::Open(options.database_path());
   if (!store.ok()) return store.status();
+  // The tool from its owner, motion, when it is configured.
+  std::shared_ptr<services::ToolSource> tool;
+  if (!options.motion_address().empty()) {
+    tool = std::make_shared<services::MotionToolSource>(
+        options.motion_address(),
+        absl::Seconds(options.motion_timeout_s() > 0
+                          ? options.motion_timeout_s()
+                          : 5.0),
+        parsed.has_X_flange_tool
+            ? std::optional<Eigen::Isometry3d>(parsed.X_flange_tool)
+            : std::nullopt,
+        "calibration");
+  } else {
+    tool = std::make_shared<services::FixedToolSource>(parsed.X_flange_tool);
+  }
   auto instance =
       std::make_unique<service_kit::OwningInstance<CalibrationServiceImpl>>(
-          *std::move(store), *std::move(kinematics), parsed.X_flange_tool,
+          *std::move(store), *std::move(kinematics), std::move(tool),
           host.metrics());
   host.AddService(&instance->service,
                   visforce::v1::CalibrationService::service_full_name());

@@ -14,6 +14,7 @@
 #include "libs/service_kit/service_main.h"
 #include "services/calibration/calibration_options.pb.h"
 #include "services/calibration/calibration_store.h"
+#include "services/common/tool_source.h"
 #include "visforce/v1/calibration.grpc.pb.h"
 
 namespace visforce::calibration {
@@ -24,6 +25,7 @@ CalibrationOptions DefaultOptions();
 // What start-up parses out of CalibrationOptions and the service keeps.
 struct ParsedOptions {
   Eigen::Isometry3d X_flange_tool = Eigen::Isometry3d::Identity();  // unset
+  bool has_X_flange_tool = false;
 };
 
 // Checked once at start-up (the message names the offending field); returns
@@ -49,7 +51,7 @@ class CalibrationServiceImpl final
   // `metrics` must outlive the service (the host's).
   CalibrationServiceImpl(std::unique_ptr<CalibrationStore> store,
                          kinematics::Kr210Kinematics kinematics,
-                         const Eigen::Isometry3d& X_flange_tool,
+                         std::shared_ptr<services::ToolSource> tool,
                          service_kit::Metrics& metrics);
 
   grpc::Status SolveHandEye(grpc::ServerContext* context,
@@ -103,7 +105,8 @@ class CalibrationServiceImpl final
 
   std::unique_ptr<CalibrationStore> store_;
   const kinematics::Kr210Kinematics kinematics_;
-  const Eigen::Isometry3d X_flange_tool_;
+  // GenerateHandEyePoses' tool: motion's (motion_address) or the option.
+  const std::shared_ptr<services::ToolSource> tool_;
   service_kit::CounterFamily solves_;
   service_kit::GaugeFamily records_;
 };

@@ -1382,5 +1382,96 @@ TEST(CalibrationStartupTest, UnusableDatabaseFailsCreateNamingThePath) {
   EXPECT_TRUE(parsed->X_flange_tool.isApprox(X_flange_tool, 1e-12));
 }
 
+// ---- The tool from motion, its one owner ----
+
+// A motion that reports a gripper tool (0.32 m along flange x, Ry 90 deg,
+// the shipped cell's $TOOL).
+class ToolMotion : public v1::MotionService::Service {
+ public:
+  static Eigen::Isometry3d Gripper() {
+    return MakePose(Rot(Eigen::Vector3d(0, kPi / 2, 0)),
+                    Eigen::Vector3d(0.32, 0, 0));
+  }
+  grpc::Status GetState(grpc::ServerContext*, const v1::GetStateRequest*,
+                        v1::RobotState* state) override {
+    *state->mutable_x_flange_tool() =
+        geometry::ToProto(Gripper(), "flange", "tool");
+    return grpc::Status::OK;
+  }
+};
+
+// With motion_address, GenerateHandEyePoses solves its joints for motion's
+// tool: FK(joints) with that tool is each pose. Calibration's own
+// X_flange_tool, if set, must agree (else FAILED_PRECONDITION naming both);
+// motion unreachable is UNAVAILABLE naming motion_address.
+TEST(CalibrationToolTest, HandEyePosesAreSolvedForMotionsTool) {
+  ToolMotion motion;
+  service_kit::ServiceHost motion_host("motion");
+  motion_host.AddService(&motion, v1::MotionService::service_full_name());
+  ASSERT_TRUE(motion_host.Start("127.0.0.1:0", "127.0.0.1:0").ok());
+  const std::string motion_address =
+      absl::StrCat("127.0.0.1:", motion_host.port());
+  auto kinematics = kinematics::Kr210Kinematics::Create();
+  ASSERT_TRUE(kinematics.ok());
+
+  const auto generate = [&](const CalibrationOptions& options,
+                            v1::GenerateHandEyePosesResponse* response) {
+    absl::StatusOr<ParsedOptions> parsed = ValidateOptions(options);
+    EXPECT_TRUE(parsed.ok()) << parsed.status();
+    service_kit::ServiceHost host("calibration");
+    auto instance = Create(options, *parsed, host);
+    EXPECT_TRUE(instance.ok()) << instance.status();
+    EXPECT_TRUE(host.Start("127.0.0.1:0", "127.0.0.1:0").ok());
+    auto stub = v1::CalibrationService::NewStub(service_kit::CreateClientChannel(
+        absl::StrCat("127.0.0.1:", host.port())));
+    v1::GenerateHandEyePosesRequest request;
+    *request.mutable_x_base_tool_nominal() =
+        geometry::ToProto(NominalToolPose(), "base", "tool");
+    request.set_count(6);
+    grpc::ClientContext c;
+    const grpc::Status s = stub->GenerateHandEyePoses(&c, request, response);
+    host.Shutdown(absl::ZeroDuration());
+    return s;
+  };
+  const std::string db =
+      absl::StrCat(::testing::TempDir(), "/calsvc_tool_", getpid(), ".db");
+  CalibrationOptions options = DefaultOptions();
+  options.set_database_path(db);
+  options.set_motion_address(motion_address);
+
+  v1::GenerateHandEyePosesResponse poses;
+  grpc::Status s = generate(options, &poses);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  ASSERT_EQ(poses.joints_size(), 6);
+  for (int i = 0; i < poses.joints_size(); ++i) {
+    auto q = geometry::FromProto(poses.joints(i), "joints");
+    ASSERT_TRUE(q.ok());
+    auto X = kinematics->Forward(*q, ToolMotion::Gripper());
+    ASSERT_TRUE(X.ok());
+    EXPECT_LT(TranslationError(*X, FromPose(poses.x_base_tool(i))), 1e-6) << i;
+  }
+
+  // Its own option as a cross-check: the bare flange disagrees.
+  *options.mutable_x_flange_tool() =
+      geometry::ToProto(Eigen::Isometry3d::Identity(), "flange", "tool");
+  s = generate(options, &poses);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(s.error_message(),
+              HasSubstr("calibration's X_flange_tool option (0.0000, 0.0000, "
+                        "0.0000) m differs from motion's (0.3200, 0.0000, "
+                        "0.0000) m"));
+  options.clear_x_flange_tool();
+
+  motion_host.Shutdown(absl::ZeroDuration());
+  s = generate(options, &poses);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_THAT(s.error_message(),
+              HasSubstr("motion at " + motion_address +
+                        " (motion_address), which owns the tool"));
+  for (const char* suffix : {"", "-wal", "-shm"}) {
+    std::remove(absl::StrCat(db, suffix).c_str());
+  }
+}
+
 }  // namespace
 }  // namespace visforce::calibration

@@ -1,7 +1,7 @@
 visforce_library(visforce_planning_service
-  SOURCES planning_service.cc hand_eye_source.cc tool_source.cc
-  HEADERS planning_service.h hand_eye_source.h tool_source.h
-  DEPS visforce_service_options_proto visforce_api_proto visforce_service_kit
+  SOURCES planning_service.cc hand_eye_source.cc
+  HEADERS planning_service.h hand_eye_source.h
+  DEPS visforce_tool_source visforce_service_options_proto visforce_api_proto visforce_service_kit
        visforce_registration visforce_kinematics visforce_trajectory
        visforce_geometry_proto absl::time)
 

@@ -12,11 +12,16 @@
 #include "libs/service_kit/service_host.h"
 #include "libs/service_kit/service_main.h"
 #include "services/planning/hand_eye_source.h"
-#include "services/planning/tool_source.h"
+#include "services/common/tool_source.h"
 #include "services/planning/planning_options.pb.h"
 #include "visforce/v1/planning.grpc.pb.h"
 
 namespace visforce::planning {
+
+// The tool's owner is motion (services/common/tool_source.h).
+using services::FixedToolSource;
+using services::MotionToolSource;
+using services::ToolSource;
 
 // Built-in defaults: loopback addresses and the default ports of README.md,
 // 5 s calibration deadline, tool = flange, 12 ms samples, accelerations

@@ -1,10 +1,11 @@
-// Where planning gets the robot tool (X_flange_tool) its inverse kinematics
-// solves with. The tool has one owner, visforce-motion (its X_flange_tool
-// option, checked live against the controller's RIst); planning asks motion
-// for it on every request that needs it, so a tool changed in motion cannot
-// leave planning answering joints for another one.
-#ifndef VISFORCE_SERVICES_PLANNING_TOOL_SOURCE_H_
-#define VISFORCE_SERVICES_PLANNING_TOOL_SOURCE_H_
+// Where a service gets the robot tool (X_flange_tool) its inverse
+// kinematics solves with (planning's targets, calibration's hand-eye poses).
+// The tool has one owner, visforce-motion (its X_flange_tool option, checked
+// live against the controller's RIst); the others ask motion for it on every
+// request that needs it, so a tool changed in motion cannot leave them
+// answering joints for another one.
+#ifndef VISFORCE_SERVICES_COMMON_TOOL_SOURCE_H_
+#define VISFORCE_SERVICES_COMMON_TOOL_SOURCE_H_
 
 #include <Eigen/Geometry>
 #include <memory>
@@ -16,7 +17,7 @@
 #include "grpcpp/channel.h"
 #include "visforce/v1/motion.grpc.pb.h"
 
-namespace visforce::planning {
+namespace visforce::services {
 
 class ToolSource {
  public:
@@ -26,8 +27,8 @@ class ToolSource {
   virtual absl::StatusOr<Eigen::Isometry3d> X_flange_tool() = 0;
 };
 
-// A fixed tool (planning's X_flange_tool option, when no motion_address is
-// configured: tests and cells without motion).
+// A fixed tool (the service's own X_flange_tool option, when no
+// motion_address is configured: tests and cells without motion).
 class FixedToolSource final : public ToolSource {
  public:
   explicit FixedToolSource(const Eigen::Isometry3d& X_flange_tool)
@@ -41,25 +42,29 @@ class FixedToolSource final : public ToolSource {
 };
 
 // Asks visforce-motion's GetState (RobotState.X_flange_tool) at `address`,
-// each call with `timeout`. With `expected` (planning's own X_flange_tool
-// option, kept only as an explicit cross-check) a difference of more than
-// 1 µm / 1 µrad is FAILED_PRECONDITION naming both.
+// each call with `timeout`. With `expected` (the asking service's own
+// X_flange_tool option, kept only as an explicit cross-check) a difference
+// of more than 1 µm / 1 µrad is FAILED_PRECONDITION naming both; `service`
+// names the asker in that message ("planning", "calibration").
 class MotionToolSource final : public ToolSource {
  public:
   MotionToolSource(const std::string& address, absl::Duration timeout,
-                   std::optional<Eigen::Isometry3d> expected);
+                   std::optional<Eigen::Isometry3d> expected,
+                   std::string service = "planning");
   MotionToolSource(std::shared_ptr<grpc::Channel> channel, std::string address,
                    absl::Duration timeout,
-                   std::optional<Eigen::Isometry3d> expected);
+                   std::optional<Eigen::Isometry3d> expected,
+                   std::string service = "planning");
   absl::StatusOr<Eigen::Isometry3d> X_flange_tool() override;
 
  private:
+  const std::string service_;
   const std::string address_;
   const absl::Duration timeout_;
   const std::optional<Eigen::Isometry3d> expected_;
   std::unique_ptr<v1::MotionService::Stub> stub_;
 };
 
-}  // namespace visforce::planning
+}  // namespace visforce::services
 
-#endif  // VISFORCE_SERVICES_PLANNING_TOOL_SOURCE_H_
+#endif  // VISFORCE_SERVICES_COMMON_TOOL_SOURCE_H_

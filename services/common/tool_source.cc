@@ -1,4 +1,4 @@
-#include "services/planning/tool_source.h"
+#include "services/common/tool_source.h"
 
 #include <chrono>
 #include <utility>
@@ -9,18 +9,21 @@
 #include "libs/geometry/transform.h"
 #include "libs/service_kit/grpc_client_env.h"
 
-namespace visforce::planning {
+namespace visforce::services {
 
 MotionToolSource::MotionToolSource(const std::string& address,
                                    absl::Duration timeout,
-                                   std::optional<Eigen::Isometry3d> expected)
+                                   std::optional<Eigen::Isometry3d> expected,
+                                   std::string service)
     : MotionToolSource(service_kit::CreateClientChannel(address), address,
-                       timeout, std::move(expected)) {}
+                       timeout, std::move(expected), std::move(service)) {}
 
 MotionToolSource::MotionToolSource(std::shared_ptr<grpc::Channel> channel,
                                    std::string address, absl::Duration timeout,
-                                   std::optional<Eigen::Isometry3d> expected)
-    : address_(std::move(address)),
+                                   std::optional<Eigen::Isometry3d> expected,
+                                   std::string service)
+    : service_(std::move(service)),
+      address_(std::move(address)),
       timeout_(timeout),
       expected_(std::move(expected)),
       stub_(v1::MotionService::NewStub(std::move(channel))) {}
@@ -49,16 +52,16 @@ absl::StatusOr<Eigen::Isometry3d> MotionToolSource::X_flange_tool() {
     const geometry::PoseError e = geometry::PoseDifference(*expected_, *X);
     if (e.translation_m > 1e-6 || e.rotation_rad > 1e-6) {
       return absl::FailedPreconditionError(absl::StrFormat(
-          "planning's X_flange_tool option (%.4f, %.4f, %.4f) m differs from "
+          "%s's X_flange_tool option (%.4f, %.4f, %.4f) m differs from "
           "motion's (%.4f, %.4f, %.4f) m by %.3f mm / %.4f deg: motion owns "
-          "the tool; remove planning's X_flange_tool or make it equal",
-          expected_->translation().x(), expected_->translation().y(),
+          "the tool; remove %s's X_flange_tool or make it equal",
+          service_, expected_->translation().x(), expected_->translation().y(),
           expected_->translation().z(), X->translation().x(),
           X->translation().y(), X->translation().z(), e.translation_m * 1e3,
-          e.rotation_rad * 180 / M_PI));
+          e.rotation_rad * 180 / M_PI, service_));
     }
   }
   return *X;
 }
 
-}  // namespace visforce::planning
+}  // namespace visforce::services
