@@ -244,6 +244,41 @@ TEST(ApproachLockstep, AShortWrenchStallAtSpeedCoastsAndTheApproachGoesOn) {
               motion::FormatStop(run.result->move.stop).c_str());
 }
 
+// The same in the slow zone, where the lateral correction adds to the
+// 1 mm/s (the hold once failed there at once: its speed test counted the
+// lateral part): held, then on to the contact.
+TEST(ApproachLockstep, AShortWrenchStallInTheSlowZoneHoldsAndTheApproachGoesOn) {
+  ApproachTrialSpec spec;
+  spec.seed = 41;
+  spec.hand_eye_error_m = 1.0e-3;  // a lateral correction still closing
+  double slow_since = -1;
+  bool stalled = false, held = true, stalled_once = false;
+  motion::Joints last{};
+  spec.observer = [&](LockstepMotion& m, double t) {
+    const motion::ControlSnapshot& snap = m.control().snapshot();
+    if (slow_since < 0 && snap.move.phase == motion::MotionPhase::kSlow) {
+      slow_since = t;
+    }
+    // The last sample turns stale (over 8 ms) on the third stalled cycle.
+    if (stalled && t >= slow_since + 0.5 + 0.012 && snap.commanded != last) {
+      held = false;
+    }
+    const bool stall =
+        slow_since >= 0 && t >= slow_since + 0.5 && t < slow_since + 0.53;
+    if (stall != stalled) m.SetWrenchStalled(stall);
+    stalled_once = stalled_once || stall;
+    stalled = stall;
+    last = snap.commanded;
+  };
+  absl::StatusOr<ApproachTrialResult> r =
+      RunApproachTrial(PaperDefault(), spec);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_TRUE(stalled_once);
+  EXPECT_EQ(r->move.result, motion::MoveResult::kDone)
+      << motion::FormatStop(r->move.stop);
+  EXPECT_TRUE(held);
+}
+
 TEST(ApproachLockstep, AWrenchStallLongerThanTheGapFailsWrenchStale) {
   constexpr double kStallAtS = 0.6;
   StallRun run = RunWithWrenchStall(41, kStallAtS, 10.0);

@@ -100,8 +100,11 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   if (!w.has_value() || !(w->age_s <= p_.max_wrench_age_s)) {
     stale_s_ += elapsed;
     if (w.has_value() && stale_s_ <= p_.max_wrench_gap_s) {
-      if (std::abs(v_axial_) + v_lateral_.norm() <=
-          p_.slow_speed_mps * 1.001) {
+      // In the slow zone (its axial speed, plus a lateral correction of at
+      // most slow/max x max_lateral_speed) or slower: hold.
+      if (phase_ == MotionPhase::kSlow ||
+          std::abs(v_axial_) + v_lateral_.norm() <=
+              p_.slow_speed_mps * 1.001) {
         v_axial_ = 0;
         v_lateral_.setZero();
         w_base_.setZero();
