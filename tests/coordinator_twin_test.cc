@@ -11,6 +11,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <thread>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <grpcpp/grpcpp.h>
@@ -18,6 +21,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_replace.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 #include "clients/twin_operator.h"
 #include "libs/coordinator/job_machine.h"
@@ -100,6 +104,26 @@ class CoordinatorTwin : public ::testing::Test {
   // restart it on the pendant.
   void SetUp() override {
     auto twin = v1::CellSimService::NewStub(cellsim_->channel);
+    // A job that seated left the workpiece on the pins (the twin's gripper
+    // does not let go): the next test starts from the scenario's start.
+    const v1::GroundTruth truth = Truth();
+    bool seated = false;
+    for (const v1::PinState& pin : truth.pins()) seated = seated || pin.seated();
+    if (seated) {
+      grpc::ClientContext l;
+      v1::LoadScenarioRequest load;
+      load.set_path("paper_default.textproto");
+      v1::ScenarioSummary summary;
+      const grpc::Status s = twin->LoadScenario(&l, load, &summary);
+      ASSERT_TRUE(s.ok()) << s.error_message();
+    }
+    RestartRsiIfStopped();
+  }
+
+  // The twin's controller stops RSI after late replies (a loaded machine);
+  // restarted as an operator would on the pendant, then motion is idle.
+  static void RestartRsiIfStopped() {
+    auto twin = v1::CellSimService::NewStub(cellsim_->channel);
     grpc::ClientContext c;
     v1::SimStatus status;
     ASSERT_TRUE(twin->GetSimStatus(&c, {}, &status).ok());
@@ -177,7 +201,13 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
         << coordinator::StepName(job.steps(i).kind()) << ": "
         << job.steps(i).message();
   }
-  EXPECT_THAT(job.steps(1).message(), HasSubstr("payload 30.0"));
+  // The payload identified at the hand-eye poses, against the truth's 30 kg.
+  {
+    const std::string& m = job.steps(1).message();
+    const size_t at = m.find("payload ");
+    ASSERT_NE(at, std::string::npos) << m;
+    EXPECT_NEAR(std::atof(m.c_str() + at + 8), 30.0, 0.05) << m;
+  }
   const v1::GroundTruth after = Truth();
   // The go/no-go decides on the twin's measurement scatter: the pin hole
   // hole_01's lateral matching error varies run to run (0.5-3 mm seen
@@ -237,36 +267,79 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   StopAll({&coordinator});
 }
 
-TEST_F(CoordinatorTwin, KilledMidMoveTheRestartMarksTheJobInterruptedAndTheRobotStays) {
+// The coordinator killed (-9) mid-insert: the twin's operator takes the job
+// through its prompts to INSERT; once motion has been inserting for 1 s the
+// coordinator dies. The restart marks the job FAILED "interrupted" at
+// INSERT, tells motion to stop, resumes nothing, and the robot stays. (A
+// job that ends before INSERT is run once more; twice fails the test
+// saying why.)
+TEST_F(CoordinatorTwin, KilledMidInsertTheRestartMarksTheJobInterruptedAndTheRobotStays) {
   const std::string db = TempDb("killed");
   Running coordinator = StartService("coordinator", CoordinatorConfig(db));
   ASSERT_NE(coordinator.channel, nullptr);
   auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
-  v1::JobSpec spec = TwinSpec();
-  const v1::Job job = CreateAndStart(*stub, spec);
-  // Wait until the robot is on its way to the second hand-eye pose (or the
-  // job ended, which fails the test saying why).
-  std::string ended;
-  ASSERT_TRUE(WaitFor(
-      [&] {
-        grpc::ClientContext c;
-        v1::WatchJobRequest r;
-        r.set_job_id(job.id());
-        c.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::milliseconds(200));
-        auto reader = stub->WatchJob(&c, r);
-        v1::JobEvent e;
-        bool moving = false;
-        while (reader->Read(&e)) {
-          moving = moving || absl::StrContains(e.message(), "pose 2 of");
-          if (coordinator::IsFinal(e.job_state())) ended = e.message();
+  auto motion = v1::MotionService::NewStub(motion_->channel);
+  // One job to 1 s into INSERT; a job that ends before (an approach stopped
+  // by the loaded machine, say) is run once more, as an MES would.
+  v1::Job job;
+  std::unique_ptr<std::thread> operator_thread;
+  std::atomic<bool> inserting{false};
+  absl::Mutex mu;
+  std::string ended;  // the job's last message if it ended
+  clients::TwinOperator hand(coordinator.channel, cellsim_->channel);
+  for (int attempt = 1;; ++attempt) {
+    inserting = false;
+    {
+      absl::MutexLock lock(&mu);
+      ended.clear();
+    }
+    job = CreateAndStart(*stub, TwinSpec());
+    operator_thread = std::make_unique<std::thread>([&] {
+      (void)hand.Run(job.id(), [&](const v1::JobEvent& e) {
+        if (e.step() == v1::STEP_KIND_INSERT) inserting = true;
+        if (coordinator::IsFinal(e.job_state())) {
+          absl::MutexLock lock(&mu);
+          ended = e.message();
         }
-        return moving || !ended.empty();
-      },
-      90));
-  ASSERT_TRUE(ended.empty()) << "the job ended before pose 2: " << ended;
+      });
+    });
+    const bool waited = WaitFor(
+        [&] {
+          {
+            absl::MutexLock lock(&mu);
+            if (!ended.empty()) return true;
+          }
+          if (!inserting) return false;
+          grpc::ClientContext sc;
+          v1::RobotState state;
+          return motion->GetState(&sc, {}, &state).ok() &&
+                 state.mode() == v1::MOTION_MODE_MOVING &&
+                 state.move().elapsed_s() > 1.0;
+        },
+        300);
+    std::string why;
+    {
+      absl::MutexLock lock(&mu);
+      why = ended;
+    }
+    if (waited && why.empty()) break;  // mid-insert
+    if (why.empty()) {  // still running after 300 s: end it
+      grpc::ClientContext ac;
+      v1::AbortJobRequest abort;
+      abort.set_job_id(job.id());
+      v1::Job aborted;
+      (void)stub->AbortJob(&ac, abort, &aborted);
+      why = "not at INSERT after 300 s";
+    }
+    operator_thread->join();
+    ASSERT_LT(attempt, 2) << "the job did not reach 1 s of INSERT twice: "
+                          << why;
+    std::printf("attempt %d ended before INSERT: %s\n", attempt, why.c_str());
+    RestartRsiIfStopped();
+  }
   coordinator.process->Signal(SIGKILL);
   ASSERT_TRUE(coordinator.process->Wait(absl::Seconds(10)).ok());
+  operator_thread->join();  // its watch ends with the coordinator
 
   Running restarted = StartService("coordinator", CoordinatorConfig(db));
   ASSERT_NE(restarted.channel, nullptr);
@@ -277,11 +350,10 @@ TEST_F(CoordinatorTwin, KilledMidMoveTheRestartMarksTheJobInterruptedAndTheRobot
   v1::Job after;
   ASSERT_TRUE(again->GetJob(&c, get, &after).ok());
   EXPECT_EQ(after.state(), v1::JOB_STATE_FAILED);
-  EXPECT_THAT(after.failure(), HasSubstr("HAND_EYE: interrupted"));
+  EXPECT_THAT(after.failure(), HasSubstr("INSERT: interrupted"));
   EXPECT_THAT(Report(*again, job.id()).html(),
-              HasSubstr("Failed at HAND_EYE: interrupted"));
+              HasSubstr("Failed at INSERT: interrupted"));
   // Motion was told to stop: the twin's robot stays where it is.
-  auto motion = v1::MotionService::NewStub(motion_->channel);
   ASSERT_TRUE(WaitFor([&] {
     grpc::ClientContext sc;
     v1::RobotState s;
@@ -291,10 +363,10 @@ TEST_F(CoordinatorTwin, KilledMidMoveTheRestartMarksTheJobInterruptedAndTheRobot
   const v1::GroundTruth t1 = Truth();
   absl::SleepFor(absl::Seconds(1));  // an observation window, not a wait
   const v1::GroundTruth t2 = Truth();
-  // The servo settling after the decelerating stop is ~0.1 mrad; a move
-  // (MoveJoints at 0.2 of the speed limits: ~0.2 rad/s) would be far more.
+  // Inserting, the tool moves 0.15-0.5 mm/s (60-200 urad/s at the joints,
+  // 2.5 m out); stopped, the servo settles by a few urad.
   for (int i = 0; i < t1.joints().positions_size(); ++i) {
-    EXPECT_NEAR(t1.joints().positions(i), t2.joints().positions(i), 1e-3) << i;
+    EXPECT_NEAR(t1.joints().positions(i), t2.joints().positions(i), 2e-5) << i;
   }
   StopAll({&restarted});
 }
