@@ -162,9 +162,9 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   }
   if (!settled_) {
     // Before the first move: the wrench must settle (the move to the
-    // stand-off stops the payload; its inertia rings for a moment and read
-    // 31 N on the real-time twin, a contact the truth did not have). Held
-    // still meanwhile; a load that stays is taken for what it is.
+    // stand-off has just stopped the payload, whose inertia the sensor
+    // weighs; the pins are tens of millimetres away). Held still
+    // meanwhile; a load that stays is taken for what it is.
     quiet_s_ = force < 0.5 * p_.contact_force_n ? quiet_s_ + elapsed : 0;
     settled_ = quiet_s_ >= p_.settle_s || time_s_ >= p_.max_settle_s;
     if (!settled_) {

@@ -72,9 +72,9 @@ class InsertLaw : public MotionLaw {
   double seated_s_ = 0;
   // The face's bearing (seat zone): the direction from the tool axis of the
   // first off-centre centre of pressure since the push came on, and whether
-  // a later one lay on the opposite side: the face bears on both sides of
-  // the axis, so it lies flat on the mount (a stiff flat face's pressure
-  // jumps between its corners; on one corner it would not move across).
+  // the pressure has since come back along it to near the axis: the far
+  // side bears too, so the face lies flat on the mount (a stiff flat face's
+  // pressure jumps between its corners; on one corner it stays out there).
   bool have_bearing_ = false;
   Eigen::Vector2d bearing_dir_ = Eigen::Vector2d::Zero();
   bool flat_ = false;
@@ -383,7 +383,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
       const bool deep_enough = depth_ >= earliest_seat;
       // The push spread over the face: its centre of pressure within
       // seat_cop_radius_m of the tool axis, not on a corner or one pin.
-      // Or it has borne on both sides of the axis (flat_).
+      // Or the face was found flat (flat_, above).
       const bool spread =
           flat_ || std::hypot(T_slow_.x(), T_slow_.y()) <=
                        push_slow_ * p_.seat_cop_radius_m;
