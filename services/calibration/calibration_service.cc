@@ -767,20 +767,14 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
       CalibrationStore::Open(options.database_path());
   if (!store.ok()) return store.status();
   // The tool from its owner, motion, when it is configured.
-  std::shared_ptr<services::ToolSource> tool;
-  if (!options.motion_address().empty()) {
-    tool = std::make_shared<services::MotionToolSource>(
-        options.motion_address(),
-        absl::Seconds(options.motion_timeout_s() > 0
-                          ? options.motion_timeout_s()
-                          : 5.0),
-        parsed.has_X_flange_tool
-            ? std::optional<Eigen::Isometry3d>(parsed.X_flange_tool)
-            : std::nullopt,
-        "calibration");
-  } else {
-    tool = std::make_shared<services::FixedToolSource>(parsed.X_flange_tool);
-  }
+  std::shared_ptr<services::ToolSource> tool = services::MakeToolSource(
+      options.motion_address(),
+      absl::Seconds(options.motion_timeout_s() > 0 ? options.motion_timeout_s()
+                                                   : 5.0),
+      parsed.has_X_flange_tool
+          ? std::optional<Eigen::Isometry3d>(parsed.X_flange_tool)
+          : std::nullopt,
+      "calibration");
   auto instance =
       std::make_unique<service_kit::OwningInstance<CalibrationServiceImpl>>(
           *std::move(store), *std::move(kinematics), std::move(tool),

@@ -64,4 +64,16 @@ absl::StatusOr<Eigen::Isometry3d> MotionToolSource::X_flange_tool() {
   return *X;
 }
 
+std::shared_ptr<ToolSource> MakeToolSource(
+    const std::string& motion_address, absl::Duration timeout,
+    const std::optional<Eigen::Isometry3d>& configured,
+    const std::string& service) {
+  if (!motion_address.empty()) {
+    return std::make_shared<MotionToolSource>(motion_address, timeout,
+                                              configured, service);
+  }
+  return std::make_shared<FixedToolSource>(
+      configured.value_or(Eigen::Isometry3d::Identity()));
+}
+
 }  // namespace visforce::services

@@ -50,11 +50,11 @@ class MotionToolSource final : public ToolSource {
  public:
   MotionToolSource(const std::string& address, absl::Duration timeout,
                    std::optional<Eigen::Isometry3d> expected,
-                   std::string service = "planning");
+                   std::string service);
   MotionToolSource(std::shared_ptr<grpc::Channel> channel, std::string address,
                    absl::Duration timeout,
                    std::optional<Eigen::Isometry3d> expected,
-                   std::string service = "planning");
+                   std::string service);
   absl::StatusOr<Eigen::Isometry3d> X_flange_tool() override;
 
  private:
@@ -64,6 +64,14 @@ class MotionToolSource final : public ToolSource {
   const std::optional<Eigen::Isometry3d> expected_;
   std::unique_ptr<v1::MotionService::Stub> stub_;
 };
+
+// The tool source a service's options name: motion's when `motion_address`
+// is set (`configured`, the service's own X_flange_tool option if set, then
+// only a cross-check), else the configured tool (the bare flange if unset).
+std::shared_ptr<ToolSource> MakeToolSource(
+    const std::string& motion_address, absl::Duration timeout,
+    const std::optional<Eigen::Isometry3d>& configured,
+    const std::string& service);
 
 }  // namespace visforce::services
 

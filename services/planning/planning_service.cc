@@ -203,16 +203,14 @@ PlanningServiceImpl::Create(const PlanningOptions& options,
   }
   auto kinematics = kinematics::Kr210Kinematics::Create();
   if (!kinematics.ok()) return kinematics.status();
-  if (tool == nullptr && !options.motion_address().empty()) {
-    tool = std::make_shared<MotionToolSource>(
+  if (tool == nullptr) {
+    tool = services::MakeToolSource(
         options.motion_address(),
         absl::Seconds(options.calibration_timeout_s()),
         parsed.has_X_flange_tool
             ? std::optional<Eigen::Isometry3d>(parsed.X_flange_tool)
-            : std::nullopt);
-  }
-  if (tool == nullptr) {
-    tool = std::make_shared<FixedToolSource>(parsed.X_flange_tool);
+            : std::nullopt,
+        "planning");
   }
   return std::unique_ptr<PlanningServiceImpl>(new PlanningServiceImpl(
       options, std::move(hand_eye), *kinematics, std::move(tool)));

@@ -19,7 +19,6 @@
 namespace visforce::planning {
 
 // The tool's owner is motion (services/common/tool_source.h).
-using services::FixedToolSource;
 using services::MotionToolSource;
 using services::ToolSource;
 

@@ -935,15 +935,15 @@ TEST(MotionToolSourceTest, TakesMotionsToolAndRefusesADifferentFallback) {
             geometry::ToProto(GripperTool(), "flange", "tool");
         return grpc::Status::OK;
       });
-  MotionToolSource plain(address, absl::Seconds(2), std::nullopt);
+  MotionToolSource plain(address, absl::Seconds(2), std::nullopt, "planning");
   absl::StatusOr<Eigen::Isometry3d> X = plain.X_flange_tool();
   ASSERT_TRUE(X.ok()) << X.status();
   EXPECT_TRUE(X->isApprox(GripperTool(), 1e-12));
   // The same fallback passes; the bare flange (the old default) does not.
-  MotionToolSource same(address, absl::Seconds(2), GripperTool());
+  MotionToolSource same(address, absl::Seconds(2), GripperTool(), "planning");
   EXPECT_TRUE(same.X_flange_tool().ok());
   MotionToolSource identity(address, absl::Seconds(2),
-                            Eigen::Isometry3d::Identity());
+                            Eigen::Isometry3d::Identity(), "planning");
   const absl::Status mismatch = identity.X_flange_tool().status();
   EXPECT_EQ(mismatch.code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(mismatch.message(),
@@ -951,7 +951,8 @@ TEST(MotionToolSourceTest, TakesMotionsToolAndRefusesADifferentFallback) {
                         "0.0000) m differs from motion's"));
   host.Shutdown(absl::ZeroDuration());
   RefusingPort refusing;
-  MotionToolSource gone(refusing.address(), absl::Seconds(2), std::nullopt);
+  MotionToolSource gone(refusing.address(), absl::Seconds(2), std::nullopt,
+                        "planning");
   const absl::Status unavailable = gone.X_flange_tool().status();
   EXPECT_EQ(unavailable.code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(unavailable.message(),
