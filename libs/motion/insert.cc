@@ -129,24 +129,27 @@ LawStep InsertLaw::Step(const CycleState& s) {
   // First-order low-pass (the first sample initialises it).
   const double alpha =
       p_.wrench_filter_s > 0 ? dt / (p_.wrench_filter_s + dt) : 1.0;
-  if (!filter_started_) {
+  const double beta = dt / (kBearingFilterS + dt);
+  const bool first_sample = !filter_started_;
+  if (first_sample) {
     F_ = c.force;
     T_ = c.torque;
+    T_slow_ = T_;
+    push_slow_ = -F_.z();
     filter_started_ = true;
   } else {
     F_ += alpha * (c.force - F_);
     T_ += alpha * (c.torque - T_);
+    T_slow_ += beta * (T_ - T_slow_);
+    push_slow_ += beta * (-F_.z() - push_slow_);
   }
-  {
-    const double beta = dt / (kBearingFilterS + dt);
-    if (time_s_ <= dt * 1.5) {
-      T_slow_ = T_;
-      push_slow_ = -F_.z();
-    } else {
-      T_slow_ += beta * (T_ - T_slow_);
-      push_slow_ += beta * (-F_.z() - push_slow_);
-    }
-  }
+  // The centre of pressure on the slow filter (zero under pivot_min_push_n):
+  // an impact or a face rocking between its corners swings the fast one
+  // across the face for a moment.
+  const Eigen::Vector2d cop_slow =
+      push_slow_ > p_.pivot_min_push_n
+          ? Eigen::Vector2d(T_slow_.y() / push_slow_, -T_slow_.x() / push_slow_)
+          : Eigen::Vector2d::Zero();
   const Eigen::Vector3d& F = F_;
   const Eigen::Vector3d& T = T_;
   const double push = -F.z();  // onto the mount
@@ -168,7 +171,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
   // 14 N·m). Release first, straight back along z, until both fall under
   // the response thresholds; failing only if that gets worse or takes more
   // than backoff_m.
-  if (time_s_ <= dt * 1.5 &&
+  if (first_sample &&
       (F.norm() > p_.abort_force_n || torque > p_.abort_torque_nm)) {
     releasing_ = true;
     release_force_n_ = F.norm();
@@ -264,10 +267,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
         have_bearing_ = false;
         flat_ = false;
       } else if (push_slow_ > p_.pivot_min_push_n && side < push) {
-        // On the slow filter: an impact swings the centre of pressure
-        // across the face for a few cycles.
-        const Eigen::Vector2d cop(T_slow_.y() / push_slow_,
-                                  -T_slow_.x() / push_slow_);
+        const Eigen::Vector2d& cop = cop_slow;
         // The first bearing is off-centre (a corner or an edge); the face
         // lies flat once the push has come back along it to within
         // kFlatCrossM of the axis or beyond: the far side bears too (on one
@@ -338,15 +338,10 @@ LawStep InsertLaw::Step(const CycleState& s) {
         // centre is anywhere in the middle): nothing to turn about. And
         // the point must hold over the slow filter too: a face rocking
         // between its corners has one there only for a moment.
-        const Eigen::Vector3d c_slow =
-            push_slow_ > p_.pivot_min_push_n
-                ? Eigen::Vector3d(T_slow_.y() / push_slow_,
-                                  -T_slow_.x() / push_slow_, 0)
-                : Eigen::Vector3d::Zero();
         if (c.norm() >= p_.min_pivot_radius_m &&
             c.norm() <= p_.max_pivot_radius_m &&
-            c_slow.norm() >= p_.min_pivot_radius_m &&
-            c_slow.dot(c) > 0.7 * c_slow.norm() * c.norm()) {
+            cop_slow.norm() >= p_.min_pivot_radius_m &&
+            cop_slow.dot(c.head<2>()) > 0.7 * cop_slow.norm() * c.norm()) {
           // The far side, up to |c| + max_pivot_radius from the point,
           // comes down no faster than the seat speed, as the face meets
           // the mount there next.
