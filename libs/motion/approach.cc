@@ -38,6 +38,27 @@ class ApproachLaw : public MotionLaw {
     k = std::clamp(k, 0, history_size_ - 1);
     return history_[(head_ - k + kHistory) % kHistory];
   }
+  // Moves the setpoint by the twist (base) over dt: the joints by
+  // differential IK from the last setpoint, committed to X_sp_ and
+  // out->setpoint, the twist in "tool" returned in v_tool / w_tool; false,
+  // with nothing committed, when the IK fails or comes near a singularity.
+  bool Advance(const CycleState& s, const Eigen::Vector3d& v_base,
+               const Eigen::Vector3d& w_base, double dt, LawStep* out,
+               Eigen::Vector3d* v_tool, Eigen::Vector3d* w_tool) {
+    const Eigen::Matrix3d Rt = X_sp_.linear().transpose();
+    *v_tool = Rt * v_base;
+    *w_tool = Rt * w_base;
+    const Eigen::Isometry3d X_next = ApplyBodyTwist(X_sp_, *v_tool, *w_tool, dt);
+    Joints q{};
+    if (!SolveNear(*s.kinematics, *s.cell, X_next, s.commanded, &q) ||
+        CheckSingularity(s.cell->kinematics, *s.cell, q) !=
+            Singularity::kNone) {
+      return false;
+    }
+    X_sp_ = X_next;
+    out->setpoint = q;
+    return true;
+  }
   // Ends the law failed with the setpoint where it is.
   static LawStep Halt(LawStep out, StopReason reason, double value,
                       double limit, uint64_t ipoc) {
@@ -114,17 +135,9 @@ LawStep ApproachLaw::Step(const CycleState& s) {
         const double a = p_.max_acceleration_mps2;
         v_axial_ -= std::clamp(v_axial_, -a * dt, a * dt);
         v_lateral_ -= ClampNorm(v_lateral_, a * dt);
-        const Eigen::Matrix3d Rt = X_sp_.linear().transpose();
-        const Eigen::Vector3d v_tool = Rt * (v_axial_ * z_ + v_lateral_);
-        const Eigen::Vector3d w_tool = Rt * w_base_;
-        const Eigen::Isometry3d X_next =
-            ApplyBodyTwist(X_sp_, v_tool, w_tool, dt);
-        Joints q{};
-        if (SolveNear(*s.kinematics, *s.cell, X_next, s.commanded, &q) &&
-            CheckSingularity(s.cell->kinematics, *s.cell, q) ==
-                Singularity::kNone) {
-          X_sp_ = X_next;
-          out.setpoint = q;
+        Eigen::Vector3d v_tool, w_tool;
+        if (Advance(s, v_axial_ * z_ + v_lateral_, w_base_, dt, &out, &v_tool,
+                    &w_tool)) {
           return out;
         }
       }
@@ -291,20 +304,12 @@ LawStep ApproachLaw::Step(const CycleState& s) {
   const Eigen::Vector3d w_base =
       w_base_ + ClampNorm(w_goal - w_base_,
                           p_.max_angular_acceleration_rad_s2 * dt);
-  const Eigen::Vector3d v_base = v_axial_ * z + v_lateral_;
-
-  const Eigen::Matrix3d Rt = X_sp_.linear().transpose();
-  const Eigen::Vector3d v_tool = Rt * v_base;
-  const Eigen::Vector3d w_tool = Rt * w_base;
-  const Eigen::Isometry3d X_next = ApplyBodyTwist(X_sp_, v_tool, w_tool, dt);
-  Joints q{};
-  if (!SolveNear(*s.kinematics, *s.cell, X_next, s.commanded, &q) ||
-      CheckSingularity(s.cell->kinematics, *s.cell, q) != Singularity::kNone) {
+  Eigen::Vector3d v_tool, w_tool;
+  if (!Advance(s, v_axial_ * z + v_lateral_, w_base, dt, &out, &v_tool,
+               &w_tool)) {
     r.phase = phase_;
     return Halt(out, StopReason::kSingularity, 0, 0, s.ipoc);
   }
-  X_sp_ = X_next;
-  out.setpoint = q;
   z_ = z;
   w_base_ = w_base;
   have_twist_ = true;
