@@ -143,6 +143,9 @@ absl::StatusOr<std::unique_ptr<CellPhysics>> CellPhysics::Create(
   p->arm_.fill(*q0);
   p->ApplyServoTarget(*q0, *q0);
   mj_forward(mj.m, mj.d);
+  p->sensor_window_.resize(static_cast<size_t>(std::max(
+      1L, std::lround(options.sensor_average_s / scenario.physics_step_s()))));
+  for (size_t i = 0; i < p->sensor_window_.size(); ++i) p->RecordSensor();
   // Let the payload settle on the servo, then start the clock.
   const long settle = std::lround(kSettleS / scenario.physics_step_s());
   for (long i = 0; i < settle; ++i) p->Step();
@@ -257,6 +260,19 @@ void CellPhysics::Step() {
   }
   for (int i = 0; i < 6; ++i) travel_[i] += std::abs(q_now_[i] - q_prev[i]);
   mj_step(mj_->m, mj_->d);
+  RecordSensor();
+}
+
+void CellPhysics::RecordSensor() {
+  const mjtNum* s = mj_->d->sensordata;
+  // MuJoCo: what the parent (robot side) exerts on the child (load); the
+  // sensor reads what the load exerts on it.
+  geometry::Wrench& w = sensor_window_[sensor_next_];
+  w.force = -Eigen::Vector3d(s[mj_->force_adr], s[mj_->force_adr + 1],
+                             s[mj_->force_adr + 2]);
+  w.torque = -Eigen::Vector3d(s[mj_->torque_adr], s[mj_->torque_adr + 1],
+                              s[mj_->torque_adr + 2]);
+  sensor_next_ = (sensor_next_ + 1) % sensor_window_.size();
 }
 
 void CellPhysics::StepFor(double seconds) {
@@ -295,14 +311,14 @@ absl::StatusOr<Eigen::Isometry3d> CellPhysics::X_world(
 }
 
 geometry::Wrench CellPhysics::F_sensor() const {
-  const mjtNum* s = mj_->d->sensordata;
   geometry::Wrench w;
-  // MuJoCo: what the parent (robot side) exerts on the child (load); the
-  // sensor reads what the load exerts on it.
-  w.force = -Eigen::Vector3d(s[mj_->force_adr], s[mj_->force_adr + 1],
-                             s[mj_->force_adr + 2]);
-  w.torque = -Eigen::Vector3d(s[mj_->torque_adr], s[mj_->torque_adr + 1],
-                              s[mj_->torque_adr + 2]);
+  for (const geometry::Wrench& s : sensor_window_) {
+    w.force += s.force;
+    w.torque += s.torque;
+  }
+  const double n = static_cast<double>(sensor_window_.size());
+  w.force /= n;
+  w.torque /= n;
   return w;
 }
 

@@ -173,7 +173,8 @@ class CellPhysics : public CellTruth {
       "mount",    "flange",     "flange_command", "base"};
 
   // See the sign convention at the top. Gravity + inertia + contact, no
-  // bias, no noise.
+  // bias, no noise: the mean over the last PhysicsOptions::sensor_average_s
+  // of steps (the sensor's front end).
   geometry::Wrench F_sensor() const override;
 
   // The sum of all contact forces on the workpiece (what the mount and pins
@@ -238,6 +239,11 @@ class CellPhysics : public CellTruth {
   ModelInfo info_;
   std::string xml_;
   std::unique_ptr<MjState> mj_;
+  // MuJoCo's sensor reading of the last steps (F_sensor's window), newest
+  // at sensor_next_ - 1.
+  std::vector<geometry::Wrench> sensor_window_;
+  size_t sensor_next_ = 0;
+  void RecordSensor();
 
   geometry::Joints q_now_{};
   geometry::Joints q_from_{};

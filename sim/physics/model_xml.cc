@@ -143,6 +143,7 @@ absl::Status CheckOptions(const PhysicsOptions& o) {
            {o.min_pin_clearance_m, "min_pin_clearance_m"},
            {o.hole_ring_wall_m, "hole_ring_wall_m"},
            {o.sensor_body_mass_kg, "sensor_body_mass_kg"},
+           {o.sensor_average_s, "sensor_average_s"},
            {o.solver_tolerance, "solver_tolerance"}}) {
     if (auto s = positive(v, name); !s.ok()) return s;
   }

@@ -21,13 +21,21 @@ struct PhysicsOptions {
   // Weld of sensor_body to the servo target (MuJoCo solref timeconst,
   // dampratio; solimp d constant = weld_impedance). MuJoCo raises timeconst
   // to 2 * timestep if smaller. The weld is the robot's compliance: in
-  // force units its stiffness is about m k d^2 / (1 - d) with
-  // k = 1 / (d^2 tc^2 dampratio^2): measured 7.7e6 N/m along the tool axis
-  // with the 30 kg payload (a KR210 at the flange is 1e6-1e7 N/m), which
-  // sags 35-45 um under its weight.
-  double weld_timeconst_s = 0.005;
+  // force units its stiffness is about m d k / (1 - d) with
+  // k = 1 / (d^2 tc^2 dampratio^2): ~7.7e6 N/m along the tool axis with the
+  // 30 kg payload (a KR210 at the flange is 1e6-1e7 N/m), which sags
+  // 35-40 um under its weight.
+  // The impedance sets how hard the weld is within one step, against the
+  // contacts it is solved with: at 0.9 (tc 5 ms, the same sag) it held the
+  // payload against a pin's cone like a constraint, not a spring, and the
+  // contact bounced on and off every 0.5-1.5 ms at 30-48 N where the 4 ms
+  // mean was 15 N (peak |T| on the cones 4-6 N·m, 94 % of the loaded
+  // cycles with a contact-free step). At 0.5 the payload's inertia takes
+  // the impact, as on a real arm: the same Monte-Carlo's lateral peaks
+  // halved (bench/insertion_bench).
+  double weld_timeconst_s = 0.0022;
   double weld_dampratio = 1.0;
-  double weld_impedance = 0.9;
+  double weld_impedance = 0.5;
   // Contacts (solref timeconst, dampratio; solimp d0, dmax, width). Much
   // stiffer than the weld (surfaces press in by micrometres), so the
   // cell's compliance is the robot's whatever the number of contact points
@@ -37,6 +45,12 @@ struct PhysicsOptions {
   double contact_d0 = 0.9;
   double contact_dmax = 0.95;
   double contact_width_m = 0.001;
+  // The F/T sensor's front end: F_sensor() is the mean of the last
+  // sensor_average_s of physics steps (the gauges' amplifier and ADC
+  // integrate; a real Net F/T samples at 7 kHz inside). Without it the
+  // 1 kHz RDT records sampled single 0.5 ms steps of a chattering contact:
+  // a 25 N cone load read 2 N for 36 ms, then twice its mean.
+  double sensor_average_s = 0.001;
   // Sliding friction coefficient (steel pins on aluminium, lightly oiled).
   double friction = 0.25;
   // Contact dimensionality: 3 = normal + sliding friction.

@@ -678,7 +678,10 @@ TEST(CellPhysicsTest, ArmSmoothingStopsTheRingingOfAxesInSteps) {
               stepped.worst_moving_n, smooth.worst_moving_n,
               smooth.worst_rest_n);
   EXPECT_GT(stepped.worst_moving_n, 300);  // what the twin read before
-  EXPECT_LT(smooth.worst_moving_n, 10);
+  // The sensor's 1 ms front end sees the arm's residual 250 Hz ripple, ~10 N
+  // at this speed (single steps sampled at the chunk's end hit its quiet
+  // phase: 0.7 N).
+  EXPECT_LT(smooth.worst_moving_n, 15);
   EXPECT_LT(smooth.worst_rest_n, 1);
   for (int i = 0; i < 6; ++i) EXPECT_EQ(smooth.rest_error[i], 0) << i;
 }
