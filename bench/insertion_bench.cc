@@ -8,6 +8,7 @@
 //   insertion_bench [--trials=1000] [--threads=2] [--seed=1]
 //                   [--radius_mm=3.0] [--tilt_deg=1.0] [--twist_deg=0.25]
 //                   [--verbose] [--trace=N (every N-th cycle of trial 0)]
+//                   [--trace_torque=X (... and each with true |T| > X N·m)]
 //                   [--push_n= --max_speed_mps= --shank_speed_mps=
 //                    --lateral_gain= --angular_gain= --tilt_gain=
 //                    --pivot_gain= --min_pivot_radius_m= --seat_dwell_s=
@@ -60,6 +61,7 @@ int main(int argc, char** argv) {
          tilt_deg = 1.0, twist_deg = 0.25;
   bool verbose = false;
   double trace = 0;  // print every n-th cycle of the first trial
+  double trace_torque = 0;  // ... and every cycle with a true |T| above this
   double max_s = 120;  // simulated, per trial
   double hold = 0;     // --hold_below_thresholds=1: the paper's scheme
   double only = -1;    // --only=N: just trial N of the draw
@@ -75,6 +77,7 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--tilt_deg", &tilt_deg) ||
         Flag(argv[i], "--twist_deg", &twist_deg) ||
         Flag(argv[i], "--trace", &trace) ||
+        Flag(argv[i], "--trace_torque", &trace_torque) ||
         Flag(argv[i], "--push_n", &params.insertion_force_n) ||
         Flag(argv[i], "--max_speed_mps", &params.max_speed_mps) ||
         Flag(argv[i], "--shank_speed_mps", &params.shank_speed_mps) ||
@@ -133,9 +136,10 @@ int main(int argc, char** argv) {
   if (only >= 0 && only < specs.size()) {
     specs = {specs[static_cast<size_t>(only)]};
   }
-  if (trace > 0 && !specs.empty()) {
+  if ((trace > 0 || trace_torque > 0) && !specs.empty()) {
     auto cycle = std::make_shared<int>(0);
-    specs[0].observer = [cycle, trace, kDeg](visforce::sim::LockstepMotion& m) {
+    specs[0].observer = [cycle, trace, trace_torque,
+                         kDeg](visforce::sim::LockstepMotion& m) {
       static visforce::geometry::Joints last{};
       const auto& s = m.control().snapshot();
       double dq = 0;
@@ -143,7 +147,11 @@ int main(int argc, char** argv) {
         dq = std::max(dq, std::abs(s.commanded[k] - last[k]));
       }
       last = s.commanded;
-      if ((*cycle)++ % static_cast<int>(trace) != 0) return;
+      const bool every = trace > 0 && *cycle % static_cast<int>(trace) == 0;
+      const bool loaded = trace_torque > 0 &&
+                          m.cycle_contact_mean().torque.norm() > trace_torque;
+      ++*cycle;
+      if (!every && !loaded) return;
       std::printf("dq %.2e ", dq);
       const auto& w = m.cycle_contact_mean();
       const auto pins = m.physics().PinStates();
@@ -188,7 +196,8 @@ int main(int argc, char** argv) {
           std::lock_guard<std::mutex> lock(print_mu);
           std::printf(
               "%4zu off %5.2f %5.2f mm r %5.2f %5.2f %5.2f deg pin %.2f mm: "
-              "%s lat %5.1f N T %5.2f N·m push %5.1f N t %6.2f s\n",
+              "%s lat %5.1f N T %5.2f N·m push %5.1f N t %6.2f s depth %.2f "
+              "of %.2f mm\n",
               i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg, s.ry_rad / kDeg,
               s.rz_rad / kDeg, results[i].start_pin_offset_m * 1e3,
               !errors[i].empty() ? errors[i].c_str()
@@ -196,7 +205,8 @@ int main(int argc, char** argv) {
                   ? "seated"
                   : visforce::motion::FormatStop(results[i].stop).c_str(),
               results[i].peak_lateral_n, results[i].peak_torque_nm,
-              results[i].peak_push_n, results[i].time_s);
+              results[i].peak_push_n, results[i].time_s,
+              results[i].depth_m * 1e3, results[i].seat_depth_m * 1e3);
         }
       }
     });
@@ -207,7 +217,8 @@ int main(int argc, char** argv) {
           .count();
 
   std::map<std::string, int> outcomes;
-  std::vector<double> t_seat, lateral, torque, overshoot, step_force;
+  std::vector<double> t_seat, lateral, torque, overshoot, step_force,
+      chatter_cycles, chatter_steps;
   double simulated = 0;
   const double push = specs.empty() ? 0 : specs[0].params.insertion_force_n;
   for (size_t i = 0; i < specs.size(); ++i) {
@@ -226,6 +237,8 @@ int main(int argc, char** argv) {
     torque.push_back(r.peak_torque_nm);
     overshoot.push_back(r.peak_push_n - push);
     step_force.push_back(r.peak_step_force_n);
+    chatter_cycles.push_back(100 * r.chatter_cycle_share);
+    chatter_steps.push_back(100 * r.chatter_step_share);
   }
   std::printf(
       "insertion Monte-Carlo on the lockstep twin: %zu trials (%s), offsets "
@@ -241,6 +254,10 @@ int main(int argc, char** argv) {
   PrintDistribution("peak |T|", torque, "N·m");
   PrintDistribution("axial overshoot", overshoot, "N above the push");
   PrintDistribution("peak |F| of one step", step_force, "N (0.5 ms steps)");
+  PrintDistribution("chatter: loaded cycles", chatter_cycles,
+                    "% with a contact-free step");
+  PrintDistribution("chatter: their steps", chatter_steps,
+                    "% contact-free");
   std::printf(
       "  wall %.1f s on %d threads: %.2f simulated s per wall s per thread "
       "(shared machine: noisy)\n",

@@ -205,8 +205,14 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   if (!law.ok()) return law.status();
   lm.ClearRecords();
   const double t0 = lm.cell().time_s();
-  lm.SetObserver([&result, &spec](LockstepMotion& m) {
+  int chattering_cycles = 0, free_steps = 0;
+  lm.SetObserver([&](LockstepMotion& m) {
     if (spec.observer) spec.observer(m);
+    if (m.cycle_contact_max().force.norm() > 5.0) {
+      ++result.loaded_cycles;
+      if (m.cycle_contact_free_steps() > 0) ++chattering_cycles;
+      free_steps += m.cycle_contact_free_steps();
+    }
     const geometry::Wrench& w = m.cycle_contact_mean();
     result.peak_lateral_n =
         std::max(result.peak_lateral_n, std::hypot(w.force.x(), w.force.y()));
@@ -224,6 +230,14 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   }
   lm.RunUntilEnded(spec.max_s);
   lm.SetObserver(nullptr);
+  if (result.loaded_cycles > 0) {
+    const double steps_per_cycle =
+        std::round(lm.cell().robot().cycle_s() / lm.physics().step_s());
+    result.chatter_cycle_share =
+        static_cast<double>(chattering_cycles) / result.loaded_cycles;
+    result.chatter_step_share =
+        free_steps / (steps_per_cycle * result.loaded_cycles);
+  }
   const motion::MoveSnapshot& move = lm.control().snapshot().move;
   result.time_s = lm.cell().time_s() - t0;
   result.law_done = move.result == motion::MoveResult::kDone;

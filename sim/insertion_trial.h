@@ -73,6 +73,12 @@ struct InsertionTrialResult {
   double final_depth_m = 0;
   double seat_depth_m = 0;  // what the law was given
   bool backed_off = false;  // a kBackingOff phase was recorded
+  // Contact chatter: of the cycles with a step above 5 N of contact, the
+  // share that also had a step without contact (LockstepMotion
+  // cycle_contact_free_steps), and of all their steps the share without.
+  int loaded_cycles = 0;
+  double chatter_cycle_share = 0;
+  double chatter_step_share = 0;
 };
 
 // The workpiece holes that take the mount's pins, in the tool frame of the

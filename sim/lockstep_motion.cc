@@ -180,13 +180,16 @@ void LockstepMotion::Cycle() {
   const long steps = std::lround(cell_->robot().cycle_s() / physics().step_s());
   contact_mean_ = geometry::Wrench{};
   contact_max_ = geometry::Wrench{};
+  int free_steps = 0;
   for (long i = 0; i < steps; ++i) {
     cell_->Step();
     const geometry::Wrench w = physics().F_contact_tool();
     contact_mean_.force += w.force / static_cast<double>(steps);
     contact_mean_.torque += w.torque / static_cast<double>(steps);
     if (w.force.norm() > contact_max_.force.norm()) contact_max_ = w;
+    if (w.force.norm() < 0.5) ++free_steps;
   }
+  contact_free_steps_ = contact_max_.force.norm() > 5.0 ? free_steps : 0;
   // motion's watchdog (a timer beside the RSI thread in visforce-motion):
   // the twin's controller stops sending once it misses its replies, so the
   // silence must be noticed without a telegram.
