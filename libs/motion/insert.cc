@@ -40,6 +40,22 @@ class InsertLaw : public MotionLaw {
   LawStep Step(const CycleState& s) override;
 
  private:
+  // The retraction's twist: back along -z, complying across it to the
+  // side load and torque (the holes may still be on the shanks, wedged at
+  // an angle to them: pulled straight out along the tool axis they dragged
+  // the pins at 260 N on the twin).
+  void BackOff(const Eigen::Vector3d& F, const Eigen::Vector3d& T,
+               Eigen::Vector3d* v, Eigen::Vector3d* omega) const {
+    *v = ClampNorm(Eigen::Vector3d(2 * p_.lateral_gain_mps_per_n * F.x(),
+                                   2 * p_.lateral_gain_mps_per_n * F.y(), 0),
+                   p_.max_lateral_speed_mps);
+    v->z() = -p_.backoff_speed_mps;
+    *omega = ClampNorm(
+        Eigen::Vector3d(p_.cone_tilt_gain_rad_s_per_nm * T.x(),
+                        p_.cone_tilt_gain_rad_s_per_nm * T.y(),
+                        p_.angular_gain_rad_s_per_nm * T.z()),
+        p_.max_angular_speed_rad_s);
+  }
   // Begins the retraction; the law fails with `stop` once it is done.
   void Abort(const StopDetail& stop) {
     stop_ = stop;
@@ -196,7 +212,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
     }
   }
   if (phase_ == MotionPhase::kBackingOff) {
-    v.z() = -p_.backoff_speed_mps;
+    BackOff(F, T, &v, &omega);
   } else if (releasing_) {
     v.z() = -p_.max_speed_mps;
   } else {
@@ -213,7 +229,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
       Abort({StopReason::kTimeExceeded, time_s_, p_.timeout_s, -1, s.ipoc});
     }
     if (phase_ == MotionPhase::kBackingOff) {
-      v.z() = -p_.backoff_speed_mps;
+      BackOff(F, T, &v, &omega);
     } else {
       // Axial admittance towards the push force.
       const double earliest_seat = p_.seat_depth_m - p_.seat_depth_tolerance_m;
@@ -376,12 +392,14 @@ LawStep InsertLaw::Step(const CycleState& s) {
       const bool at_push = std::abs(push_slow_ - p_.insertion_force_n) <=
                            p_.seat_force_tolerance_n;
       const bool deep_enough = depth_ >= earliest_seat;
-      // The push spread over the face: its centre of pressure within
-      // seat_cop_radius_m of the tool axis, not on a corner or one pin.
-      // Or the face was found flat (flat_, above).
-      const bool spread =
-          flat_ || std::hypot(T_slow_.x(), T_slow_.y()) <=
-                       push_slow_ * p_.seat_cop_radius_m;
+      // The push spread over the face: its centre of pressure (filtered at
+      // 0.1 s) within seat_cop_radius_m of the tool axis, not on a corner
+      // or one pin. A face found flat (flat_, above) must show it too:
+      // holes jammed on the shanks 4.7 mm short of the mount, inside the
+      // seat depth's tolerance, passed for seated on the flat_ latch alone
+      // (their push 0.27 m off the axis, the face 0.66 deg off the mount).
+      const bool spread = std::hypot(T_slow_.x(), T_slow_.y()) <=
+                          push_slow_ * p_.seat_cop_radius_m;
       // And no progress: the setpoint has not moved on by more than
       // seat_progress_m since the dwell began (a face still closing its
       // tilt creeps on at the seat speed).
@@ -416,8 +434,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
       } else if (blocked_s_ >= p_.blocked_dwell_s) {
         Abort({StopReason::kBeyondCapture, depth_, earliest_seat, -1,
                s.ipoc});
-        v = Eigen::Vector3d(0, 0, -p_.backoff_speed_mps);
-        omega.setZero();
+        BackOff(F, T, &v, &omega);
       } else if (!deep_enough && progress_s_ >= p_.no_progress_s) {
         // Stuck before the holes took the pins' cones (the start is at
         // contact height): a tip outside its lead-in, whatever the side
@@ -425,8 +442,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
         Abort({depth_ < p_.lead_in_length_m / 2 ? StopReason::kBeyondCapture
                                                 : StopReason::kNoProgress,
                depth_, earliest_seat, -1, s.ipoc});
-        v = Eigen::Vector3d(0, 0, -p_.backoff_speed_mps);
-        omega.setZero();
+        BackOff(F, T, &v, &omega);
       }
     }
   }

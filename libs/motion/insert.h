@@ -17,7 +17,11 @@
 //        seat_force_tolerance_n of insertion_force_n and no progress
 //        (axial speed under seat_speed_mps / 4) for seat_dwell_s;
 //   failed, after backing off backoff_m along -z at backoff_speed_mps
-//        (phase kBackingOff; the reason is set from the start of it):
+//        (phase kBackingOff; the reason is set from the start of it),
+//        complying across z as it goes (v_xy = 2 lateral_gain F_xy,
+//        w_xy = cone_tilt_gain T_xy, w_z = angular_gain T_z: holes wedged
+//        on the shanks at an angle, pulled straight out, dragged the pins
+//        at 260 N on the twin):
 //        kForceLimit / kTorqueLimit — |F| / |T| above abort_force_n /
 //          abort_torque_nm;
 //        kBeyondCapture — blocked before the holes took the pins' cones:
@@ -58,8 +62,11 @@ struct InsertParams {
   // Expected travel along tool z from the start to the seated pose
   // (planning's target pose minus the pose at contact), m. Required (> 0).
   double seat_depth_m = 0;
-  // How far the real seat may lie from seat_depth_m (target pose error).
-  double seat_depth_tolerance_m = 0.004;
+  // How far the real seat may lie from seat_depth_m (target pose error):
+  // on the lockstep twin's Monte-Carlo the seats were -1.2..+1.6 mm from
+  // it. Holes jammed on the shanks within it pass for seated (their wrench
+  // is a seated face's): at 4 mm one jammed 4 mm short did.
+  double seat_depth_tolerance_m = 0.002;
 
   double insertion_force_n = 10.0;  // axial push
   // Response thresholds (the paper's): comply across z once |F_xy| or |T|
@@ -87,7 +94,7 @@ struct InsertParams {
   // short of the pins: a false contact), it stays at max_speed_mps.
   double lead_in_length_m = 0.011;  // the 10 mm cones + 1 mm
   double shank_speed_mps = 2e-3;
-  double seat_zone_m = 0.002;
+  double seat_zone_m = 0.004;
   double seat_speed_mps = 1.5e-4;
   double seat_axial_gain_mps_per_n = 8e-6;
   // Compliance across z: v_xy = lateral_gain F_xy, w_z = angular_gain T_z,
@@ -150,7 +157,7 @@ struct InsertParams {
   // Seated: push within seat_force_tolerance_n of the insertion force, at
   // least seat_depth - tolerance deep, the push spread over the face (its
   // centre of pressure, |T_xy| / push, within seat_cop_radius_m of the tool
-  // axis: not on a corner or one pin; or the face found flat, above),
+  // axis: not on a corner or one pin; a face found flat, above, too),
   // without progress, for seat_dwell_s. The push and the centre of
   // pressure here are filtered at 0.1 s.
   double seat_force_tolerance_n = 2.0;
