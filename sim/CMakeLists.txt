@@ -121,3 +121,12 @@ visforce_test(motion_lockstep_test
   DEPS visforce_sim_insertion_trial visforce_sim_scenario visforce_motion)
 target_compile_definitions(motion_lockstep_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The issue's Monte-Carlo insertion (50 trials in five tests) on the
+# lockstep twin, judged by its truth.
+visforce_test(insertion_monte_carlo_test
+  SOURCES insertion_monte_carlo_test.cc
+  DEPS visforce_sim_insertion_trial visforce_sim_scenario visforce_motion
+       visforce_geometry visforce_kinematics)
+target_compile_definitions(insertion_monte_carlo_test PRIVATE
+  VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

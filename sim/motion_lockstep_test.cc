@@ -33,6 +33,10 @@ TEST(InsertLockstep, SeatsWhenAligned) {
   absl::StatusOr<InsertionTrialResult> r =
       RunInsertionTrial(PaperDefault(), spec);
   ASSERT_TRUE(r.ok()) << r.status();
+  std::printf("seated %d (truth %d) in %.1f s: lateral %.1f N, |T| %.2f N·m, "
+              "push %.1f N\n",
+              r->law_done, r->pins_seated, r->time_s, r->peak_lateral_n,
+              r->peak_torque_nm, r->peak_push_n);
   EXPECT_TRUE(r->law_done) << motion::FormatStop(r->stop);
   EXPECT_TRUE(r->pins_seated);
   EXPECT_LE(r->peak_lateral_n, 40.0);

@@ -1,0 +1,111 @@
+// The issue's Monte-Carlo insertion on the lockstep twin, in CI: 50 trials
+// (seeds 1..50 of the draw, five tests of ten so that ctest spreads them
+// over the cores), each with its own scenario seed (robot error, grasp
+// offset, sensor noise), the true workpiece at contact height with both pins
+// off their holes within a 3.0 mm disc, +-1 deg of tilt and +-0.25 deg of
+// twist, libs/motion's Insert law (the code visforce-motion runs) pushing it
+// home, judged by the twin's truth (sim/insertion_trial.h).
+//
+// What holds for every trial: it ends (seated, or failed with its reason
+// after backing off the full back-off), "seated" is the physics' truth too,
+// and the true lateral force stays within the issue's 40 N. What does not
+// hold yet (issue 9): 100 % seated (67 % of the first 40: the holes jam on
+// the shanks at an angle, or a tilted face meets the mount hard), peak
+// |T| <= 4 N·m and an axial overshoot <= 10 N in every trial (the medians
+// are 3-6 N·m and 2-9 N); each trial prints them. Each chunk asserts the
+// share it seats now, a regression floor (deterministic: same seeds, same
+// numbers). bench/insertion_bench runs 1000 and prints the distributions.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "libs/geometry/statistics.h"
+#include "libs/kinematics/kr210.h"
+#include "sim/insertion_trial.h"
+#include "sim/scenario_loader.h"
+
+namespace visforce::sim {
+namespace {
+
+constexpr int kTrials = 50;
+constexpr int kChunk = 10;
+
+const Scenario& PaperDefault() {
+  static const Scenario* s = [] {
+    absl::StatusOr<Scenario> loaded = LoadScenarioFile(
+        VISFORCE_SOURCE_DIR "/sim/scenarios/paper_default.textproto");
+    EXPECT_TRUE(loaded.ok()) << loaded.status();
+    return new Scenario(loaded.ok() ? *loaded : Scenario());
+  }();
+  return *s;
+}
+
+// The bench's draw (bench/insertion_bench --seed=1): trial i here is its
+// trial i.
+std::vector<InsertionTrialSpec> Draw() {
+  std::mt19937_64 rng(1);
+  std::vector<InsertionTrialSpec> specs;
+  for (int i = 0; i < kTrials; ++i) {
+    specs.push_back(DrawInsertionTrial(PaperDefault(), rng, 3.0e-3,
+                                       1.0 * kinematics::kDegToRad,
+                                       0.25 * kinematics::kDegToRad));
+    // Past the law's own timeout (and its back-off), so every trial ends
+    // by the law.
+    specs.back().max_s = specs.back().params.timeout_s + 10.0;
+  }
+  return specs;
+}
+
+class InsertionMonteCarlo : public ::testing::TestWithParam<int> {};
+
+TEST_P(InsertionMonteCarlo, EveryTrialEndsSafelyAndMostSeat) {
+  const std::vector<InsertionTrialSpec> specs = Draw();
+  const int first = GetParam() * kChunk;
+  int seated = 0;
+  std::vector<double> torque, overshoot, t_seat;
+  for (int i = first; i < first + kChunk; ++i) {
+    const InsertionTrialSpec& spec = specs[static_cast<size_t>(i)];
+    absl::StatusOr<InsertionTrialResult> r =
+        RunInsertionTrial(PaperDefault(), spec);
+    ASSERT_TRUE(r.ok()) << "trial " << i << ": " << r.status();
+    const double push = spec.params.insertion_force_n;
+    std::printf(
+        "trial %2d: pin off %.2f mm: %-50s lateral %5.1f N, |T| %5.2f N·m, "
+        "overshoot %5.1f N, %6.1f s\n",
+        i, r->start_pin_offset_m * 1e3,
+        r->law_done ? "seated" : motion::FormatStop(r->stop).c_str(),
+        r->peak_lateral_n, r->peak_torque_nm, r->peak_push_n - push,
+        r->time_s);
+    // "Seated" is the truth's too, and a failure is said and backed off.
+    EXPECT_EQ(r->law_done, r->pins_seated) << "trial " << i;
+    if (r->law_done) {
+      ++seated;
+      t_seat.push_back(r->time_s);
+    } else {
+      EXPECT_NE(r->stop.reason, motion::StopReason::kNone) << "trial " << i;
+      EXPECT_TRUE(r->backed_off) << "trial " << i;
+      EXPECT_GE(r->depth_m - r->final_depth_m, spec.params.backoff_m - 1e-4)
+          << "trial " << i << ": " << motion::FormatStop(r->stop);
+    }
+    EXPECT_LE(r->peak_lateral_n, 40.0) << "trial " << i;
+    torque.push_back(r->peak_torque_nm);
+    overshoot.push_back(r->peak_push_n - push);
+  }
+  std::printf(
+      "trials %d..%d: %d of %d seated; peak |T| p50 %.2f N·m, overshoot p50 "
+      "%.1f N, time to seat p50 %.1f s\n",
+      first, first + kChunk - 1, seated, kChunk,
+      geometry::Quantile(torque, 0.5), geometry::Quantile(overshoot, 0.5),
+      t_seat.empty() ? 0.0 : geometry::Quantile(t_seat, 0.5));
+  // Measured with this code: 5 to 8 of each ten.
+  EXPECT_GE(seated, 5);
+}
+
+INSTANTIATE_TEST_SUITE_P(Chunks, InsertionMonteCarlo,
+                         ::testing::Range(0, kTrials / kChunk));
+
+}  // namespace
+}  // namespace visforce::sim
