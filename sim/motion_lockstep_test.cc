@@ -21,9 +21,9 @@ Scenario PaperDefault() {
 
 // Aligned to 10 um (the grasp offset of the scenario seed still tilts the
 // tool axis against the pins), from the pin tips: the whole 25 mm of
-// pins inserted by the law, seated by it and in the physics, with the
-// issue's force bounds but the torque's: 4.9 N·m peak where it asks 4
-// (the tilt rubs the shanks at 0.05 mm clearance); held at 6 here.
+// pins inserted by the law, seated by it and in the physics, within the
+// issue's bounds: peak true |T| 3.05 N·m (4.9 before the twin's weld took
+// impacts as a spring), lateral 11.8 N.
 TEST(InsertLockstep, SeatsWhenAligned) {
   InsertionTrialSpec spec;
   spec.dx_m = 10e-6;
@@ -40,7 +40,7 @@ TEST(InsertLockstep, SeatsWhenAligned) {
   EXPECT_TRUE(r->law_done) << motion::FormatStop(r->stop);
   EXPECT_TRUE(r->pins_seated);
   EXPECT_LE(r->peak_lateral_n, 40.0);
-  EXPECT_LE(r->peak_torque_nm, 6.0);
+  EXPECT_LE(r->peak_torque_nm, 4.0);
   EXPECT_LE(r->peak_push_n, spec.params.insertion_force_n + 10.0);
   EXPECT_LT(r->time_s, 90.0);
 }
