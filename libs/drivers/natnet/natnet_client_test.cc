@@ -150,8 +150,11 @@ TEST(NatNetClient, HandshakeFramesModelRefreshAndKeepAlive) {
       motive.socket().SendTo(absl::string_view("\x07\x00\x10"), data).ok());
   ASSERT_TRUE(Eventually([&] { return c.counters().parse_errors == 1; }));
 
-  ASSERT_TRUE(Eventually([&] { return motive.keepalives() >= 2; }));
-  EXPECT_GE(c.counters().keepalives_sent, 2u);
+  // The client books a keep-alive after sending it: the server may count
+  // it first (seen once under load: 2 received, 1 booked). Wait for both.
+  ASSERT_TRUE(Eventually([&] {
+    return motive.keepalives() >= 2 && c.counters().keepalives_sent >= 2;
+  }));
   c.Stop();
   ASSERT_TRUE(Eventually([&] { return motive.disconnects() == 1; }));
 }
