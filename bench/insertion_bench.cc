@@ -25,7 +25,6 @@
 #include <map>
 #include <memory>
 #include <mutex>
-#include <random>
 #include <string>
 #include <thread>
 #include <vector>
@@ -123,15 +122,15 @@ int main(int argc, char** argv) {
     return 1;
   }
   const double kDeg = visforce::kinematics::kDegToRad;
-  std::mt19937_64 rng(static_cast<uint64_t>(seed));
-  std::vector<visforce::sim::InsertionTrialSpec> specs;
-  for (int i = 0; i < static_cast<int>(trials); ++i) {
-    specs.push_back(visforce::sim::DrawInsertionTrial(
-        *scenario, rng, radius_mm * 1e-3, tilt_deg * kDeg, twist_deg * kDeg));
-    specs.back().params = params;
-    specs.back().params.hold_below_thresholds = hold != 0;
-    specs.back().guide_pins = pins != 0;
-    specs.back().max_s = max_s;
+  std::vector<visforce::sim::InsertionTrialSpec> specs =
+      visforce::sim::DrawInsertionTrials(
+          *scenario, static_cast<int>(trials), static_cast<uint64_t>(seed),
+          radius_mm * 1e-3, tilt_deg * kDeg, twist_deg * kDeg);
+  for (visforce::sim::InsertionTrialSpec& spec : specs) {
+    spec.params = params;
+    spec.params.hold_below_thresholds = hold != 0;
+    spec.guide_pins = pins != 0;
+    spec.max_s = max_s;
   }
   if (only >= 0 && only < specs.size()) {
     specs = {specs[static_cast<size_t>(only)]};

@@ -19,7 +19,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <random>
 #include <vector>
 
 #include "libs/geometry/statistics.h"
@@ -46,15 +45,13 @@ const Scenario& PaperDefault() {
 // The bench's draw (bench/insertion_bench --seed=1): trial i here is its
 // trial i.
 std::vector<InsertionTrialSpec> Draw() {
-  std::mt19937_64 rng(1);
-  std::vector<InsertionTrialSpec> specs;
-  for (int i = 0; i < kTrials; ++i) {
-    specs.push_back(DrawInsertionTrial(PaperDefault(), rng, 3.0e-3,
-                                       1.0 * kinematics::kDegToRad,
-                                       0.25 * kinematics::kDegToRad));
+  std::vector<InsertionTrialSpec> specs = DrawInsertionTrials(
+      PaperDefault(), kTrials, 1, 3.0e-3, 1.0 * kinematics::kDegToRad,
+      0.25 * kinematics::kDegToRad);
+  for (InsertionTrialSpec& spec : specs) {
     // Past the law's own timeout (and its back-off), so every trial ends
     // by the law.
-    specs.back().max_s = specs.back().params.timeout_s + 10.0;
+    spec.max_s = spec.params.timeout_s + 10.0;
   }
   return specs;
 }

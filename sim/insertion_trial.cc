@@ -111,6 +111,20 @@ InsertionTrialSpec DrawInsertionTrial(const Scenario& scenario,
   }
 }
 
+std::vector<InsertionTrialSpec> DrawInsertionTrials(const Scenario& scenario,
+                                                    int n, uint64_t seed,
+                                                    double radius_m,
+                                                    double tilt_rad,
+                                                    double twist_rad) {
+  std::mt19937_64 rng(seed);
+  std::vector<InsertionTrialSpec> specs;
+  for (int i = 0; i < n; ++i) {
+    specs.push_back(
+        DrawInsertionTrial(scenario, rng, radius_m, tilt_rad, twist_rad));
+  }
+  return specs;
+}
+
 absl::StatusOr<std::vector<Eigen::Vector3d>> NominalGuidePinsInTool(
     const Scenario& scenario) {
   absl::StatusOr<Eigen::Isometry3d> X_tool_workpiece = geometry::FromProto(
@@ -208,7 +222,7 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   int chattering_cycles = 0, free_steps = 0;
   lm.SetObserver([&](LockstepMotion& m) {
     if (spec.observer) spec.observer(m);
-    if (m.cycle_contact_max().force.norm() > 5.0) {
+    if (m.cycle_loaded()) {
       ++result.loaded_cycles;
       if (m.cycle_contact_free_steps() > 0) ++chattering_cycles;
       free_steps += m.cycle_contact_free_steps();

@@ -96,6 +96,13 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
 InsertionTrialSpec DrawInsertionTrial(const Scenario& scenario,
                                       std::mt19937_64& rng, double radius_m,
                                       double tilt_rad, double twist_rad);
+// `n` such draws from one generator seeded with `seed`: the same seed, the
+// same trials (bench/insertion_bench --seed and the Monte-Carlo test).
+std::vector<InsertionTrialSpec> DrawInsertionTrials(const Scenario& scenario,
+                                                    int n, uint64_t seed,
+                                                    double radius_m,
+                                                    double tilt_rad,
+                                                    double twist_rad);
 
 }  // namespace visforce::sim
 

@@ -189,7 +189,8 @@ void LockstepMotion::Cycle() {
     if (w.force.norm() > contact_max_.force.norm()) contact_max_ = w;
     if (w.force.norm() < 0.5) ++free_steps;
   }
-  contact_free_steps_ = contact_max_.force.norm() > 5.0 ? free_steps : 0;
+  loaded_ = contact_max_.force.norm() > 5.0;
+  contact_free_steps_ = loaded_ ? free_steps : 0;
   // motion's watchdog (a timer beside the RSI thread in visforce-motion):
   // the twin's controller stops sending once it misses its replies, so the
   // silence must be noticed without a telegram.

@@ -107,9 +107,11 @@ class LockstepMotion {
   // mean of its physics steps, and the step with the largest |F|.
   const geometry::Wrench& cycle_contact_mean() const { return contact_mean_; }
   const geometry::Wrench& cycle_contact_max() const { return contact_max_; }
-  // Steps of the last cycle without contact (|F| < 0.5 N) while another
-  // step of it carried more than 5 N: the contact chattering (bouncing on
-  // and off within the 4 ms cycle) rather than resting.
+  // Whether a step of the last cycle carried more than 5 N of contact, and
+  // then its steps without contact (|F| < 0.5 N; 0 when not loaded): the
+  // contact chattering (bouncing on and off within the 4 ms cycle) rather
+  // than resting.
+  bool cycle_loaded() const { return loaded_; }
   int cycle_contact_free_steps() const { return contact_free_steps_; }
 
   // Records drained from the control's ring so far.
@@ -160,6 +162,7 @@ class LockstepMotion {
   std::vector<std::unique_ptr<motion::MotionLaw>> retired_;
   geometry::Wrench contact_mean_;
   geometry::Wrench contact_max_;
+  bool loaded_ = false;
   int contact_free_steps_ = 0;
   bool wrench_stalled_ = false;
   bool rsi_down_ = false;
