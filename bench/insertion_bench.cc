@@ -61,10 +61,11 @@ int main(int argc, char** argv) {
   bool verbose = false;
   double trace = 0;  // print every n-th cycle of the first trial
   double trace_torque = 0;  // ... and every cycle with a true |T| above this
-  double max_s = 120;  // simulated, per trial
+  double max_s = 0;  // simulated, per trial; 0: the law's timeout + 10 s
   double hold = 0;     // --hold_below_thresholds=1: the paper's scheme
   double only = -1;    // --only=N: just trial N of the draw
   double pins = 1;     // --guide_pins=0: the law not told where the pins are
+  double contacts = 0;  // --contacts=1: each traced cycle lists its contacts
   visforce::motion::InsertParams params;  // overridable below
   std::string path =
       std::string(VISFORCE_SOURCE_DIR) + "/sim/scenarios/paper_default.textproto";
@@ -94,6 +95,11 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--hold_below_thresholds", &hold) ||
         Flag(argv[i], "--guide_pins", &pins) ||
         Flag(argv[i], "--only", &only) ||
+        Flag(argv[i], "--contacts", &contacts) ||
+        Flag(argv[i], "--jam_gain", &params.jam_gain_rad_s_per_nm) ||
+        Flag(argv[i], "--timeout_s", &params.timeout_s) ||
+        Flag(argv[i], "--jam_cop_radius_m", &params.jam_cop_radius_m) ||
+        Flag(argv[i], "--jam_max_rate", &params.jam_max_rate_rad_s) ||
         Flag(argv[i], "--follow_lead", &params.follow_lead) ||
         Flag(argv[i], "--wrench_filter_s", &params.wrench_filter_s) ||
         Flag(argv[i], "--force_threshold_n", &params.force_threshold_n) ||
@@ -130,14 +136,16 @@ int main(int argc, char** argv) {
     spec.params = params;
     spec.params.hold_below_thresholds = hold != 0;
     spec.guide_pins = pins != 0;
-    spec.max_s = max_s;
+    spec.max_s = max_s > 0 ? max_s : params.timeout_s + 10.0;
   }
   if (only >= 0 && only < specs.size()) {
     specs = {specs[static_cast<size_t>(only)]};
   }
   if ((trace > 0 || trace_torque > 0) && !specs.empty()) {
     auto cycle = std::make_shared<int>(0);
-    specs[0].observer = [cycle, trace, trace_torque,
+    const Eigen::Isometry3d X_wm =
+        visforce::sim::GetFrames(*scenario)->X_world_mount;
+    specs[0].observer = [cycle, trace, trace_torque, contacts, X_wm,
                          kDeg](visforce::sim::LockstepMotion& m) {
       static visforce::geometry::Joints last{};
       const auto& s = m.control().snapshot();
@@ -173,6 +181,18 @@ int main(int argc, char** argv) {
           pins[1].gap_m * 1e3, pins[0].lateral_offset_m * 1e3,
           pins[1].lateral_offset_m * 1e3, pins[0].tilt_rad / kDeg,
           pins[1].tilt_rad / kDeg);
+      if (contacts == 0) return;
+      // Each contact at the mount: position relative to the first pin's
+      // base and the force on the workpiece, in the mount frame.
+      for (const auto& c : m.physics().Contacts()) {
+        const Eigen::Vector3d p = X_wm.inverse() * c.p_world;
+        const Eigen::Vector3d f = X_wm.linear().transpose() * c.force_world;
+        std::printf("    %-10s %-10s at %8.2f %8.2f %7.2f mm  F %7.2f %7.2f "
+                    "%7.2f N  pen %.3f um\n",
+                    c.workpiece_geom.c_str(), c.other_geom.c_str(),
+                    p.x() * 1e3, p.y() * 1e3, p.z() * 1e3, f.x(), f.y(),
+                    f.z(), c.penetration_m * 1e6);
+      }
     };
   }
   std::vector<visforce::sim::InsertionTrialResult> results(specs.size());

@@ -6,15 +6,15 @@
 // twist, libs/motion's Insert law (the code visforce-motion runs) pushing it
 // home, judged by the twin's truth (sim/insertion_trial.h).
 //
-// What holds for every trial: it ends (seated, or failed with its reason
-// after backing off the full back-off), "seated" is the physics' truth too,
-// and the true lateral force stays within the issue's 40 N. What does not
-// hold yet (issue 9): 100 % seated (67 % of the first 40: the holes jam on
-// the shanks at an angle, or a tilted face meets the mount hard), peak
-// |T| <= 4 N·m and an axial overshoot <= 10 N in every trial (the medians
-// are 3-6 N·m and 2-9 N); each trial prints them. Each chunk asserts the
-// share it seats now, a regression floor (deterministic: same seeds, same
-// numbers). bench/insertion_bench runs 1000 and prints the distributions.
+// What holds for every trial: it seats, in the law's judgement and in the
+// physics' truth; the true lateral force stays within the issue's 40 N.
+// What does not hold yet (issue 9): peak |T| <= 4 N·m and an axial
+// overshoot <= 10 N in every trial: the medians meet them (3.1-4.8 N·m per
+// ten, 2-6 N), the tails reach 6.3 N·m and 16.5 N, where a hole tilted to
+// its pin wedges on the shank (libs/motion/insert.h shank_speed_mps); each
+// trial prints them, and the tests bound them where they are now (7 N·m,
+// 20 N) as a regression floor (deterministic: same seeds, same numbers).
+// bench/insertion_bench runs 1000 and prints the distributions.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -58,7 +58,7 @@ std::vector<InsertionTrialSpec> Draw() {
 
 class InsertionMonteCarlo : public ::testing::TestWithParam<int> {};
 
-TEST_P(InsertionMonteCarlo, EveryTrialEndsSafelyAndMostSeat) {
+TEST_P(InsertionMonteCarlo, EveryTrialSeatsWithinTheForceLimits) {
   const std::vector<InsertionTrialSpec> specs = Draw();
   const int first = GetParam() * kChunk;
   int seated = 0;
@@ -87,7 +87,12 @@ TEST_P(InsertionMonteCarlo, EveryTrialEndsSafelyAndMostSeat) {
       EXPECT_GE(r->depth_m - r->final_depth_m, spec.params.backoff_m - 1e-4)
           << "trial " << i << ": " << motion::FormatStop(r->stop);
     }
+    EXPECT_TRUE(r->law_done) << "trial " << i << ": "
+                             << motion::FormatStop(r->stop);
     EXPECT_LE(r->peak_lateral_n, 40.0) << "trial " << i;
+    // Not the issue's 4 N·m and 10 N (see the top): where they are now.
+    EXPECT_LE(r->peak_torque_nm, 7.0) << "trial " << i;
+    EXPECT_LE(r->peak_push_n - push, 20.0) << "trial " << i;
     torque.push_back(r->peak_torque_nm);
     overshoot.push_back(r->peak_push_n - push);
   }
@@ -97,8 +102,7 @@ TEST_P(InsertionMonteCarlo, EveryTrialEndsSafelyAndMostSeat) {
       first, first + kChunk - 1, seated, kChunk,
       geometry::Quantile(torque, 0.5), geometry::Quantile(overshoot, 0.5),
       t_seat.empty() ? 0.0 : geometry::Quantile(t_seat, 0.5));
-  // Measured with this code: 5 to 8 of each ten.
-  EXPECT_GE(seated, 5);
+  EXPECT_EQ(seated, kChunk);
 }
 
 INSTANTIATE_TEST_SUITE_P(Chunks, InsertionMonteCarlo,

@@ -233,9 +233,8 @@ LawStep InsertLaw::Step(const CycleState& s) {
     } else {
       // Axial admittance towards the push force.
       const double earliest_seat = p_.seat_depth_m - p_.seat_depth_tolerance_m;
+      const bool deep_enough = depth_ >= earliest_seat;
       const bool seat_zone = depth_ >= earliest_seat - p_.seat_zone_m;
-      const double gain =
-          seat_zone ? p_.seat_axial_gain_mps_per_n : p_.axial_gain_mps_per_n;
       const double tilt = std::hypot(T.x(), T.y());
       const bool touching =
           side > p_.follow_force_n || tilt > p_.follow_torque_nm ||
@@ -253,6 +252,8 @@ LawStep InsertLaw::Step(const CycleState& s) {
           passed_lead_in_ ||
           (touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m &&
            quiet_s_ >= 0.2);
+      const double gain =
+          seat_zone ? p_.seat_axial_gain_mps_per_n : p_.axial_gain_mps_per_n;
       double cap =
           seat_zone ? p_.seat_speed_mps
                     : (passed_lead_in_ ? p_.shank_speed_mps : p_.max_speed_mps);
@@ -287,11 +288,14 @@ LawStep InsertLaw::Step(const CycleState& s) {
         // The first bearing is off-centre (a corner or an edge); the face
         // lies flat once the push has come back along it to within
         // kFlatCrossM of the axis or beyond: the far side bears too (on one
-        // corner or edge it stays out there).
+        // corner or edge it stays out there). Not short of the earliest
+        // seat: there the face cannot lie flat, and the push swinging
+        // through the middle is the holes wedging on the shanks (below).
         if (!have_bearing_ && cop.norm() >= p_.min_pivot_radius_m) {
           bearing_dir_ = cop.normalized();
           have_bearing_ = true;
-        } else if (have_bearing_ && cop.dot(bearing_dir_) < kFlatCrossM) {
+        } else if (have_bearing_ && cop.dot(bearing_dir_) < kFlatCrossM &&
+                   deep_enough) {
           flat_ = true;
         }
       }
@@ -369,6 +373,31 @@ LawStep InsertLaw::Step(const CycleState& s) {
           v -= w.cross(c);
         }
       }
+      // Jammed on the shanks: the holes tilted to the pins about the line
+      // through them (the cones' contacts lie on that line, so nothing
+      // turned the face about it before), each bore touching its pin at
+      // the workpiece face and at the shank's top. Friction there holds the
+      // push, with a small restoring couple about the tilt axis (push x L /
+      // 2 mu: 0.2 N·m for a 9 N push, L = 9 mm, on the twin). Short of the
+      // earliest seat the face cannot lie flat on the mount, so a push this
+      // central is that wedge: turn along the couple at jam_gain. Each turn
+      // frees the holes to slide on until they wedge again, deeper, at a
+      // smaller tilt (clearance / L).
+      const bool jam = p_.jam_gain_rad_s_per_nm > 0 && pins_ &&
+                       depth_ >= p_.lead_in_length_m && !deep_enough &&
+                       push > p_.follow_force_n && side < p_.side_load_n &&
+                       std::hypot(T.x(), T.y()) <= push * p_.jam_cop_radius_m;
+      if (jam) {
+        // About the line through the pins only: that keeps the holes'
+        // mouths where they are, while a turn across it would slide the
+        // holes along their pins, which the wedge's friction holds.
+        const double t_line = T.x() * pin_axis_.x() + T.y() * pin_axis_.y();
+        const double w = std::clamp(p_.jam_gain_rad_s_per_nm * t_line,
+                                    -p_.jam_max_rate_rad_s,
+                                    p_.jam_max_rate_rad_s);
+        omega.x() = w * pin_axis_.x();
+        omega.y() = w * pin_axis_.y();
+      }
       // Riding a lead-in: slide along the cone (its tangent, from the side
       // load's direction and the cone's half-angle) at the axial speed.
       if (!pins_ && p_.follow_lead > 0 && side > p_.follow_force_n &&
@@ -391,7 +420,6 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // between its corners at a few hertz.
       const bool at_push = std::abs(push_slow_ - p_.insertion_force_n) <=
                            p_.seat_force_tolerance_n;
-      const bool deep_enough = depth_ >= earliest_seat;
       // The push spread over the face: its centre of pressure (filtered at
       // 0.1 s) within seat_cop_radius_m of the tool axis, not on a corner
       // or one pin. A face found flat (flat_, above) must show it too:

@@ -91,9 +91,13 @@ struct InsertParams {
   // Past the lead-in (lead_in_length_m, the pins' cone length, deeper than
   // where the pins were first felt, and nothing felt for 0.2 s) the holes
   // slide along the shanks at up to shank_speed_mps. Never felt (started
-  // short of the pins: a false contact), it stays at max_speed_mps.
+  // short of the pins: a false contact), it stays at max_speed_mps. A hole
+  // tilted to its pin wedges on the shank as stiffly as the face meets the
+  // mount: at 2 mm/s that loaded 58 N and 10 N·m within one cycle on the
+  // twin (3 of 50 trials aborted torque_limit), at 0.5 mm/s at most 16 N
+  // above the push.
   double lead_in_length_m = 0.011;  // the 10 mm cones + 1 mm
-  double shank_speed_mps = 2e-3;
+  double shank_speed_mps = 5e-4;
   double seat_zone_m = 0.004;
   double seat_speed_mps = 1.5e-4;
   double seat_axial_gain_mps_per_n = 8e-6;
@@ -131,6 +135,19 @@ struct InsertParams {
   double pivot_min_push_n = 2.0;
   double min_pivot_radius_m = 0.15;
   double max_pivot_radius_m = 0.5;
+  // Jammed on the shanks (guide pins given; deeper than lead_in_length_m,
+  // short of the earliest seat, a push above follow_force_n with no side
+  // load and its centre of pressure within jam_cop_radius_m of the axis):
+  // the holes are tilted to the pins about the line through them, which
+  // nothing on the cones turns, and wedge where clearance / engaged length
+  // falls below the tilt (0.6 deg at 9 mm on the twin). Turn about that
+  // line along the torque at jam_gain, up to jam_max_rate (about the line
+  // only: a turn across it slides the holes along their pins, which the
+  // wedge's friction holds stiffly). 0 turns it off. Without it 11 of the
+  // Monte-Carlo's 50 trials ended no_progress, jammed 3-6 mm short.
+  double jam_gain_rad_s_per_nm = 2e-2;
+  double jam_cop_radius_m = 0.1;
+  double jam_max_rate_rad_s = 0.002;
   // The two guide pins' positions in the tool frame (the workpiece holes
   // that take them), m; or none. With them each pin's side load is taken
   // from the wrench (the force across the line through the pins and the
@@ -177,7 +194,8 @@ struct InsertParams {
   double min_progress_m = 1e-4;
   // 0: seat_depth + 2 tolerances.
   double max_stroke_m = 0;
-  double timeout_s = 120.0;
+  // The Monte-Carlo's slowest seat took 128 s (p50 99 s).
+  double timeout_s = 180.0;
   double backoff_m = 0.005;
   double backoff_speed_mps = 0.002;
   double max_wrench_age_s = 0.008;  // two 4 ms RSI cycles
