@@ -100,6 +100,7 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--timeout_s", &params.timeout_s) ||
         Flag(argv[i], "--jam_cop_radius_m", &params.jam_cop_radius_m) ||
         Flag(argv[i], "--jam_max_rate", &params.jam_max_rate_rad_s) ||
+        Flag(argv[i], "--jam_seat_rate", &params.jam_seat_rate_rad_s) ||
         Flag(argv[i], "--follow_lead", &params.follow_lead) ||
         Flag(argv[i], "--wrench_filter_s", &params.wrench_filter_s) ||
         Flag(argv[i], "--force_threshold_n", &params.force_threshold_n) ||
@@ -182,6 +183,13 @@ int main(int argc, char** argv) {
           pins[1].lateral_offset_m * 1e3, pins[0].tilt_rad / kDeg,
           pins[1].tilt_rad / kDeg);
       if (contacts == 0) return;
+      {
+        const auto fs = m.physics().F_sensor();
+        std::printf("    sensor (raw, sensor frame) F %7.2f %7.2f %7.2f T %6.2f "
+                    "%6.2f %6.2f\n",
+                    fs.force.x(), fs.force.y(), fs.force.z(), fs.torque.x(),
+                    fs.torque.y(), fs.torque.z());
+      }
       // Each contact at the mount: position relative to the first pin's
       // base and the force on the workpiece, in the mount frame.
       for (const auto& c : m.physics().Contacts()) {

@@ -97,6 +97,8 @@ class InsertLaw : public MotionLaw {
   // The wrench filtered at kBearingFilterS for the bearing.
   static constexpr double kBearingFilterS = 0.1;
   static constexpr double kFlatCrossM = 0.05;
+  static constexpr double kFlatReleaseS = 1.0;
+  double off_centre_s_ = 0;  // time a flat face's push has stayed off-centre
   Eigen::Vector3d T_slow_ = Eigen::Vector3d::Zero();
   double push_slow_ = 0;
   double seat_from_depth_ = 0;  // depth when the seated dwell began
@@ -298,6 +300,18 @@ LawStep InsertLaw::Step(const CycleState& s) {
                    deep_enough) {
           flat_ = true;
         }
+        // A face found flat whose push then stays out on one corner (for
+        // kFlatReleaseS on the slow filter; a rocking face's comes back
+        // within a fraction of that) is not flat: the swing through the
+        // middle was the holes coming off a wedge. Bear on that corner.
+        off_centre_s_ = flat_ && cop.norm() >= p_.min_pivot_radius_m
+                            ? off_centre_s_ + dt
+                            : 0;
+        if (off_centre_s_ >= kFlatReleaseS) {
+          flat_ = false;
+          bearing_dir_ = cop.normalized();
+          off_centre_s_ = 0;
+        }
       }
       if (comply && !flat_) {
         // A side load above half the push is a hole riding a cone, whose
@@ -384,17 +398,20 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // frees the holes to slide on until they wedge again, deeper, at a
       // smaller tilt (clearance / L).
       const bool jam = p_.jam_gain_rad_s_per_nm > 0 && pins_ &&
-                       depth_ >= p_.lead_in_length_m && !deep_enough &&
+                       depth_ >= p_.lead_in_length_m && !flat_ &&
                        push > p_.follow_force_n && side < p_.side_load_n &&
                        std::hypot(T.x(), T.y()) <= push * p_.jam_cop_radius_m;
       if (jam) {
+        // Within the seat depth's tolerance the face may be on the mount,
+        // ~7.7e5 N·m/rad stiff on the twin: turn slowly there.
+        const double rate =
+            deep_enough ? p_.jam_seat_rate_rad_s : p_.jam_max_rate_rad_s;
         // About the line through the pins only: that keeps the holes'
         // mouths where they are, while a turn across it would slide the
         // holes along their pins, which the wedge's friction holds.
         const double t_line = T.x() * pin_axis_.x() + T.y() * pin_axis_.y();
-        const double w = std::clamp(p_.jam_gain_rad_s_per_nm * t_line,
-                                    -p_.jam_max_rate_rad_s,
-                                    p_.jam_max_rate_rad_s);
+        const double w =
+            std::clamp(p_.jam_gain_rad_s_per_nm * t_line, -rate, rate);
         omega.x() = w * pin_axis_.x();
         omega.y() = w * pin_axis_.y();
       }
@@ -567,6 +584,9 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
            {p.backoff_m, "backoff_m"},
            {p.backoff_speed_mps, "backoff_speed_mps"},
            {p.max_wrench_age_s, "max_wrench_age_s"},
+           {p.jam_cop_radius_m, "jam_cop_radius_m"},
+           {p.jam_max_rate_rad_s, "jam_max_rate_rad_s"},
+           {p.jam_seat_rate_rad_s, "jam_seat_rate_rad_s"},
            {p.max_wrench_gap_s, "max_wrench_gap_s"},
            {p.max_acceleration_mps2, "max_acceleration_mps2"},
            {p.max_angular_acceleration_rad_s2,
@@ -575,10 +595,11 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
     if (absl::Status s = CheckPositive(v, name); !s.ok()) return s;
   }
   if (!(p.wrench_filter_s >= 0) || !(p.pivot_gain_rad_s_per_nm >= 0) ||
-      !(p.pivot_min_push_n >= 0) || !(p.follow_lead >= 0)) {
+      !(p.pivot_min_push_n >= 0) || !(p.follow_lead >= 0) ||
+      !(p.jam_gain_rad_s_per_nm >= 0)) {
     return absl::InvalidArgumentError(
-        "wrench_filter_s, pivot_gain_rad_s_per_nm, pivot_min_push_n and "
-        "follow_lead must be >= 0");
+        "wrench_filter_s, pivot_gain_rad_s_per_nm, pivot_min_push_n, "
+        "follow_lead and jam_gain_rad_s_per_nm must be >= 0");
   }
   if (p.release_fraction >= 1) {
     return absl::InvalidArgumentError(absl::StrCat(

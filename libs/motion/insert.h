@@ -131,6 +131,10 @@ struct InsertParams {
   // filtered at 0.1 s, has come back from such a point to within 5 cm of
   // the axis the face lies flat (the far side bears too): no more pivot
   // or tilt there; a stiff flat face otherwise rocks between its corners.
+  // Only within the seat depth's tolerance (short of it the face cannot
+  // lie flat), and not if the push then stays beyond min_pivot_radius_m
+  // for 1 s: holes coming off a wedge swing it through the middle onto a
+  // corner, where the face then stood until the timeout.
   double pivot_gain_rad_s_per_nm = 3e-4;
   double pivot_min_push_n = 2.0;
   double min_pivot_radius_m = 0.15;
@@ -148,6 +152,10 @@ struct InsertParams {
   double jam_gain_rad_s_per_nm = 2e-2;
   double jam_cop_radius_m = 0.1;
   double jam_max_rate_rad_s = 0.002;
+  // The rate within the seat depth's tolerance, where the face may already
+  // lie on the mount (~7.7e5 N·m/rad on the twin: 0.6 N·m a cycle); holes
+  // still wedged there, 2 mm short, passed for seated or stayed stuck.
+  double jam_seat_rate_rad_s = 2e-4;
   // The two guide pins' positions in the tool frame (the workpiece holes
   // that take them), m; or none. With them each pin's side load is taken
   // from the wrench (the force across the line through the pins and the
