@@ -10,7 +10,11 @@
 // floor's (and the ratio: the goal is >= 0.98), the server's reply
 // turnaround p50/p99/p99.9/max (goal: p99.9 <= 0.5 ms) and late replies.
 //
-//   rsi_interval_bench [seconds] [--no-realtime]
+//   rsi_interval_bench [seconds] [--no-realtime] [--floor_only]
+//
+// --floor_only: just the floor, with its share within 4 +- 0.5 ms too (the
+// tolerance of motion's rsi_off_cycle_telegrams_total), to run beside the
+// services (scripts/bench runs it beside the demo's job).
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
@@ -78,13 +82,18 @@ double Within1ms(const wire::IntervalWindow& w) {
 int main(int argc, char** argv) {
   double seconds = 5;
   bool realtime = true;
+  bool floor_only = false;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--no-realtime") == 0) {
       realtime = false;
+    } else if (std::strcmp(argv[i], "--floor_only") == 0) {
+      floor_only = true;
     } else {
       seconds = std::atof(argv[i]);
       if (!(seconds > 0)) {
-        std::fprintf(stderr, "usage: %s [seconds] [--no-realtime]\n", argv[0]);
+        std::fprintf(stderr,
+                     "usage: %s [seconds] [--no-realtime] [--floor_only]\n",
+                     argv[0]);
         return 2;
       }
     }
@@ -95,6 +104,17 @@ int main(int argc, char** argv) {
   std::string floor_priority;
   std::thread([&] { FloorLoop(seconds, realtime, &floor, &floor_priority); })
       .join();
+  if (floor_only) {
+    std::printf(
+        "floor (a loop sleeping to absolute 4 ms deadlines, SCHED_FIFO: %s), "
+        "%.0f s: within 4+-1 ms %.2f %%, within 4+-0.5 ms %.2f %%; p50 %.3f  "
+        "p99 %.3f  p99.9 %.3f  max %.3f ms (%zu intervals)\n",
+        floor_priority.c_str(), seconds, 100 * Within1ms(floor),
+        100 * floor.ShareWithin(0.0035, 0.0045), Ms(floor.Percentile(0.5)),
+        Ms(floor.Percentile(0.99)), Ms(floor.Percentile(0.999)),
+        Ms(floor.Max()), floor.total());
+    return 0;
+  }
 
   // 2. RSI.
   absl::Mutex mu;

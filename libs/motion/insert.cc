@@ -250,6 +250,10 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // lead-in counts from the first touch (at the start, after an
       // approach's contact): an insertion started short of the pins meets
       // them at the cone speed, not the shank's.
+      // Half the lead-in past the first touch: a tip outside its hole
+      // would have stood on the face before this.
+      const bool past_half_lead_in =
+          touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m / 2;
       passed_lead_in_ =
           passed_lead_in_ ||
           (touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m &&
@@ -398,7 +402,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // frees the holes to slide on until they wedge again, deeper, at a
       // smaller tilt (clearance / L).
       const bool jam = p_.jam_gain_rad_s_per_nm > 0 && pins_ &&
-                       depth_ >= p_.lead_in_length_m && !flat_ &&
+                       past_half_lead_in && !flat_ &&
                        push > p_.follow_force_n && side < p_.side_load_n &&
                        std::hypot(T.x(), T.y()) <= push * p_.jam_cop_radius_m;
       if (jam) {
@@ -455,14 +459,16 @@ LawStep InsertLaw::Step(const CycleState& s) {
       } else {
         seated_s_ += dt;
       }
-      // Blocked within the lead-in's length of the start (where a tip
-      // outside its hole stands on the face): deeper, the push is the face
-      // met early (a tilted face's corner, ~5 mm early at 1 deg), which
-      // the pivot lays down.
+      // Blocked within half the lead-in's length of where the pins were
+      // first felt (a tip outside its hole stands on the face there, at
+      // once): deeper, the push is a hole wedged on its pin (one hole
+      // tilted 1.1 deg to its pin wedged 10 mm in and passed for beyond
+      // capture when this was the whole lead-in) or the face met early,
+      // which the jam turn and the pivot take on.
       const bool blocked = push >= p_.insertion_force_n -
                                        p_.seat_force_tolerance_n &&
                            !deep_enough && side < p_.side_load_n &&
-                           depth_ < p_.lead_in_length_m;
+                           !past_half_lead_in;
       blocked_s_ = blocked ? blocked_s_ + dt : 0;
       if (depth_ - progress_depth_ >= p_.min_progress_m) {
         progress_depth_ = depth_;
@@ -484,8 +490,8 @@ LawStep InsertLaw::Step(const CycleState& s) {
         // Stuck before the holes took the pins' cones (the start is at
         // contact height): a tip outside its lead-in, whatever the side
         // load; deeper, jammed.
-        Abort({depth_ < p_.lead_in_length_m / 2 ? StopReason::kBeyondCapture
-                                                : StopReason::kNoProgress,
+        Abort({!past_half_lead_in ? StopReason::kBeyondCapture
+                                  : StopReason::kNoProgress,
                depth_, earliest_seat, -1, s.ipoc});
         BackOff(F, T, &v, &omega);
       }

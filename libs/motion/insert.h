@@ -25,10 +25,10 @@
 //        kForceLimit / kTorqueLimit — |F| / |T| above abort_force_n /
 //          abort_torque_nm;
 //        kBeyondCapture — blocked before the holes took the pins' cones:
-//          the push reached short of the seat with no side load within
-//          lead_in_length_m of the start, or no progress for no_progress_s
-//          within half of it (the pin's tip stands on the face outside its
-//          hole);
+//          the push reached short of the seat with no side load, or no
+//          progress for no_progress_s, within half of lead_in_length_m of
+//          where the pins were first felt (the pin's tip stands on the
+//          face outside its hole);
 //        kNoProgress — stuck deeper than that, short of the seat (jammed);
 //        kStrokeExceeded — deeper than max_stroke_m;
 //        kTimeExceeded — longer than timeout_s;
@@ -139,9 +139,10 @@ struct InsertParams {
   double pivot_min_push_n = 2.0;
   double min_pivot_radius_m = 0.15;
   double max_pivot_radius_m = 0.5;
-  // Jammed on the shanks (guide pins given; deeper than lead_in_length_m,
-  // short of the earliest seat, a push above follow_force_n with no side
-  // load and its centre of pressure within jam_cop_radius_m of the axis):
+  // Jammed on the shanks (guide pins given; half of lead_in_length_m past
+  // where the pins were first felt, not on a face found flat, a push above
+  // follow_force_n with no side load and its centre of pressure within
+  // jam_cop_radius_m of the axis):
   // the holes are tilted to the pins about the line through them, which
   // nothing on the cones turns, and wedge where clearance / engaged length
   // falls below the tilt (0.6 deg at 9 mm on the twin). Turn about that
@@ -192,8 +193,9 @@ struct InsertParams {
   double seat_progress_m = 1e-5;
   double seat_dwell_s = 0.2;
   // Blocked short of the seat (push reached, depth below seat_depth -
-  // tolerance and below lead_in_length_m: deeper it is the face met early
-  // at a corner) for blocked_dwell_s: beyond capture if |F_xy| stays under
+  // tolerance and within half of lead_in_length_m of the first touch:
+  // deeper it is a hole wedged on its pin or the face met early at a
+  // corner) for blocked_dwell_s: beyond capture if |F_xy| stays under
   // side_load_n, else (after no_progress_s without min_progress_m of
   // depth) no progress.
   double blocked_dwell_s = 0.3;
