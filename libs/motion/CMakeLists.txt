@@ -14,7 +14,7 @@ visforce_library(visforce_motion
 
 # Judged against the twin's KR C4 model (sim/devices), the independent truth.
 visforce_test(motion_test
-  SOURCES approach_test.cc moves_test.cc rsi_control_test.cc
+  SOURCES approach_test.cc insert_test.cc moves_test.cc rsi_control_test.cc
   DEPS visforce_motion visforce_sim_devices visforce_sim_scenario)
 target_compile_definitions(motion_test PRIVATE
   VISFORCE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

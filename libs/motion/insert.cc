@@ -183,22 +183,26 @@ LawStep InsertLaw::Step(const CycleState& s) {
 
   Eigen::Vector3d v = Eigen::Vector3d::Zero();  // tool frame
   Eigen::Vector3d omega = Eigen::Vector3d::Zero();
-  // Starting above the abort limits: the approach's stop left the pins
-  // loaded (its contact switch trips at 30 N, but a stiff contact keeps
-  // rising over the loop's delay; on the real-time twin a pin's cone held
-  // 14 N·m). Release first, straight back along z, until both fall under
-  // the response thresholds; failing only if that gets worse or takes more
-  // than backoff_m.
+  // Starting above the response thresholds: the approach's stop left the
+  // pins loaded (its contact switch trips at 30 N, but a stiff contact
+  // keeps rising over the loop's delay and the servo's lag; on the
+  // real-time twin a pin's cone held 14 N·m, and a start at 6.6 N·m rose to
+  // 9.0 N·m over the first 12 ms). Release first, backing off as the
+  // back-off does (complying across z), until both fall under the response
+  // thresholds; failing only if the load grows past 1.25 times the abort
+  // limits and 1.2 times where it started, or the release takes more than
+  // backoff_m.
   if (first_sample &&
-      (F.norm() > p_.abort_force_n || torque > p_.abort_torque_nm)) {
+      (F.norm() > p_.force_threshold_n || torque > p_.torque_threshold_nm)) {
     releasing_ = true;
     release_force_n_ = F.norm();
     release_torque_nm_ = torque;
   }
   if (releasing_ && phase_ != MotionPhase::kBackingOff) {
-    const double force_limit = std::max(p_.abort_force_n, 1.2 * release_force_n_);
+    const double force_limit =
+        std::max(1.25 * p_.abort_force_n, 1.2 * release_force_n_);
     const double torque_limit =
-        std::max(p_.abort_torque_nm, 1.2 * release_torque_nm_);
+        std::max(1.25 * p_.abort_torque_nm, 1.2 * release_torque_nm_);
     if (F.norm() < p_.force_threshold_n && torque < p_.torque_threshold_nm) {
       releasing_ = false;  // released: this cycle already inserts
     } else if (F.norm() > force_limit) {
@@ -216,7 +220,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
   if (phase_ == MotionPhase::kBackingOff) {
     BackOff(F, T, &v, &omega);
   } else if (releasing_) {
-    v.z() = -p_.max_speed_mps;
+    BackOff(F, T, &v, &omega);
   } else {
     // Abort limits, stroke, time.
     if (F.norm() > p_.abort_force_n) {

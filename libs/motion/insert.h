@@ -32,11 +32,13 @@
 //        kNoProgress — stuck deeper than that, short of the seat (jammed);
 //        kStrokeExceeded — deeper than max_stroke_m;
 //        kTimeExceeded — longer than timeout_s;
-//   starting above abort_force_n / abort_torque_nm (the approach's stop left
-//        the pins loaded): first back along -z at max_speed_mps until |F_xy|
-//        and |T| fall under the response thresholds, then insert; failed
-//        (kForceLimit / kTorqueLimit, after backing off) if the load grows
-//        past 1.2 times where it started or is not released within backoff_m;
+//   starting above force_threshold_n / torque_threshold_nm (the approach's
+//        stop left the pins loaded): first back off as the back-off does
+//        until |F| and |T| fall under the response thresholds, then insert;
+//        failed (kForceLimit / kTorqueLimit, after backing off) if the load
+//        grows past both 1.25 times the abort limits and 1.2 times where it
+//        started (it may still rise over the servo's lag as the release
+//        begins), or is not released within backoff_m;
 //   failed without backing off (the setpoint freezes: the inputs that would
 //        guide a retraction are gone): kWrenchStale (older than
 //        max_wrench_age_s for longer than max_wrench_gap_s; the setpoint

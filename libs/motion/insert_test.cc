@@ -1,0 +1,133 @@
+// The Insert law stepped by hand against a prescribed contact wrench (pure:
+// libs/motion against the KR210 model, no physics): how it starts when the
+// approach's stop left the pins loaded. The Monte-Carlo on the twin is
+// sim/insertion_monte_carlo_test.cc.
+#include "libs/motion/insert.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+
+namespace visforce::motion {
+namespace {
+
+using kinematics::kDegToRad;
+
+constexpr Joints kInitial = {-0.2256025, -1.2373490, 2.0653887,
+                             -0.4356625, -0.8766134, 0.2894394};
+
+class InsertReleaseTest : public ::testing::Test {
+ protected:
+  InsertReleaseTest() {
+    cell_.X_flange_tool.translation() = Eigen::Vector3d(0.32, 0, 0);
+    cell_.X_flange_tool.linear() =
+        Eigen::AngleAxisd(90 * kDegToRad, Eigen::Vector3d::UnitY())
+            .toRotationMatrix();
+    snapshot_.mode = ControlMode::kIdle;
+    snapshot_.has_telegram = true;
+    snapshot_.measured = snapshot_.commanded = kInitial;
+    snapshot_.max_following_error_rad = 2 * kDegToRad;
+    snapshot_.tool.checked = snapshot_.tool.ok = true;
+    params_.seat_depth_m = 0.02;
+    params_.payload.mass_kg = 0;  // the reading is the contact wrench
+  }
+
+  // The sensor reading that ContactWrenchInTool turns into `tool` (no
+  // payload, no bias).
+  geometry::Wrench SensorReading(const geometry::Wrench& tool) const {
+    const Eigen::Isometry3d X_tool_sensor =
+        cell_.X_flange_tool.inverse() * cell_.X_flange_sensor;
+    const Eigen::Matrix3d R = X_tool_sensor.linear();
+    geometry::Wrench s;
+    s.force = R.transpose() * tool.force;
+    s.torque = R.transpose() *
+               (tool.torque - X_tool_sensor.translation().cross(tool.force));
+    return s;
+  }
+
+  // Steps the law until it ends or `cycles` pass; `load(cycle, depth)` is
+  // the contact wrench in "tool" (depth: the law's own, along the start's
+  // tool z). Returns the last step.
+  LawStep Run(MotionLaw& law, int cycles,
+              const std::function<geometry::Wrench(int, double)>& load) {
+    CycleInputs inputs;
+    inputs.wrench = WrenchInput{};
+    inputs.wrench->age_s = 0.001;
+    CycleState s;
+    s.inputs = &inputs;
+    s.cell = &cell_;
+    s.kinematics = &kin_;
+    LawStep out;
+    for (int i = 0; i < cycles; ++i) {
+      inputs.wrench->F_sensor = SensorReading(load(i, depth_));
+      s.law_cycles = static_cast<uint64_t>(i + 1);
+      s.ipoc = static_cast<uint64_t>(i);
+      s.measured = s.commanded = commanded_;
+      out = law.Step(s);
+      commanded_ = out.setpoint;
+      if (out.has_record) {
+        depth_ = out.record.depth_m;
+        min_depth_ = std::min(min_depth_, depth_);
+        vz_ = out.record.V_tool[2];
+      }
+      if (out.result != MoveResult::kRunning) break;
+    }
+    return out;
+  }
+
+  CellModel cell_;
+  kinematics::Kr210Kinematics kin_ = *kinematics::Kr210Kinematics::Create();
+  ControlSnapshot snapshot_;
+  InsertParams params_;
+  Joints commanded_ = kInitial;
+  double depth_ = 0, min_depth_ = 0, vz_ = 0;
+};
+
+// The demo's start on the real-time twin: the approach stopped at |F| 44 N
+// with a pin's cone loaded sideways, 6.6 N·m at the insertion's first
+// sample, still rising to 9.0 N·m over the next 12 ms (the servo's lag
+// pressing on) while the insertion backed off. Under the abort limits at
+// the start, the insertion used to take it as its own load and failed
+// torque_limit 16 ms in.
+geometry::Wrench DemoStartLoad(int cycle, double depth_m, double growth) {
+  // Rises over the first four cycles, then falls with the retraction
+  // (gone 0.3 mm back).
+  const double rise = 1.0 + (growth - 1.0) * std::min(cycle, 4) / 4.0;
+  const double held = std::clamp(1.0 + depth_m / 3e-4, 0.0, 1.0);
+  const double k = cycle < 4 ? rise : growth * held;
+  geometry::Wrench w;
+  w.force = k * Eigen::Vector3d(-40.6, 4.7, -20.5);
+  w.torque = k * Eigen::Vector3d(-2.98, -1.70, 5.50);
+  return w;
+}
+
+TEST_F(InsertReleaseTest, ALoadedStartIsReleasedThenItInserts) {
+  auto law = PrepareInsert(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  // 9.0 / 6.6 N·m: above the 8 N·m abort limit, within 1.25 times it.
+  LawStep out = Run(**law, 100, [](int c, double d) {
+    return DemoStartLoad(c, d, 9.0 / 6.6);
+  });
+  EXPECT_EQ(out.result, MoveResult::kRunning)
+      << FormatStop(out.stop);
+  EXPECT_EQ((*law)->phase(), MotionPhase::kInserting);
+  EXPECT_LT(min_depth_, -2e-4);  // it backed off first
+  EXPECT_GT(min_depth_, -params_.backoff_m);
+  EXPECT_GT(vz_, 0);  // and now advances again
+}
+
+TEST_F(InsertReleaseTest, ALoadThatKeepsGrowingFailsAndBacksOff) {
+  auto law = PrepareInsert(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  // 6.6 -> 11 N·m (past 1.25 x 8 N·m) and it stays, whatever the motion.
+  LawStep out = Run(**law, 10, [](int c, double) {
+    return DemoStartLoad(c, 0.0, 11.0 / 6.6);
+  });
+  EXPECT_EQ((*law)->phase(), MotionPhase::kBackingOff);
+  EXPECT_EQ(out.stop.reason, StopReason::kTorqueLimit) << FormatStop(out.stop);
+  EXPECT_NEAR(out.stop.limit, 1.25 * params_.abort_torque_nm, 1e-9);
+}
+
+}  // namespace
+}  // namespace visforce::motion
