@@ -254,14 +254,14 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // lead-in counts from the first touch (at the start, after an
       // approach's contact): an insertion started short of the pins meets
       // them at the cone speed, not the shank's.
-      // Half the lead-in past the first touch: a tip outside its hole
-      // would have stood on the face before this.
-      const bool past_half_lead_in =
-          touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m / 2;
       passed_lead_in_ =
           passed_lead_in_ ||
           (touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m &&
            quiet_s_ >= 0.2);
+      // Half the lead-in past the first touch: a tip outside its hole
+      // would have stood on the face before this.
+      const bool past_half_lead_in =
+          touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m / 2;
       const double gain =
           seat_zone ? p_.seat_axial_gain_mps_per_n : p_.axial_gain_mps_per_n;
       double cap =
@@ -404,7 +404,9 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // earliest seat the face cannot lie flat on the mount, so a push this
       // central is that wedge: turn along the couple at jam_gain. Each turn
       // frees the holes to slide on until they wedge again, deeper, at a
-      // smaller tilt (clearance / L).
+      // smaller tilt (clearance / L). Within the seat depth's tolerance it
+      // may be either (holes wedged 2 mm short passed for seated): turn
+      // there too, slowly, unless the face was found flat.
       const bool jam = p_.jam_gain_rad_s_per_nm > 0 && pins_ &&
                        past_half_lead_in && !flat_ &&
                        push > p_.follow_force_n && side < p_.side_load_n &&
