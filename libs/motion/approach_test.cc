@@ -7,27 +7,18 @@
 
 #include <cmath>
 
+#include "libs/motion/law_test_cell.h"
+
 namespace visforce::motion {
 namespace {
 
-using kinematics::kDegToRad;
 using ::testing::HasSubstr;
 
-constexpr Joints kInitial = {-0.2256025, -1.2373490, 2.0653887,
-                             -0.4356625, -0.8766134, 0.2894394};
+constexpr Joints kInitial = testing::kInitialJoints;
 
 class PrepareApproachTest : public ::testing::Test {
  protected:
   PrepareApproachTest() {
-    cell_.X_flange_tool.translation() = Eigen::Vector3d(0.32, 0, 0);
-    cell_.X_flange_tool.linear() =
-        Eigen::AngleAxisd(90 * kDegToRad, Eigen::Vector3d::UnitY())
-            .toRotationMatrix();
-    snapshot_.mode = ControlMode::kIdle;
-    snapshot_.has_telegram = true;
-    snapshot_.measured = snapshot_.commanded = kInitial;
-    snapshot_.max_following_error_rad = 2 * kDegToRad;
-    snapshot_.tool.checked = snapshot_.tool.ok = true;
     const Eigen::Isometry3d X = *kin_.Forward(kInitial, cell_.X_flange_tool);
     params_.X_base_tool_target = X;
     // 50 mm ahead along the tool z.
@@ -38,9 +29,9 @@ class PrepareApproachTest : public ::testing::Test {
     return PrepareApproach(cell_, snapshot_, params_).status();
   }
 
-  CellModel cell_;
+  CellModel cell_ = testing::ScenarioToolCell();
   kinematics::Kr210Kinematics kin_ = *kinematics::Kr210Kinematics::Create();
-  ControlSnapshot snapshot_;
+  ControlSnapshot snapshot_ = testing::IdleSnapshot();
   ApproachParams params_;
 };
 

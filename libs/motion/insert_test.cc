@@ -9,26 +9,14 @@
 #include <cmath>
 #include <functional>
 
+#include "libs/motion/law_test_cell.h"
+
 namespace visforce::motion {
 namespace {
-
-using kinematics::kDegToRad;
-
-constexpr Joints kInitial = {-0.2256025, -1.2373490, 2.0653887,
-                             -0.4356625, -0.8766134, 0.2894394};
 
 class InsertReleaseTest : public ::testing::Test {
  protected:
   InsertReleaseTest() {
-    cell_.X_flange_tool.translation() = Eigen::Vector3d(0.32, 0, 0);
-    cell_.X_flange_tool.linear() =
-        Eigen::AngleAxisd(90 * kDegToRad, Eigen::Vector3d::UnitY())
-            .toRotationMatrix();
-    snapshot_.mode = ControlMode::kIdle;
-    snapshot_.has_telegram = true;
-    snapshot_.measured = snapshot_.commanded = kInitial;
-    snapshot_.max_following_error_rad = 2 * kDegToRad;
-    snapshot_.tool.checked = snapshot_.tool.ok = true;
     params_.seat_depth_m = 0.02;
     params_.payload.mass_kg = 0;  // the reading is the contact wrench
   }
@@ -76,11 +64,11 @@ class InsertReleaseTest : public ::testing::Test {
     return out;
   }
 
-  CellModel cell_;
+  CellModel cell_ = testing::ScenarioToolCell();
   kinematics::Kr210Kinematics kin_ = *kinematics::Kr210Kinematics::Create();
-  ControlSnapshot snapshot_;
+  ControlSnapshot snapshot_ = testing::IdleSnapshot();
   InsertParams params_;
-  Joints commanded_ = kInitial;
+  Joints commanded_ = testing::kInitialJoints;
   double depth_ = 0, min_depth_ = 0, vz_ = 0;
 };
 
