@@ -9,11 +9,12 @@
 // What holds for every trial: it seats, in the law's judgement and in the
 // physics' truth; the true lateral force stays within the issue's 40 N.
 // What does not hold yet (issue 9): peak |T| <= 4 N·m and an axial
-// overshoot <= 10 N in every trial: the medians meet them (3.1-4.8 N·m per
-// ten, 2-6 N), the tails reach 6.3 N·m and 16.5 N, where a hole tilted to
-// its pin wedges on the shank (libs/motion/insert.h shank_speed_mps); each
-// trial prints them, and the tests bound them where they are now (7 N·m,
-// 20 N) as a regression floor (deterministic: same seeds, same numbers).
+// overshoot <= 10 N in every trial: the medians of each ten are near them
+// (3.2-4.7 N·m, 3-5 N), the tails reach 6.3 N·m and 16.5 N, where a hole
+// tilted to its pin wedges on the shank (libs/motion/insert.h
+// shank_speed_mps); each trial prints them, and the tests bound them where
+// they are now (7 N·m, 20 N) as a regression floor (deterministic: same
+// seeds, same numbers).
 // bench/insertion_bench runs 1000 and prints the distributions.
 #include <gtest/gtest.h>
 
