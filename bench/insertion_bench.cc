@@ -144,9 +144,9 @@ int main(int argc, char** argv) {
   }
   if ((trace > 0 || trace_torque > 0) && !specs.empty()) {
     auto cycle = std::make_shared<int>(0);
-    const Eigen::Isometry3d X_wm =
-        visforce::sim::GetFrames(*scenario)->X_world_mount;
-    specs[0].observer = [cycle, trace, trace_torque, contacts, X_wm,
+    const Eigen::Isometry3d X_mount_world =
+        visforce::sim::GetFrames(*scenario)->X_world_mount.inverse();
+    specs[0].observer = [cycle, trace, trace_torque, contacts, X_mount_world,
                          kDeg](visforce::sim::LockstepMotion& m) {
       static visforce::geometry::Joints last{};
       const auto& s = m.control().snapshot();
@@ -190,11 +190,11 @@ int main(int argc, char** argv) {
                     fs.force.x(), fs.force.y(), fs.force.z(), fs.torque.x(),
                     fs.torque.y(), fs.torque.z());
       }
-      // Each contact at the mount: position relative to the first pin's
-      // base and the force on the workpiece, in the mount frame.
+      // Each contact on the workpiece: its position and the force on the
+      // workpiece, in the mount frame.
       for (const auto& c : m.physics().Contacts()) {
-        const Eigen::Vector3d p = X_wm.inverse() * c.p_world;
-        const Eigen::Vector3d f = X_wm.linear().transpose() * c.force_world;
+        const Eigen::Vector3d p = X_mount_world * c.p_world;
+        const Eigen::Vector3d f = X_mount_world.linear() * c.force_world;
         std::printf("    %-10s %-10s at %8.2f %8.2f %7.2f mm  F %7.2f %7.2f "
                     "%7.2f N  pen %.3f um\n",
                     c.workpiece_geom.c_str(), c.other_geom.c_str(),

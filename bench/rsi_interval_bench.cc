@@ -12,9 +12,8 @@
 //
 //   rsi_interval_bench [seconds] [--no-realtime] [--floor_only]
 //
-// --floor_only: just the floor, with its share within 4 +- 0.5 ms too (the
-// tolerance of motion's rsi_off_cycle_telegrams_total), to run beside the
-// services (scripts/bench runs it beside the demo's job).
+// --floor_only: just the floor, to run beside the services (scripts/bench
+// runs it beside the demo's job).
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
@@ -77,6 +76,21 @@ double Within1ms(const wire::IntervalWindow& w) {
   return w.ShareWithin(0.003, 0.005);
 }
 
+// The floor's two lines: its priority, then its intervals (the share within
+// 4 +- 0.5 ms too: the tolerance of motion's rsi_off_cycle_telegrams_total).
+void PrintFloor(const wire::IntervalWindow& floor,
+                const std::string& priority) {
+  std::printf("  floor (a loop sleeping to absolute 4 ms deadlines), "
+              "SCHED_FIFO: %s\n",
+              priority.c_str());
+  std::printf(
+      "  floor            within 4+-1 ms %6.2f %%  (4+-0.5 ms %6.2f %%)  p50 "
+      "%.3f  p99 %.3f  p99.9 %.3f  max %.3f ms (%zu intervals)\n",
+      100 * Within1ms(floor), 100 * floor.ShareWithin(0.0035, 0.0045),
+      Ms(floor.Percentile(0.5)), Ms(floor.Percentile(0.99)),
+      Ms(floor.Percentile(0.999)), Ms(floor.Max()), floor.total());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -105,14 +119,8 @@ int main(int argc, char** argv) {
   std::thread([&] { FloorLoop(seconds, realtime, &floor, &floor_priority); })
       .join();
   if (floor_only) {
-    std::printf(
-        "floor (a loop sleeping to absolute 4 ms deadlines, SCHED_FIFO: %s), "
-        "%.0f s: within 4+-1 ms %.2f %%, within 4+-0.5 ms %.2f %%; p50 %.3f  "
-        "p99 %.3f  p99.9 %.3f  max %.3f ms (%zu intervals)\n",
-        floor_priority.c_str(), seconds, 100 * Within1ms(floor),
-        100 * floor.ShareWithin(0.0035, 0.0045), Ms(floor.Percentile(0.5)),
-        Ms(floor.Percentile(0.99)), Ms(floor.Percentile(0.999)),
-        Ms(floor.Max()), floor.total());
+    std::printf("RSI interval bench: the floor alone, %.1f s\n", seconds);
+    PrintFloor(floor, floor_priority);
     return 0;
   }
 
@@ -177,15 +185,7 @@ int main(int argc, char** argv) {
   const wire::KukaRsiCounters c = (*emulator)->counters();
   std::printf("RSI interval bench: %.1f s each, cycle 4 ms, loopback\n",
               seconds);
-  std::printf("  floor (a loop sleeping to absolute 4 ms deadlines), "
-              "SCHED_FIFO: %s\n",
-              floor_priority.c_str());
-  std::printf(
-      "  floor            within 4+-1 ms %6.2f %%  p50 %.3f  p99 %.3f  "
-      "p99.9 %.3f  max %.3f ms (%zu intervals)\n",
-      100 * Within1ms(floor), Ms(floor.Percentile(0.5)),
-      Ms(floor.Percentile(0.99)), Ms(floor.Percentile(0.999)),
-      Ms(floor.Max()), floor.total());
+  PrintFloor(floor, floor_priority);
   std::printf("  RSI sender, SCHED_FIFO: %s\n",
               !realtime    ? "not requested"
               : c.realtime ? "yes"

@@ -217,9 +217,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
                              p_.abort_torque_nm, -1, s.ipoc});
     }
   }
-  if (phase_ == MotionPhase::kBackingOff) {
-    BackOff(F, T, &v, &omega);
-  } else if (releasing_) {
+  if (phase_ == MotionPhase::kBackingOff || releasing_) {
     BackOff(F, T, &v, &omega);
   } else {
     // Abort limits, stroke, time.
@@ -241,6 +239,8 @@ LawStep InsertLaw::Step(const CycleState& s) {
       const double earliest_seat = p_.seat_depth_m - p_.seat_depth_tolerance_m;
       const bool deep_enough = depth_ >= earliest_seat;
       const bool seat_zone = depth_ >= earliest_seat - p_.seat_zone_m;
+      const double gain =
+          seat_zone ? p_.seat_axial_gain_mps_per_n : p_.axial_gain_mps_per_n;
       const double tilt = std::hypot(T.x(), T.y());
       const bool touching =
           side > p_.follow_force_n || tilt > p_.follow_torque_nm ||
@@ -262,8 +262,6 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // would have stood on the face before this.
       const bool past_half_lead_in =
           touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m / 2;
-      const double gain =
-          seat_zone ? p_.seat_axial_gain_mps_per_n : p_.axial_gain_mps_per_n;
       double cap =
           seat_zone ? p_.seat_speed_mps
                     : (passed_lead_in_ ? p_.shank_speed_mps : p_.max_speed_mps);
@@ -410,7 +408,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
       const bool jam = p_.jam_gain_rad_s_per_nm > 0 && pins_ &&
                        past_half_lead_in && !flat_ &&
                        push > p_.follow_force_n && side < p_.side_load_n &&
-                       std::hypot(T.x(), T.y()) <= push * p_.jam_cop_radius_m;
+                       tilt <= push * p_.jam_cop_radius_m;
       if (jam) {
         // Within the seat depth's tolerance the face may be on the mount,
         // ~7.7e5 N·m/rad stiff on the twin: turn slowly there.
