@@ -13,7 +13,8 @@
 //                    --lateral_gain= --angular_gain= --tilt_gain=
 //                    --pivot_gain= --min_pivot_radius_m= --seat_dwell_s=
 //                    --seat_zone_m= --follow_lead=
-//                    --wrench_filter_s= (InsertParams overrides)]
+//                    --wrench_filter_s= --wedge_push_n= --wedge_speed_mps=
+//                    (InsertParams overrides)]
 //                   [scenario.textproto]
 #include <algorithm>
 #include <cmath>
@@ -97,6 +98,8 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--only", &only) ||
         Flag(argv[i], "--contacts", &contacts) ||
         Flag(argv[i], "--jam_gain", &params.jam_gain_rad_s_per_nm) ||
+        Flag(argv[i], "--wedge_push_n", &params.wedge_push_n) ||
+        Flag(argv[i], "--wedge_speed_mps", &params.wedge_speed_mps) ||
         Flag(argv[i], "--timeout_s", &params.timeout_s) ||
         Flag(argv[i], "--jam_cop_radius_m", &params.jam_cop_radius_m) ||
         Flag(argv[i], "--jam_max_rate", &params.jam_max_rate_rad_s) ||
@@ -223,8 +226,8 @@ int main(int argc, char** argv) {
           std::lock_guard<std::mutex> lock(print_mu);
           std::printf(
               "%4zu off %5.2f %5.2f mm r %5.2f %5.2f %5.2f deg pin %.2f mm: "
-              "%s lat %5.1f N T %5.2f N·m push %5.1f N t %6.2f s depth %.2f "
-              "of %.2f mm\n",
+              "%s lat %5.1f N T %5.2f N·m (%.1f s %.1f mm %s) push %5.1f N "
+              "(%.1f s %.1f mm %s) t %6.2f s depth %.2f of %.2f mm\n",
               i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg, s.ry_rad / kDeg,
               s.rz_rad / kDeg, results[i].start_pin_offset_m * 1e3,
               !errors[i].empty() ? errors[i].c_str()
@@ -232,8 +235,14 @@ int main(int argc, char** argv) {
                   ? "seated"
                   : visforce::motion::FormatStop(results[i].stop).c_str(),
               results[i].peak_lateral_n, results[i].peak_torque_nm,
-              results[i].peak_push_n, results[i].time_s,
-              results[i].depth_m * 1e3, results[i].seat_depth_m * 1e3);
+              results[i].peak_torque_at_s,
+              results[i].peak_torque_depth_m * 1e3,
+              visforce::motion::MotionPhaseName(results[i].peak_torque_phase),
+              results[i].peak_push_n, results[i].peak_push_at_s,
+              results[i].peak_push_depth_m * 1e3,
+              visforce::motion::MotionPhaseName(results[i].peak_push_phase),
+              results[i].time_s, results[i].depth_m * 1e3,
+              results[i].seat_depth_m * 1e3);
         }
       }
     });

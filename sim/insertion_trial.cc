@@ -181,6 +181,21 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     return s;
   }
   lm.StepFor(0.1);  // settle
+  // A bore tilted to its pin may already rest on the cone there (the rim
+  // height above is the nearest rim point's; the bore's wall may meet the
+  // cone first): lift it along the mount normal, 0.1 mm at a time, until
+  // nothing touches, so the law starts at contact height, unloaded (one in
+  // fifty started on a cone at 14 N and 4.7 N·m).
+  Eigen::Isometry3d start = offset;
+  for (int lift = 0; lift < 20 && !lm.physics().Contacts().empty(); ++lift) {
+    start.translation().z() -= 1e-4;
+    if (absl::Status s = lm.MoveTrueWorkpieceLinearTo(
+            seated->X_mount_workpiece * start, 0.010);
+        !s.ok()) {
+      return s;
+    }
+    lm.StepFor(0.1);
+  }
 
   InsertionTrialResult result;
   for (const PinState& pin : lm.physics().PinStates()) {
@@ -230,8 +245,21 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     const geometry::Wrench& w = m.cycle_contact_mean();
     result.peak_lateral_n =
         std::max(result.peak_lateral_n, std::hypot(w.force.x(), w.force.y()));
-    result.peak_torque_nm = std::max(result.peak_torque_nm, w.torque.norm());
-    result.peak_push_n = std::max(result.peak_push_n, -w.force.z());
+    const double at = m.cell().time_s() - t0;
+    const double depth = m.records().empty() ? 0 : m.records().back().depth_m;
+    const motion::MotionPhase phase = m.control().snapshot().move.phase;
+    if (w.torque.norm() > result.peak_torque_nm) {
+      result.peak_torque_nm = w.torque.norm();
+      result.peak_torque_at_s = at;
+      result.peak_torque_depth_m = depth;
+      result.peak_torque_phase = phase;
+    }
+    if (-w.force.z() > result.peak_push_n) {
+      result.peak_push_n = -w.force.z();
+      result.peak_push_at_s = at;
+      result.peak_push_depth_m = depth;
+      result.peak_push_phase = phase;
+    }
     result.peak_force_n = std::max(result.peak_force_n, w.force.norm());
     result.peak_step_force_n = std::max(result.peak_step_force_n,
                                         m.cycle_contact_max().force.norm());

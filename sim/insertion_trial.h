@@ -65,6 +65,12 @@ struct InsertionTrialResult {
   // The largest |F| of the true contact wrench over the whole trial (cycle
   // means): for "force never above the abort limit".
   double peak_force_n = 0;
+  // Where the peak |T| and the peak push came: time from the start of the
+  // law (s), the law's depth (m) and phase then (diagnostics).
+  double peak_torque_at_s = 0, peak_torque_depth_m = 0;
+  double peak_push_at_s = 0, peak_push_depth_m = 0;
+  motion::MotionPhase peak_torque_phase = motion::MotionPhase::kInserting;
+  motion::MotionPhase peak_push_phase = motion::MotionPhase::kInserting;
   // Worst pin lateral offset at the start, m (truth).
   double start_pin_offset_m = 0;
   // Depth the law travelled, and along the axis since the end of the push
