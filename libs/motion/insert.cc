@@ -94,6 +94,7 @@ class InsertLaw : public MotionLaw {
   bool have_bearing_ = false;
   Eigen::Vector2d bearing_dir_ = Eigen::Vector2d::Zero();
   bool flat_ = false;
+  bool wedged_ = false;  // a hole wedged on its shank (slow axis)
   // The wrench filtered at kBearingFilterS for the bearing.
   static constexpr double kBearingFilterS = 0.1;
   static constexpr double kFlatCrossM = 0.05;
@@ -262,9 +263,22 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // would have stood on the face before this.
       const bool past_half_lead_in =
           touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m / 2;
+      // A hole wedged on its shank (half the lead-in past the first touch,
+      // short of the seat zone, a push above wedge_push_n without a side
+      // load): from then on down to the seat zone at wedge_speed_mps. It
+      // rubs on as it slides, stiffly at a speed: let go at the shank
+      // speed it wedged again within a cycle.
+      if (p_.wedge_push_n > 0 && !seat_zone && past_half_lead_in &&
+          side < p_.side_load_n && push > p_.wedge_push_n) {
+        wedged_ = true;
+      }
       double cap =
           seat_zone ? p_.seat_speed_mps
-                    : (passed_lead_in_ ? p_.shank_speed_mps : p_.max_speed_mps);
+          : wedged_ ? p_.wedge_speed_mps
+                    : passed_lead_in_ ||
+                              (past_half_lead_in && side < p_.follow_force_n)
+                          ? p_.shank_speed_mps
+                          : p_.max_speed_mps;
       // The load throttles the advance: at the response thresholds the
       // axis stops, so the compliance across it catches up before a stiff
       // contact can drive the side load or torque past them.
@@ -597,6 +611,7 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
            {p.jam_cop_radius_m, "jam_cop_radius_m"},
            {p.jam_max_rate_rad_s, "jam_max_rate_rad_s"},
            {p.jam_seat_rate_rad_s, "jam_seat_rate_rad_s"},
+           {p.wedge_speed_mps, "wedge_speed_mps"},
            {p.max_wrench_gap_s, "max_wrench_gap_s"},
            {p.max_acceleration_mps2, "max_acceleration_mps2"},
            {p.max_angular_acceleration_rad_s2,
@@ -606,10 +621,10 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
   }
   if (!(p.wrench_filter_s >= 0) || !(p.pivot_gain_rad_s_per_nm >= 0) ||
       !(p.pivot_min_push_n >= 0) || !(p.follow_lead >= 0) ||
-      !(p.jam_gain_rad_s_per_nm >= 0)) {
+      !(p.jam_gain_rad_s_per_nm >= 0) || !(p.wedge_push_n >= 0)) {
     return absl::InvalidArgumentError(
         "wrench_filter_s, pivot_gain_rad_s_per_nm, pivot_min_push_n, "
-        "follow_lead and jam_gain_rad_s_per_nm must be >= 0");
+        "follow_lead, jam_gain_rad_s_per_nm and wedge_push_n must be >= 0");
   }
   if (p.release_fraction >= 1) {
     return absl::InvalidArgumentError(absl::StrCat(

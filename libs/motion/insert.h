@@ -2,8 +2,9 @@
 // frame (paper §4, Fig. 7; z out of the mounting face, towards the mount):
 //  - along z: advance at a speed set by the axial force error, an
 //    admittance towards insertion_force_n of push, capped at
-//    max_speed_mps, and at seat_speed_mps within seat_zone_m of the
-//    expected seat depth;
+//    max_speed_mps on the cones, shank_speed_mps on the shanks
+//    (wedge_speed_mps once a hole has wedged there), and seat_speed_mps
+//    within seat_zone_m of the expected seat depth;
 //  - across z: hold position while the contact |F_xy| stays under
 //    force_threshold_n and |T| under torque_threshold_nm (the paper's
 //    response thresholds, 30 N and 3 N·m), and comply above them: an
@@ -91,15 +92,26 @@ struct InsertParams {
   double max_speed_mps = 5e-4;
   double axial_gain_mps_per_n = 1e-4;
   // Past the lead-in (lead_in_length_m, the pins' cone length, deeper than
-  // where the pins were first felt, and nothing felt for 0.2 s) the holes
-  // slide along the shanks at up to shank_speed_mps. Never felt (started
-  // short of the pins: a false contact), it stays at max_speed_mps. A hole
-  // tilted to its pin wedges on the shank as stiffly as the face meets the
-  // mount: at 2 mm/s that loaded 58 N and 10 N·m within one cycle on the
-  // twin (3 of 50 trials aborted torque_limit), at 0.5 mm/s at most 16 N
-  // above the push.
+  // where the pins were first felt, and nothing felt for 0.2 s), or past
+  // half of it without a side load (off the cones), the holes slide along
+  // the shanks at up to shank_speed_mps. Never felt (started short of the
+  // pins: a false contact), it stays at max_speed_mps. A hole tilted to its
+  // pin wedges on the shank as stiffly as the face meets the mount, and
+  // the load rises over the loop's delay by that stiffness times the speed
+  // (~5e6 N/m x 8 ms on the twin): at 2 mm/s 58 N and 10 N·m within one
+  // cycle (3 of 50 trials aborted torque_limit), at 0.5 mm/s up to 16 N
+  // above the push and 6.1 N·m (a 20 N push at one pin, 0.29 m off the
+  // axis), at 0.25 mm/s 8 N and 5.4 N·m.
   double lead_in_length_m = 0.011;  // the 10 mm cones + 1 mm
-  double shank_speed_mps = 5e-4;
+  double shank_speed_mps = 2.5e-4;
+  // Once a push above wedge_push_n comes without a side load there (a hole
+  // wedged on its shank), on down to the seat zone at wedge_speed_mps: the
+  // wedged hole rubs on as it slides, and let go at the shank speed it
+  // wedged again within a cycle (stick-slip at ~20 N). With it the
+  // Monte-Carlo's worst overshoot fell from 8 to 4 N, its peak |T| from 5.4
+  // to 4.3 N·m. 0 turns it off.
+  double wedge_push_n = 5.0;
+  double wedge_speed_mps = 1.5e-4;
   double seat_zone_m = 0.004;
   double seat_speed_mps = 1.5e-4;
   double seat_axial_gain_mps_per_n = 8e-6;
@@ -206,8 +218,8 @@ struct InsertParams {
   double min_progress_m = 1e-4;
   // 0: seat_depth + 2 tolerances.
   double max_stroke_m = 0;
-  // The Monte-Carlo's slowest seat took 128 s (p50 99 s).
-  double timeout_s = 180.0;
+  // The Monte-Carlo's slowest seat took 172 s (p50 118 s).
+  double timeout_s = 240.0;
   double backoff_m = 0.005;
   double backoff_speed_mps = 0.002;
   double max_wrench_age_s = 0.008;  // two 4 ms RSI cycles

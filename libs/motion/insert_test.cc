@@ -1,13 +1,15 @@
 // The Insert law stepped by hand against a prescribed contact wrench (pure:
 // libs/motion against the KR210 model, no physics): how it starts when the
-// approach's stop left the pins loaded. The Monte-Carlo on the twin is
-// sim/insertion_monte_carlo_test.cc.
+// approach's stop left the pins loaded, and how fast it takes the shanks.
+// The Monte-Carlo on the twin is sim/insertion_monte_carlo_test.cc.
 #include "libs/motion/insert.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
+#include <vector>
 
 #include "libs/motion/law_test_cell.h"
 
@@ -58,6 +60,7 @@ class InsertReleaseTest : public ::testing::Test {
         depth_ = out.record.depth_m;
         min_depth_ = std::min(min_depth_, depth_);
         vz_ = out.record.V_tool[2];
+        trace_.push_back({depth_, vz_});
       }
       if (out.result != MoveResult::kRunning) break;
     }
@@ -70,6 +73,10 @@ class InsertReleaseTest : public ::testing::Test {
   InsertParams params_;
   Joints commanded_ = testing::kInitialJoints;
   double depth_ = 0, min_depth_ = 0, vz_ = 0;
+  struct Sample {
+    double depth_m, vz_mps;
+  };
+  std::vector<Sample> trace_;  // each recorded cycle
 };
 
 // The demo's start on the real-time twin: the approach stopped at |F| 44 N
@@ -115,6 +122,41 @@ TEST_F(InsertReleaseTest, ALoadThatKeepsGrowingFailsAndBacksOff) {
   EXPECT_EQ((*law)->phase(), MotionPhase::kBackingOff);
   EXPECT_EQ(out.stop.reason, StopReason::kTorqueLimit) << FormatStop(out.stop);
   EXPECT_NEAR(out.stop.limit, 1.25 * params_.abort_torque_nm, 1e-9);
+}
+
+// The speeds along the pins: the cones at max_speed_mps, the shanks (half
+// the lead-in past the first touch, no side load) at shank_speed_mps, and
+// once a hole has wedged there (a push above wedge_push_n without a side
+// load) at wedge_speed_mps on down to the seat zone, even after the push
+// has gone: let go at the shank speed a wedged hole wedged again within a
+// cycle on the twin.
+TEST_F(InsertReleaseTest, AWedgeOnTheShanksSlowsTheRestOfThem) {
+  params_.seat_depth_m = 0.03;  // the seat zone from 24 mm
+  auto law = PrepareInsert(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  int wedge_from = -1;
+  Run(**law, 100000, [&](int c, double d) {
+    geometry::Wrench w;
+    if (d < 2e-4) w.force = Eigen::Vector3d(4.0, 0, 0);  // on a cone
+    // 12 N of push for 0.1 s once 8 mm deep (the lead-in's half: 5.5 mm).
+    if (wedge_from < 0 && d >= 8e-3) wedge_from = c;
+    if (wedge_from >= 0 && c < wedge_from + 25) {
+      w.force = Eigen::Vector3d(0.5, 0, -12.0);
+    }
+    return w;
+  });
+  ASSERT_GE(wedge_from, 0) << "never reached 8 mm";
+  auto speed_at = [&](double depth_m) {
+    for (const Sample& x : trace_) {
+      if (x.depth_m >= depth_m) return x.vz_mps;
+    }
+    return -1.0;
+  };
+  EXPECT_NEAR(speed_at(3e-3), params_.max_speed_mps, 1e-6);
+  EXPECT_NEAR(speed_at(7e-3), params_.shank_speed_mps, 1e-6);
+  EXPECT_NEAR(speed_at(12e-3), params_.wedge_speed_mps, 1e-6);
+  EXPECT_NEAR(speed_at(20e-3), params_.wedge_speed_mps, 1e-6);
+  EXPECT_LT(params_.wedge_speed_mps, params_.shank_speed_mps);
 }
 
 }  // namespace
