@@ -7,14 +7,14 @@
 // home, judged by the twin's truth (sim/insertion_trial.h).
 //
 // What holds for every trial: it seats, in the law's judgement and in the
-// physics' truth; the true lateral force stays within the issue's 40 N.
-// What does not hold yet (issue 9): peak |T| <= 4 N·m and an axial
-// overshoot <= 10 N in every trial: the medians of each ten are near them
-// (3.2-4.7 N·m, 3-5 N), the tails reach 6.3 N·m and 16.5 N, where a hole
-// tilted to its pin wedges on the shank (libs/motion/insert.h
-// shank_speed_mps); each trial prints them, and the tests bound them where
-// they are now (7 N·m, 20 N) as a regression floor (deterministic: same
-// seeds, same numbers).
+// physics' truth; the true lateral force stays within the issue's 40 N and
+// the axial overshoot within its 10 N (at most 3.9 N over these 50, since
+// holes wedged on the shanks advance at 0.15 mm/s: libs/motion/insert.h
+// wedge_push_n). What does not hold yet (issue 9): peak |T| <= 4 N·m in
+// every trial: the medians of each ten are 3.2-3.3 N·m, one trial (40)
+// reaches 4.3 N·m as its face comes down on the mount; the test bounds it
+// at 5 N·m as a regression floor (deterministic: same seeds, same
+// numbers), and each trial prints it.
 // bench/insertion_bench runs 1000 and prints the distributions.
 #include <gtest/gtest.h>
 
@@ -91,9 +91,9 @@ TEST_P(InsertionMonteCarlo, EveryTrialSeatsWithinTheForceLimits) {
     EXPECT_TRUE(r->law_done) << "trial " << i << ": "
                              << motion::FormatStop(r->stop);
     EXPECT_LE(r->peak_lateral_n, 40.0) << "trial " << i;
-    // Not the issue's 4 N·m and 10 N (see the top): where they are now.
-    EXPECT_LE(r->peak_torque_nm, 7.0) << "trial " << i;
-    EXPECT_LE(r->peak_push_n - push, 20.0) << "trial " << i;
+    EXPECT_LE(r->peak_push_n - push, 10.0) << "trial " << i;
+    // Not the issue's 4 N·m (see the top): where it is now.
+    EXPECT_LE(r->peak_torque_nm, 5.0) << "trial " << i;
     torque.push_back(r->peak_torque_nm);
     overshoot.push_back(r->peak_push_n - push);
   }

@@ -92,7 +92,7 @@ bool MotionStreamsFresh(const Running& motion);
 // half speed. As in production: 12 hand-eye poses.
 inline constexpr char kTwinJobOptions[] = R"pb(
 call_timeout_s: 20
-long_call_timeout_s: 240
+long_call_timeout_s: 300
 hand_eye_poses { count: 12 }
 move_speed_fraction: 0.5
 probe_calibration { duration { seconds: 20 } }
