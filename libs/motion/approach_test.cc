@@ -93,22 +93,11 @@ class ApproachSettleTest : public PrepareApproachTest {
   }
   // Steps the law `cycles` times with |F| = force_n along sensor x.
   LawStep Run(MotionLaw& law, int cycles, double force_n) {
-    CycleInputs inputs;
-    inputs.wrench = WrenchInput{};
-    inputs.wrench->F_sensor.force = Eigen::Vector3d(force_n, 0, 0);
-    CycleState s;
-    s.inputs = &inputs;
-    s.cell = &cell_;
-    s.kinematics = &kin_;
-    LawStep out;
-    for (int i = 0; i < cycles; ++i) {
-      s.law_cycles = ++law_cycles_;
-      s.measured = s.commanded = commanded_;
-      out = law.Step(s);
-      commanded_ = out.setpoint;
-      if (out.result != MoveResult::kRunning) break;
-    }
-    return out;
+    return testing::StepOpenLoop(
+        law, cell_, kin_, cycles, &commanded_, &law_cycles_,
+        [&](int, CycleInputs& in) {
+          in.wrench->F_sensor.force = Eigen::Vector3d(force_n, 0, 0);
+        });
   }
   Joints commanded_ = kInitial;
   uint64_t law_cycles_ = 0;

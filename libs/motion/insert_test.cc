@@ -41,30 +41,19 @@ class InsertReleaseTest : public ::testing::Test {
   // tool z). Returns the last step.
   LawStep Run(MotionLaw& law, int cycles,
               const std::function<geometry::Wrench(int, double)>& load) {
-    CycleInputs inputs;
-    inputs.wrench = WrenchInput{};
-    inputs.wrench->age_s = 0.001;
-    CycleState s;
-    s.inputs = &inputs;
-    s.cell = &cell_;
-    s.kinematics = &kin_;
-    LawStep out;
-    for (int i = 0; i < cycles; ++i) {
-      inputs.wrench->F_sensor = SensorReading(load(i, depth_));
-      s.law_cycles = static_cast<uint64_t>(i + 1);
-      s.ipoc = static_cast<uint64_t>(i);
-      s.measured = s.commanded = commanded_;
-      out = law.Step(s);
-      commanded_ = out.setpoint;
-      if (out.has_record) {
-        depth_ = out.record.depth_m;
-        min_depth_ = std::min(min_depth_, depth_);
-        vz_ = out.record.V_tool[2];
-        trace_.push_back({depth_, vz_});
-      }
-      if (out.result != MoveResult::kRunning) break;
-    }
-    return out;
+    return testing::StepOpenLoop(
+        law, cell_, kin_, cycles, &commanded_, &law_cycles_,
+        [&](int i, CycleInputs& in) {
+          in.wrench->age_s = 0.001;
+          in.wrench->F_sensor = SensorReading(load(i, depth_));
+        },
+        [&](const LawStep& out) {
+          if (!out.has_record) return;
+          depth_ = out.record.depth_m;
+          min_depth_ = std::min(min_depth_, depth_);
+          vz_ = out.record.V_tool[2];
+          trace_.push_back({depth_, vz_});
+        });
   }
 
   CellModel cell_ = testing::ScenarioToolCell();
@@ -72,6 +61,7 @@ class InsertReleaseTest : public ::testing::Test {
   ControlSnapshot snapshot_ = testing::IdleSnapshot();
   InsertParams params_;
   Joints commanded_ = testing::kInitialJoints;
+  uint64_t law_cycles_ = 0;
   double depth_ = 0, min_depth_ = 0, vz_ = 0;
   struct Sample {
     double depth_m, vz_mps;
