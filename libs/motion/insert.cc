@@ -265,20 +265,20 @@ LawStep InsertLaw::Step(const CycleState& s) {
           touched_ && depth_ - touch_depth_ >= p_.lead_in_length_m / 2;
       // A hole wedged on its shank (half the lead-in past the first touch,
       // short of the seat zone, a push above wedge_push_n without a side
-      // load): from then on down to the seat zone at wedge_speed_mps. It
-      // rubs on as it slides, stiffly at a speed: let go at the shank
-      // speed it wedged again within a cycle.
+      // load): from then on down to the seat zone at wedge_speed_mps. The
+      // wedged hole keeps rubbing as it slides: let go at the shank speed,
+      // it wedged again within a cycle.
       if (p_.wedge_push_n > 0 && !seat_zone && past_half_lead_in &&
           side < p_.side_load_n && push > p_.wedge_push_n) {
         wedged_ = true;
       }
-      double cap =
-          seat_zone ? p_.seat_speed_mps
-          : wedged_ ? p_.wedge_speed_mps
-                    : passed_lead_in_ ||
-                              (past_half_lead_in && side < p_.follow_force_n)
-                          ? p_.shank_speed_mps
-                          : p_.max_speed_mps;
+      // On the shanks: past the lead-in, or past half of it off the cones.
+      const bool on_shanks = passed_lead_in_ ||
+                             (past_half_lead_in && side < p_.follow_force_n);
+      double cap = seat_zone ? p_.seat_speed_mps
+                   : wedged_ ? p_.wedge_speed_mps
+                   : on_shanks ? p_.shank_speed_mps
+                               : p_.max_speed_mps;
       // The load throttles the advance: at the response thresholds the
       // axis stops, so the compliance across it catches up before a stiff
       // contact can drive the side load or torque past them.
