@@ -114,6 +114,19 @@ class InsertLaw : public MotionLaw {
   double pin_half_span_ = 0;
   Eigen::Vector2d pin_axis_ = Eigen::Vector2d::UnitX();
   Eigen::Vector2d pin_normal_ = Eigen::Vector2d::UnitY();
+  // Each pin's side load from the wrench (pins_ only). The part along the
+  // line through the pins is shared: only their sum is seen.
+  void PinLoads(const Eigen::Vector3d& F, const Eigen::Vector3d& T,
+                Eigen::Vector2d f[2]) const {
+    const double t_mid =
+        T.z() - (pin_mid_.x() * F.y() - pin_mid_.y() * F.x());
+    const double f_line = F.x() * pin_axis_.x() + F.y() * pin_axis_.y();
+    const double f_across = F.x() * pin_normal_.x() + F.y() * pin_normal_.y();
+    f[0] = 0.5 * f_line * pin_axis_ +
+           0.5 * (f_across - t_mid / pin_half_span_) * pin_normal_;
+    f[1] = 0.5 * f_line * pin_axis_ +
+           0.5 * (f_across + t_mid / pin_half_span_) * pin_normal_;
+  }
   Eigen::Vector3d v_prev_ = Eigen::Vector3d::Zero();  // last commanded twist
   Eigen::Vector3d omega_prev_ = Eigen::Vector3d::Zero();
 };
@@ -273,8 +286,16 @@ LawStep InsertLaw::Step(const CycleState& s) {
         wedged_ = true;
       }
       // On the shanks: past the lead-in, or past half of it off the cones.
-      const bool on_shanks = passed_lead_in_ ||
-                             (past_half_lead_in && side < p_.follow_force_n);
+      // With the pins known, off either cone: one hole already on its
+      // shank while the other still rides its cone sticks there as hard
+      // as two would, the cone's side load notwithstanding.
+      Eigen::Vector2d f[2];
+      if (pins_) PinLoads(F, T, f);
+      const double least_side =
+          pins_ ? std::min(f[0].norm(), f[1].norm()) : side;
+      const bool on_shanks =
+          passed_lead_in_ ||
+          (past_half_lead_in && least_side < p_.follow_force_n);
       double cap = seat_zone ? p_.seat_speed_mps
                    : wedged_ ? p_.wedge_speed_mps
                    : on_shanks ? p_.shank_speed_mps
@@ -337,8 +358,12 @@ LawStep InsertLaw::Step(const CycleState& s) {
         // A side load above half the push is a hole riding a cone, whose
         // axial stiffness is the contact's times sin^2 of its half-angle
         // (the lateral axes comply): the tilt may close fast there. A push
-        // without a side load is the face: stiff, the low gain.
-        const double tilt_gain = side > 0.5 * push
+        // without a side load is the face: stiff, the low gain. So is a
+        // hole on its shank: a bore wedged there is as stiff as the face,
+        // and a fast tilt drives it along its pin (on the twin a shank's
+        // stick-slip swung the filtered push under twice the side load,
+        // and the cone's gain turned 0.7 mrad/s, 0.2 mm/s at the pins).
+        const double tilt_gain = side > 0.5 * push && !on_shanks
                                      ? p_.cone_tilt_gain_rad_s_per_nm
                                      : p_.tilt_gain_rad_s_per_nm;
         omega.x() = tilt_gain * T.x();
@@ -350,20 +375,8 @@ LawStep InsertLaw::Step(const CycleState& s) {
         omega.z() = p_.angular_gain_rad_s_per_nm * T.z();
       }
       if (pins_) {
-        // Each pin's side load from the wrench (the part along the line
-        // through the pins is shared: only their sum is seen), its hole
-        // moved along it, and the motions of the two holes fitted by one
-        // rigid motion of the face.
-        const double t_mid = T.z() - (pin_mid_.x() * F.y() -
-                                      pin_mid_.y() * F.x());
-        const double f_line = F.x() * pin_axis_.x() + F.y() * pin_axis_.y();
-        const double f_across =
-            F.x() * pin_normal_.x() + F.y() * pin_normal_.y();
-        Eigen::Vector2d f[2];
-        f[0] = 0.5 * f_line * pin_axis_ +
-               0.5 * (f_across - t_mid / pin_half_span_) * pin_normal_;
-        f[1] = 0.5 * f_line * pin_axis_ +
-               0.5 * (f_across + t_mid / pin_half_span_) * pin_normal_;
+        // Each pin's side load, its hole moved along it, and the motions
+        // of the two holes fitted by one rigid motion of the face.
         Eigen::Vector2d u[2];
         const double gain = comply ? 2 * p_.lateral_gain_mps_per_n : 0.0;
         const double lead = p_.follow_lead * std::max(v.z(), 0.0) *

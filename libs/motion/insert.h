@@ -93,7 +93,9 @@ struct InsertParams {
   double axial_gain_mps_per_n = 1e-4;
   // Past the lead-in (lead_in_length_m, the pins' cone length, deeper than
   // where the pins were first felt, and nothing felt for 0.2 s), or past
-  // half of it without a side load (off the cones), the holes slide along
+  // half of it without a side load (off the cones; with guide_pins_tool,
+  // either pin without its own side load: one hole off its cone wedges as
+  // hard as two), the holes slide along
   // the shanks at up to shank_speed_mps. Never felt (started short of the
   // pins: a false contact), it stays at max_speed_mps. A hole tilted to its
   // pin wedges on the shank as stiffly as the face meets the mount, and
@@ -125,9 +127,11 @@ struct InsertParams {
   double angular_gain_rad_s_per_nm = 5e-5;
   double tilt_gain_rad_s_per_nm = 5e-5;
   // The tilt gain while a hole rides a cone (side load above half the
-  // push): the cone's axial stiffness is the contact's times
-  // sin^2(half-angle), ~12x softer than the face, and the axial push on the
-  // leading pin's cone turns the face level before the other pin arrives.
+  // push, short of the shanks as shank_speed_mps has them): the cone's
+  // axial stiffness is the contact's times sin^2(half-angle), ~12x softer
+  // than the face, and the axial push on the leading pin's cone turns the
+  // face level before the other pin arrives. On the shanks it is
+  // tilt_gain: a wedged bore is as stiff as the face.
   double cone_tilt_gain_rad_s_per_nm = 1e-3;
   // The paper's scheme: across z, hold position while |F_xy| and |T| stay
   // under the response thresholds, comply above them (until both fall

@@ -52,7 +52,7 @@ class InsertReleaseTest : public ::testing::Test {
           depth_ = out.record.depth_m;
           min_depth_ = std::min(min_depth_, depth_);
           vz_ = out.record.V_tool[2];
-          trace_.push_back({depth_, vz_});
+          trace_.push_back({depth_, vz_, out.record.W_tool[0]});
         });
   }
 
@@ -64,7 +64,7 @@ class InsertReleaseTest : public ::testing::Test {
   uint64_t law_cycles_ = 0;
   double depth_ = 0, min_depth_ = 0, vz_ = 0;
   struct Sample {
-    double depth_m, vz_mps;
+    double depth_m, vz_mps, wx_rad_s;
   };
   std::vector<Sample> trace_;  // each recorded cycle
 };
@@ -147,6 +147,72 @@ TEST_F(InsertReleaseTest, AWedgeOnTheShanksSlowsTheRestOfThem) {
   EXPECT_NEAR(speed_at(12e-3), params_.wedge_speed_mps, 1e-6);
   EXPECT_NEAR(speed_at(20e-3), params_.wedge_speed_mps, 1e-6);
   EXPECT_LT(params_.wedge_speed_mps, params_.shank_speed_mps);
+}
+
+// With the pins known, a hole past half the lead-in takes the shank speed
+// as soon as either pin is free of side load: one hole already on its shank
+// while the other still rides its cone wedged there at the cone speed on the
+// twin (20 N on one pin, 4.8 N·m). A side load on each pin is both holes on
+// their cones: the cone speed.
+TEST_F(InsertReleaseTest, OneHoleOffItsConeTakesTheShankSpeed) {
+  params_.seat_depth_m = 0.03;
+  params_.guide_pins_tool = {Eigen::Vector3d(-0.2, 0, 0),
+                             Eigen::Vector3d(0.2, 0, 0)};
+  // Across the pins' line for the first 12 mm: 4 N all at pin 0 (T_z =
+  // x F_y), or 8 N, 4 N at each.
+  auto speed_at_7mm = [&](double force_y, double torque_z) {
+    trace_.clear();
+    depth_ = 0;
+    auto law = PrepareInsert(cell_, snapshot_, params_);
+    EXPECT_TRUE(law.ok()) << law.status();
+    if (!law.ok()) return -1.0;
+    Run(**law, 20000, [&](int, double d) {
+      geometry::Wrench w;
+      if (d < 12e-3) {
+        w.force = Eigen::Vector3d(0, force_y, 0);
+        w.torque = Eigen::Vector3d(0, 0, torque_z);
+      }
+      return w;
+    });
+    for (const Sample& x : trace_) {
+      if (x.depth_m >= 7e-3) return x.vz_mps;
+    }
+    return -1.0;
+  };
+  // The load throttles the cap: 1 - max(|F| / 30 N, |T| / 3 N·m).
+  EXPECT_NEAR(speed_at_7mm(4.0, -0.8),
+              params_.shank_speed_mps * (1 - 0.8 / 3.0), 1e-6);
+  EXPECT_NEAR(speed_at_7mm(8.0, 0.0),
+              params_.max_speed_mps * (1 - 8.0 / 30.0), 1e-6);
+}
+
+// A side load above half the push tilts the face at the cone's gain while
+// a hole may be riding its cone, and at the face's once on the shanks: a
+// bore wedged there is as stiff as the face, and the cone's gain drove it
+// along its pin on the twin (0.2 mm/s at the pins, 4.5 N·m).
+TEST_F(InsertReleaseTest, OnTheShanksTheTiltTurnsAtTheFacesGain) {
+  params_.seat_depth_m = 0.03;
+  auto law = PrepareInsert(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  // 2 N across and 1 N of push (under follow_force_n: no cone's lead, no
+  // pivot), 0.6 N·m of tilt torque about x, for the first 12 mm.
+  Run(**law, 100000, [&](int, double d) {
+    geometry::Wrench w;
+    if (d < 12e-3) {
+      w.force = Eigen::Vector3d(2.0, 0, -1.0);
+      w.torque = Eigen::Vector3d(0.6, 0, 0);
+    }
+    return w;
+  });
+  auto tilt_rate_at = [&](double depth_m) {
+    for (const Sample& x : trace_) {
+      if (x.depth_m >= depth_m) return x.wx_rad_s;
+    }
+    return -1.0;
+  };
+  EXPECT_NEAR(tilt_rate_at(3e-3), params_.cone_tilt_gain_rad_s_per_nm * 0.6,
+              1e-6);
+  EXPECT_NEAR(tilt_rate_at(8e-3), params_.tilt_gain_rad_s_per_nm * 0.6, 1e-6);
 }
 
 }  // namespace
