@@ -7,14 +7,14 @@
 // home, judged by the twin's truth (sim/insertion_trial.h).
 //
 // What holds for every trial: it seats, in the law's judgement and in the
-// physics' truth; the true lateral force stays within the issue's 40 N and
-// the axial overshoot within its 10 N (at most 3.9 N over these 50, since
-// holes wedged on the shanks advance at 0.15 mm/s: libs/motion/insert.h
-// wedge_push_n). What does not hold yet (issue 9): peak |T| <= 4 N·m in
-// every trial: the medians of each ten are 3.2-3.3 N·m, one trial (40)
-// reaches 4.3 N·m as its face comes down on the mount; the test bounds it
-// at 5 N·m as a regression floor (deterministic: same seeds, same
-// numbers), and each trial prints it.
+// physics' truth; the true lateral force stays within the issue's 40 N, the
+// axial overshoot within its 10 N (at most 5.9 N over these 50, since holes
+// wedged on the shanks advance at 0.15 mm/s: libs/motion/insert.h
+// wedge_push_n) and the peak |T| within its 4 N·m (at most 3.89 N·m, trial
+// 26, since a hole on its shank takes the shank speed when the other still
+// rides its cone, and the tilt turns there at the face's gain). The test is
+// deterministic (same seeds, same numbers); each trial prints its figures.
+// Another draw (bench, --seed=2, 100 trials) has one trial at 4.10 N·m.
 // bench/insertion_bench runs 1000 and prints the distributions.
 #include <gtest/gtest.h>
 
@@ -92,8 +92,7 @@ TEST_P(InsertionMonteCarlo, EveryTrialSeatsWithinTheForceLimits) {
                              << motion::FormatStop(r->stop);
     EXPECT_LE(r->peak_lateral_n, 40.0) << "trial " << i;
     EXPECT_LE(r->peak_push_n - push, 10.0) << "trial " << i;
-    // Not the issue's 4 N·m (see the top): where it is now.
-    EXPECT_LE(r->peak_torque_nm, 5.0) << "trial " << i;
+    EXPECT_LE(r->peak_torque_nm, 4.0) << "trial " << i;
     torque.push_back(r->peak_torque_nm);
     overshoot.push_back(r->peak_push_n - push);
   }
