@@ -67,6 +67,13 @@ class InsertReleaseTest : public ::testing::Test {
     double depth_m, vz_mps, wx_rad_s;
   };
   std::vector<Sample> trace_;  // each recorded cycle
+  // `field` of the first recorded cycle at or past `depth_m` (-1: none).
+  double TraceAt(double depth_m, double Sample::*field) const {
+    for (const Sample& x : trace_) {
+      if (x.depth_m >= depth_m) return x.*field;
+    }
+    return -1.0;
+  }
 };
 
 // The demo's start on the real-time twin: the approach stopped at |F| 44 N
@@ -137,10 +144,7 @@ TEST_F(InsertReleaseTest, AWedgeOnTheShanksSlowsTheRestOfThem) {
   });
   ASSERT_GE(wedge_from, 0) << "never reached 8 mm";
   auto speed_at = [&](double depth_m) {
-    for (const Sample& x : trace_) {
-      if (x.depth_m >= depth_m) return x.vz_mps;
-    }
-    return -1.0;
+    return TraceAt(depth_m, &Sample::vz_mps);
   };
   EXPECT_NEAR(speed_at(3e-3), params_.max_speed_mps, 1e-6);
   EXPECT_NEAR(speed_at(7e-3), params_.shank_speed_mps, 1e-6);
@@ -161,8 +165,9 @@ TEST_F(InsertReleaseTest, OneHoleOffItsConeTakesTheShankSpeed) {
   // Across the pins' line for the first 12 mm: 4 N all at pin 0 (T_z =
   // x F_y), or 8 N, 4 N at each.
   auto speed_at_7mm = [&](double force_y, double torque_z) {
-    trace_.clear();
+    trace_.clear();  // each run from the scenario's start
     depth_ = 0;
+    commanded_ = testing::kInitialJoints;
     auto law = PrepareInsert(cell_, snapshot_, params_);
     EXPECT_TRUE(law.ok()) << law.status();
     if (!law.ok()) return -1.0;
@@ -174,10 +179,7 @@ TEST_F(InsertReleaseTest, OneHoleOffItsConeTakesTheShankSpeed) {
       }
       return w;
     });
-    for (const Sample& x : trace_) {
-      if (x.depth_m >= 7e-3) return x.vz_mps;
-    }
-    return -1.0;
+    return TraceAt(7e-3, &Sample::vz_mps);
   };
   // The load throttles the cap: 1 - max(|F| / 30 N, |T| / 3 N·m).
   EXPECT_NEAR(speed_at_7mm(4.0, -0.8),
@@ -205,10 +207,7 @@ TEST_F(InsertReleaseTest, OnTheShanksTheTiltTurnsAtTheFacesGain) {
     return w;
   });
   auto tilt_rate_at = [&](double depth_m) {
-    for (const Sample& x : trace_) {
-      if (x.depth_m >= depth_m) return x.wx_rad_s;
-    }
-    return -1.0;
+    return TraceAt(depth_m, &Sample::wx_rad_s);
   };
   EXPECT_NEAR(tilt_rate_at(3e-3), params_.cone_tilt_gain_rad_s_per_nm * 0.6,
               1e-6);
