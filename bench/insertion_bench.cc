@@ -15,6 +15,7 @@
 //                    --seat_zone_m= --follow_lead=
 //                    --wrench_filter_s= --wedge_push_n= --wedge_speed_mps=
 //                    (InsertParams overrides)]
+//                   [--seat_depth_sigma_mm=0.5 (the job's seat-depth error)]
 //                   [scenario.textproto]
 #include <algorithm>
 #include <cmath>
@@ -67,6 +68,7 @@ int main(int argc, char** argv) {
   double only = -1;    // --only=N: just trial N of the draw
   double pins = 1;     // --guide_pins=0: the law not told where the pins are
   double contacts = 0;  // --contacts=1: each traced cycle lists its contacts
+  double depth_sigma_mm = 0.5;  // the job's seat-depth error (sigma)
   visforce::motion::InsertParams params;  // overridable below
   std::string path =
       std::string(VISFORCE_SOURCE_DIR) + "/sim/scenarios/paper_default.textproto";
@@ -97,6 +99,7 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--guide_pins", &pins) ||
         Flag(argv[i], "--only", &only) ||
         Flag(argv[i], "--contacts", &contacts) ||
+        Flag(argv[i], "--seat_depth_sigma_mm", &depth_sigma_mm) ||
         Flag(argv[i], "--jam_gain", &params.jam_gain_rad_s_per_nm) ||
         Flag(argv[i], "--wedge_push_n", &params.wedge_push_n) ||
         Flag(argv[i], "--wedge_speed_mps", &params.wedge_speed_mps) ||
@@ -138,6 +141,7 @@ int main(int argc, char** argv) {
           radius_mm * 1e-3, tilt_deg * kDeg, twist_deg * kDeg);
   for (visforce::sim::InsertionTrialSpec& spec : specs) {
     spec.params = params;
+    spec.seat_depth_sigma_m = depth_sigma_mm * 1e-3;
     spec.params.hold_below_thresholds = hold != 0;
     spec.guide_pins = pins != 0;
     spec.max_s = max_s > 0 ? max_s : params.timeout_s + 10.0;
@@ -227,7 +231,7 @@ int main(int argc, char** argv) {
           std::printf(
               "%4zu off %5.2f %5.2f mm r %5.2f %5.2f %5.2f deg pin %.2f mm: "
               "%s lat %5.1f N T %5.2f N·m (%.1f s %.1f mm %s) push %5.1f N "
-              "(%.1f s %.1f mm %s) t %6.2f s depth %.2f of %.2f mm\n",
+              "(%.1f s %.1f mm %s) t %6.2f s depth %.2f of %.2f mm (seat %.2f)\n",
               i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg, s.ry_rad / kDeg,
               s.rz_rad / kDeg, results[i].start_pin_offset_m * 1e3,
               !errors[i].empty() ? errors[i].c_str()
@@ -242,7 +246,8 @@ int main(int argc, char** argv) {
               results[i].peak_push_depth_m * 1e3,
               visforce::motion::MotionPhaseName(results[i].peak_push_phase),
               results[i].time_s, results[i].depth_m * 1e3,
-              results[i].seat_depth_m * 1e3);
+              results[i].seat_depth_m * 1e3,
+              results[i].true_seat_depth_m * 1e3);
         }
       }
     });

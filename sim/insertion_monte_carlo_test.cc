@@ -7,14 +7,15 @@
 // home, judged by the twin's truth (sim/insertion_trial.h).
 //
 // What holds for every trial: it seats, in the law's judgement and in the
-// physics' truth; the true lateral force stays within the 40 N, the
-// axial overshoot within its 10 N (at most 5.9 N over these 50, since holes
-// wedged on the shanks advance at 0.15 mm/s: libs/motion/insert.h
-// wedge_push_n) and the peak |T| within its 4 N·m (at most 3.89 N·m, trial
-// 26, since a hole on its shank takes the shank speed when the other still
-// rides its cone, and the tilt turns there at the face's gain). The test is
-// deterministic (same seeds, same numbers); each trial prints its figures.
-// Another draw (bench, --seed=2, 100 trials) has one trial at 4.10 N·m.
+// physics' truth, at the true seat (the law is given the depth as the job
+// would know it: sim/insertion_trial.h seat_depth_sigma_m); the true
+// lateral force stays within the 40 N, the axial overshoot within
+// its 10 N (at most 5.0 N over these 50, since holes wedged on the shanks
+// advance at 0.15 mm/s: libs/motion/insert.h wedge_push_n) and the peak |T|
+// within its 4 N·m (at most 3.97 N·m, trial 32, the face's far side
+// landing on the mount at the seat; 3.89 N·m, trial 26, at its first cone
+// touch). The test is deterministic (same seeds, same numbers); each trial
+// prints its figures.
 // bench/insertion_bench runs 1000 and prints the distributions.
 #include <gtest/gtest.h>
 
@@ -72,16 +73,21 @@ TEST_P(InsertionMonteCarlo, EveryTrialSeatsWithinTheForceLimits) {
     const double push = spec.params.insertion_force_n;
     std::printf(
         "trial %2d: pin off %.2f mm: %-50s lateral %5.1f N, |T| %5.2f N·m, "
-        "overshoot %5.1f N, %6.1f s\n",
+        "overshoot %5.1f N, %6.1f s, depth %.2f mm (given %.2f, seat "
+        "%.2f)\n",
         i, r->start_pin_offset_m * 1e3,
         r->law_done ? "seated" : motion::FormatStop(r->stop).c_str(),
         r->peak_lateral_n, r->peak_torque_nm, r->peak_push_n - push,
-        r->time_s);
+        r->time_s, r->depth_m * 1e3, r->seat_depth_m * 1e3,
+        r->true_seat_depth_m * 1e3);
     // "Seated" is the truth's too, and a failure is said and backed off.
     EXPECT_EQ(r->law_done, r->pins_seated) << "trial " << i;
     if (r->law_done) {
       ++seated;
       t_seat.push_back(r->time_s);
+      // Where the law stopped is the true seat (as the robot's FK reads
+      // it), not merely somewhere near the depth it was given.
+      EXPECT_NEAR(r->depth_m, r->true_seat_depth_m, 1e-4) << "trial " << i;
     } else {
       EXPECT_NE(r->stop.reason, motion::StopReason::kNone) << "trial " << i;
       EXPECT_TRUE(r->backed_off) << "trial " << i;

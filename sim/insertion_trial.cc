@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <random>
 #include <string>
 #include <utility>
 #include <vector>
@@ -202,16 +203,34 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     result.start_pin_offset_m =
         std::max(result.start_pin_offset_m, pin.lateral_offset_m);
   }
-  // The seat depth motion would compute: planning's target (the nominal
-  // grasp and kinematics) against the robot's own FK now.
-  absl::StatusOr<Eigen::Isometry3d> X_target = SeatedToolInBase(scenario);
-  if (!X_target.ok()) return X_target.status();
+  // The seat depth the job gives Insert (coordinator ComputeInsertSetup):
+  // its target against the robot's own FK at contact. The job's target
+  // comes from the probed workpiece and mount holes, so it knows the grasp;
+  // its error is the registration's. Modelled here as the true seat, as
+  // the controller's FK will read it (ToolPoseReadForTrue: the grasp offset
+  // and the robot's absolute error folded in), plus a seeded normal error
+  // along the axis (seat_depth_sigma_m). The nominal grasp's target, given
+  // before, lay up to 2.4 mm off the true seat: past the law's 2 mm seat
+  // tolerance, so a face flat on the mount was taken for a jam.
   absl::StatusOr<kinematics::Kr210Kinematics> kin =
       kinematics::Kr210Kinematics::Create(lm.control().cell().kinematics);
   if (!kin.ok()) return kin.status();
   absl::StatusOr<Eigen::Isometry3d> X_now = kin->Forward(
       lm.control().snapshot().commanded, lm.control().cell().X_flange_tool);
   if (!X_now.ok()) return X_now.status();
+  absl::StatusOr<Eigen::Isometry3d> X_seat =
+      lm.ToolPoseReadForTrue(seated->X_mount_workpiece);
+  if (!X_seat.ok()) return X_seat.status();
+  result.true_seat_depth_m = (X_seat->translation() - X_now->translation())
+                                 .dot(X_now->linear().col(2));
+  // Its own generator from the trial's seed: the draws of the offsets
+  // (DrawInsertionTrials) stay what they were.
+  std::mt19937_64 depth_rng(spec.seed ^ 0x5eadde97b00c5eedULL);
+  const double depth_error =
+      spec.seat_depth_sigma_m > 0
+          ? std::normal_distribution<double>(0, spec.seat_depth_sigma_m)(
+                depth_rng)
+          : 0.0;
   motion::InsertParams params = spec.params;
   // The payload as sensor's IdentifyPayload finds it for the grasped
   // workpiece: its centre of mass at the TRUE grasp (the nominal one is off
@@ -224,8 +243,7 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     if (!pins.ok()) return pins.status();
     params.guide_pins_tool = *pins;
   }
-  params.seat_depth_m = (X_target->translation() - X_now->translation())
-                            .dot(X_now->linear().col(2));
+  params.seat_depth_m = result.true_seat_depth_m + depth_error;
   result.seat_depth_m = params.seat_depth_m;
 
   absl::StatusOr<std::unique_ptr<motion::MotionLaw>> law =

@@ -44,6 +44,13 @@ struct InsertionTrialSpec {
   // Give the law the guide pins' nominal positions in the tool frame
   // (NominalGuidePinsInTool), as the coordinator does from the job's spec.
   bool guide_pins = true;
+  // The job's error in the seat depth it gives Insert (its target is
+  // registered from the probed holes): sigma of a normal draw, seeded by
+  // `seed`, added to the true seat as the controller will read it. 0.5 mm:
+  // the twin's end-to-end target is within 1.1 mm of the truth in all
+  // three axes together (tests/procedures_e2e_test.cc), registration rms
+  // 0.62 mm in the demo.
+  double seat_depth_sigma_m = 0.0005;
   // Law parameters (payload, seat depth and guide pins are filled in by
   // the trial).
   motion::InsertParams params;
@@ -78,6 +85,8 @@ struct InsertionTrialResult {
   double depth_m = 0;
   double final_depth_m = 0;
   double seat_depth_m = 0;  // what the law was given
+  // Where the true seat is, as the controller's FK reads it (truth).
+  double true_seat_depth_m = 0;
   bool backed_off = false;  // a kBackingOff phase was recorded
   // Contact chatter: of the cycles with a step above 5 N of contact, the
   // share that also had a step without contact (LockstepMotion

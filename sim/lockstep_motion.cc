@@ -261,14 +261,18 @@ absl::Status LockstepMotion::MoveTrueWorkpieceTo(
                      "MoveJoints", max_s);
 }
 
+absl::StatusOr<Eigen::Isometry3d> LockstepMotion::ToolPoseReadForTrue(
+    const Eigen::Isometry3d& X_mount_workpiece) const {
+  absl::StatusOr<geometry::Joints> q = EncoderJointsForTrue(X_mount_workpiece);
+  if (!q.ok()) return q.status();
+  return control_->kinematics().Forward(*q, control_->cell().X_flange_tool);
+}
+
 absl::Status LockstepMotion::MoveTrueWorkpieceLinearTo(
     const Eigen::Isometry3d& X_mount_workpiece, double speed_mps,
     double max_s) {
-  absl::StatusOr<geometry::Joints> q = EncoderJointsForTrue(X_mount_workpiece);
-  if (!q.ok()) return q.status();
-  // The controller's own (nominal) tool pose at those encoder joints.
   absl::StatusOr<Eigen::Isometry3d> X_base_tool =
-      control_->kinematics().Forward(*q, control_->cell().X_flange_tool);
+      ToolPoseReadForTrue(X_mount_workpiece);
   if (!X_base_tool.ok()) return X_base_tool.status();
   return RunPrepared(
       motion::PrepareMoveLinear(control_->cell(), control_->snapshot(),

@@ -87,6 +87,13 @@ class LockstepMotion {
       const Eigen::Isometry3d& X_mount_workpiece, double speed_mps,
       double max_s = 60);
 
+  // The controller's own (nominal-kinematics) tool pose at the encoder
+  // joints that put the TRUE workpiece at X_mount_workpiece: what RIst will
+  // read once the workpiece is there (the robot's absolute error and the
+  // grasp offset folded in). A test's truth; the services never have it.
+  absl::StatusOr<Eigen::Isometry3d> ToolPoseReadForTrue(
+      const Eigen::Isometry3d& X_mount_workpiece) const;
+
   // Cycles until the running motion ends or `max_s` of simulated time
   // passed; true if it ended.
   bool RunUntilEnded(double max_s);
