@@ -77,6 +77,8 @@ class InsertLaw : public MotionLaw {
   bool releasing_ = false;
   double release_force_n_ = 0;
   double release_torque_nm_ = 0;
+  double release_s_ = 0;  // time since the release began
+  static constexpr double kReleaseGraceS = 0.03;
   bool filter_started_ = false;
   double stale_s_ = 0;  // time the wrench has been stale (held meanwhile)
   bool passed_lead_in_ = false;  // the holes are on the shanks
@@ -205,7 +207,11 @@ LawStep InsertLaw::Step(const CycleState& s) {
   // back-off does (complying across z), until both fall under the response
   // thresholds; failing only if the load grows past 1.25 times the abort
   // limits and 1.2 times where it started, or the release takes more than
-  // backoff_m.
+  // backoff_m. For its first kReleaseGraceS the load may still rise on the
+  // loop's delay and the servo's lag before the back-off takes hold: up to
+  // 1.5 times both then (the demo's release on the real-time twin read
+  // 8.64 N·m, 10.33 and 11.16 N·m over the next 8 ms, under 8.9 N·m at
+  // 16 ms and 1 N·m at 44 ms; the 1.2 times it started failed it at 8 ms).
   if (first_sample &&
       (F.norm() > p_.force_threshold_n || torque > p_.torque_threshold_nm)) {
     releasing_ = true;
@@ -213,10 +219,14 @@ LawStep InsertLaw::Step(const CycleState& s) {
     release_torque_nm_ = torque;
   }
   if (releasing_ && phase_ != MotionPhase::kBackingOff) {
+    const bool grace = release_s_ < kReleaseGraceS;
+    release_s_ += dt;
     const double force_limit =
-        std::max(1.25 * p_.abort_force_n, 1.2 * release_force_n_);
+        grace ? 1.5 * std::max(p_.abort_force_n, release_force_n_)
+              : std::max(1.25 * p_.abort_force_n, 1.2 * release_force_n_);
     const double torque_limit =
-        std::max(1.25 * p_.abort_torque_nm, 1.2 * release_torque_nm_);
+        grace ? 1.5 * std::max(p_.abort_torque_nm, release_torque_nm_)
+              : std::max(1.25 * p_.abort_torque_nm, 1.2 * release_torque_nm_);
     if (F.norm() < p_.force_threshold_n && torque < p_.torque_threshold_nm) {
       releasing_ = false;  // released: this cycle already inserts
     } else if (F.norm() > force_limit) {

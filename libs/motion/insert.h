@@ -38,8 +38,9 @@
 //        until |F| and |T| fall under the response thresholds, then insert;
 //        failed (kForceLimit / kTorqueLimit, after backing off) if the load
 //        grows past both 1.25 times the abort limits and 1.2 times where it
-//        started (it may still rise over the servo's lag as the release
-//        begins), or is not released within backoff_m;
+//        started (in the first 30 ms, while it may still rise over the
+//        loop's delay and the servo's lag, past 1.5 times the larger of
+//        the two), or is not released within backoff_m;
 //   failed without backing off (the setpoint freezes: the inputs that would
 //        guide a retraction are gone): kWrenchStale (older than
 //        max_wrench_age_s for longer than max_wrench_gap_s; the setpoint

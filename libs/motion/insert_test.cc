@@ -109,6 +109,31 @@ TEST_F(InsertReleaseTest, ALoadedStartIsReleasedThenItInserts) {
   EXPECT_GT(vz_, 0);  // and now advances again
 }
 
+// The demo's release on the real-time twin, as the insertion read it: the
+// approach's stop left 48 N / 8.64 N·m, which rose to 11.16 N·m over the
+// next 8 ms (the loop's delay and the servo's lag pressing on) and was gone
+// within 44 ms of backing off. Past 1.2 times its start (10.37 N·m) that
+// failed torque_limit at 8 ms; the growth limits apply from 30 ms on.
+TEST_F(InsertReleaseTest, ARiseOverTheServosLagIsReleasedToo) {
+  auto law = PrepareInsert(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  LawStep out = Run(**law, 100, [](int c, double) {
+    // The raw readings behind the 10 ms filter's 8.64, 10.33, 11.16, 10.54,
+    // 8.89, 6.89 N·m, then gone.
+    constexpr double k[] = {1.0, 1.68, 1.53, 1.04, 0.55, 0.22};
+    geometry::Wrench w;
+    if (c >= 6) return w;
+    w.force = k[c] * Eigen::Vector3d(-42.3, 3.5, -22.6);
+    w.torque = k[c] * Eigen::Vector3d(3.87, 4.69, -6.14);
+    return w;
+  });
+  EXPECT_EQ(out.result, MoveResult::kRunning) << FormatStop(out.stop);
+  EXPECT_EQ((*law)->phase(), MotionPhase::kInserting);
+  EXPECT_LT(min_depth_, 0);  // it backed off first
+  EXPECT_GT(min_depth_, -params_.backoff_m);
+  EXPECT_GT(vz_, 0);  // and now advances again
+}
+
 TEST_F(InsertReleaseTest, ALoadThatKeepsGrowingFailsAndBacksOff) {
   auto law = PrepareInsert(cell_, snapshot_, params_);
   ASSERT_TRUE(law.ok()) << law.status();
