@@ -212,10 +212,7 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   // along the axis (seat_depth_sigma_m). The nominal grasp's target, given
   // before, lay up to 2.4 mm off the true seat: past the law's 2 mm seat
   // tolerance, so a face flat on the mount was taken for a jam.
-  absl::StatusOr<kinematics::Kr210Kinematics> kin =
-      kinematics::Kr210Kinematics::Create(lm.control().cell().kinematics);
-  if (!kin.ok()) return kin.status();
-  absl::StatusOr<Eigen::Isometry3d> X_now = kin->Forward(
+  absl::StatusOr<Eigen::Isometry3d> X_now = lm.control().kinematics().Forward(
       lm.control().snapshot().commanded, lm.control().cell().X_flange_tool);
   if (!X_now.ok()) return X_now.status();
   absl::StatusOr<Eigen::Isometry3d> X_seat =

@@ -221,12 +221,14 @@ LawStep InsertLaw::Step(const CycleState& s) {
   if (releasing_ && phase_ != MotionPhase::kBackingOff) {
     const bool grace = release_s_ < kReleaseGraceS;
     release_s_ += dt;
+    const auto growth_limit = [grace](double abort, double start) {
+      return grace ? 1.5 * std::max(abort, start)
+                   : std::max(1.25 * abort, 1.2 * start);
+    };
     const double force_limit =
-        grace ? 1.5 * std::max(p_.abort_force_n, release_force_n_)
-              : std::max(1.25 * p_.abort_force_n, 1.2 * release_force_n_);
+        growth_limit(p_.abort_force_n, release_force_n_);
     const double torque_limit =
-        grace ? 1.5 * std::max(p_.abort_torque_nm, release_torque_nm_)
-              : std::max(1.25 * p_.abort_torque_nm, 1.2 * release_torque_nm_);
+        growth_limit(p_.abort_torque_nm, release_torque_nm_);
     if (F.norm() < p_.force_threshold_n && torque < p_.torque_threshold_nm) {
       releasing_ = false;  // released: this cycle already inserts
     } else if (F.norm() > force_limit) {
