@@ -731,6 +731,21 @@ JobReport BuildJobReport(const JobRecord& r) {
         last.seated() ? "ok" : "bad", HtmlEscape(why), s.samples, s.t.back(),
         Mm(last.depth_m()), s.peak_force_n, last.f_tool().force().x(),
         last.f_tool().force().y(), last.f_tool().force().z());
+    // The seat depth the job gave the law, against where it ended: seated,
+    // the difference is the registered target's error along the axis (the
+    // seat depth counts from the pose at contact, the insertion's depth
+    // from the setpoint it started at).
+    const double seat_depth_m =
+        r.insert_request.has_value() ? r.insert_request->seat_depth_m() : 0;
+    if (seat_depth_m > 0) {
+      absl::StrAppendFormat(
+          &html,
+          "<p id=\"seat_depth\">Seat depth given: %.2f mm (the registered "
+          "target along the insertion axis from the pose at contact); the "
+          "insertion ended at %.2f mm, %+.2f mm from it.</p>\n",
+          Mm(seat_depth_m), Mm(last.depth_m()),
+          Mm(last.depth_m() - seat_depth_m));
+    }
     if (s.samples > kMaxPlotPoints) {
       absl::StrAppendFormat(&html,
                             "<p class=\"note\">%d of the %d samples plotted "
@@ -756,14 +771,15 @@ JobReport BuildJobReport(const JobRecord& r) {
       }
       return JsonArray(out);
     };
+    JsonObject insertion;
+    insertion.Num("samples", s.samples)
+        .Bool("seated", last.seated())
+        .Str("result", why)
+        .Str("last_phase", last.phase())
+        .Num("depth_m", last.depth_m());
+    if (seat_depth_m > 0) insertion.Num("seat_depth_m", seat_depth_m);
     json.Raw("insertion",
-             JsonObject()
-                 .Num("samples", s.samples)
-                 .Bool("seated", last.seated())
-                 .Str("result", why)
-                 .Str("last_phase", last.phase())
-                 .Num("depth_m", last.depth_m())
-                 .Num("peak_force_n", s.peak_force_n)
+             insertion.Num("peak_force_n", s.peak_force_n)
                  .Raw("t_s", JsonNumbers(s.t))
                  .Raw("F_tool_n", axes(s.f, 1))
                  .Raw("T_tool_nm", axes(s.torque, 1))

@@ -48,6 +48,9 @@ struct JobRecord {
   // APPROACH and INSERT: motion's streams, in order.
   std::vector<v1::ApproachEvent> approach;
   std::vector<v1::InsertEvent> insert;
+  // The Insert request the job sent (absent in records from before it was
+  // kept): the seat depth it gave the law.
+  std::optional<v1::InsertRequest> insert_request;
 };
 
 struct JobReport {

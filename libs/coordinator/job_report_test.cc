@@ -210,6 +210,35 @@ TEST(JobReport, Fig11PlotsFTVWInToolAgainstTime) {
   }
 }
 
+// The seat depth the job gave Insert, beside where the insertion ended;
+// without the request (a record from before it was kept), neither.
+TEST(JobReport, SaysTheSeatDepthGivenAndWhereItEnded) {
+  JobRecord record;
+  record.job = PaperJob();
+  for (int i = 0; i < 3; ++i) {
+    v1::InsertEvent* e = &record.insert.emplace_back();
+    e->mutable_time()->set_receive_monotonic_s(i * 0.004);
+    e->set_depth_m(0.0061 * i);
+    e->set_phase(i == 2 ? "seated" : "inserting");
+    e->set_seated(i == 2);
+  }
+  const JobReport without = BuildJobReport(record);
+  EXPECT_THAT(without.html, Not(HasSubstr("Seat depth given")));
+  EXPECT_FALSE(ParseJson(without.json)
+                   .fields().at("insertion").struct_value().fields()
+                   .contains("seat_depth_m"));
+  record.insert_request.emplace().set_seat_depth_m(0.0125);
+  const JobReport report = BuildJobReport(record);
+  EXPECT_THAT(report.html,
+              HasSubstr("Seat depth given: 12.50 mm (the registered target "
+                        "along the insertion axis from the pose at contact); "
+                        "the insertion ended at 12.20 mm, -0.30 mm from it."));
+  EXPECT_NEAR(ParseJson(report.json)
+                  .fields().at("insertion").struct_value().fields()
+                  .at("seat_depth_m").number_value(),
+              0.0125, 1e-12);
+}
+
 TEST(JobReport, NotSeatedSaysWhy) {
   JobRecord record;
   record.job = PaperJob();

@@ -530,6 +530,9 @@ TEST_F(CoordinatorTest, RunsTheWholeJobToSeatedWithItsRecord) {
   ASSERT_TRUE(insert.ParseFromString(
       *service_->store().GetRecord(job.id(), "insert")));
   EXPECT_EQ(insert.events_size(), 3);
+  // With the request it sent: the report sets the seat depth beside where
+  // the insertion ended.
+  EXPECT_NEAR(insert.request().seat_depth_m(), 0.012, 1e-12);
   // Replay: events numbered from 1 without gaps; from_seq replays the tail.
   const auto events = Watch(job.id());
   ASSERT_GT(events.size(), 30);
@@ -575,6 +578,7 @@ TEST_F(CoordinatorTest, TheReportIsServedAndWrittenWhenTheJobEnds) {
   EXPECT_THAT(both.json(), HasSubstr("\"record_id\":\"hand_eye-000007\""));
   EXPECT_THAT(both.html(), HasSubstr("<svg id=\"fig11a_force\""));
   EXPECT_THAT(both.html(), HasSubstr("Insertion: seated."));
+  EXPECT_THAT(both.html(), HasSubstr("Seat depth given: 12.00 mm"));
   // The file written when the job ended is the report served now.
   EXPECT_EQ(both.path(), db_ + "_reports/job-000001.html");
   std::ifstream file(both.path());

@@ -90,6 +90,7 @@ absl::StatusOr<JobRecord> LoadJobRecord(const JobStore& store,
   found = Load(store, id, "insert", &insert);
   if (!found.ok()) return found.status();
   r.insert.assign(insert.events().begin(), insert.events().end());
+  if (insert.has_request()) r.insert_request = insert.request();
   return r;
 }
 

@@ -952,6 +952,7 @@ absl::Status JobRunner::Insert(Context& ctx) {
     return s;
   }
   InsertRecord record;
+  *record.mutable_request() = request;
   absl::StatusOr<v1::InsertEvent> last = cell_.Insert(
       request, [&](const v1::InsertEvent& e) { *record.add_events() = e; });
   if (auto s = Record("insert", record); !s.ok()) return s;
