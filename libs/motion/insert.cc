@@ -314,9 +314,22 @@ LawStep InsertLaw::Step(const CycleState& s) {
                                : p_.max_speed_mps;
       // The load throttles the advance: at the response thresholds the
       // axis stops, so the compliance across it catches up before a stiff
-      // contact can drive the side load or torque past them.
-      const double load = std::max(side / p_.force_threshold_n,
-                                   torque / p_.torque_threshold_nm);
+      // contact can drive the side load or torque past them. Short of half
+      // the lead-in past the first touch, the unfiltered load too: there a
+      // hole's bore strikes its cone while the other hole rides its own, a
+      // twist couple that rose 3.4 N·m in two cycles on the twin while the
+      // filtered torque read under a third of it (Monte-Carlo trial 58
+      // of 1000: 4.51 N·m; with it 3.54). Past it, the filtered load
+      // alone: the shanks' stick-slip would throttle the advance for
+      // nothing.
+      double load = std::max(side / p_.force_threshold_n,
+                             torque / p_.torque_threshold_nm);
+      if (!past_half_lead_in) {
+        load = std::max({load,
+                         std::hypot(c.force.x(), c.force.y()) /
+                             p_.force_threshold_n,
+                         c.torque.norm() / p_.torque_threshold_nm});
+      }
       cap *= std::clamp(1.0 - load, 0.0, 1.0);
       // Before the first push the cap (the admittance's gain is set for
       // the stiff face, not for the approach to it).

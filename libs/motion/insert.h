@@ -4,7 +4,11 @@
 //    admittance towards insertion_force_n of push, capped at
 //    max_speed_mps on the cones, shank_speed_mps on the shanks
 //    (wedge_speed_mps once a hole has wedged there), and seat_speed_mps
-//    within seat_zone_m of the expected seat depth;
+//    within seat_zone_m of the expected seat depth, and throttled by the
+//    load: cap * (1 - max(|F_xy| / force_threshold_n,
+//    |T| / torque_threshold_nm)), on the filtered wrench and, short of half
+//    of lead_in_length_m past the first touch (where a bore strikes its
+//    cone), on the unfiltered one too;
 //  - across z: hold position while the contact |F_xy| stays under
 //    force_threshold_n and |T| under torque_threshold_nm (the paper's
 //    response thresholds, 30 N and 3 N·m), and comply above them: an

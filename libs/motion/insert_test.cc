@@ -213,6 +213,43 @@ TEST_F(InsertReleaseTest, OneHoleOffItsConeTakesTheShankSpeed) {
               params_.max_speed_mps * (1 - 8.0 / 30.0), 1e-6);
 }
 
+// A bore striking its cone: the twist couple rose 3.4 N·m in two cycles on
+// the twin, and the 10 ms filter read under a third of it before the
+// throttle stopped the axis. Short of half the lead-in past the first touch
+// the unfiltered torque throttles the advance on the cycle it is read; past
+// it (a hole on its shank, stick-slip) the filtered one alone.
+TEST_F(InsertReleaseTest, ABoresStrikeOnTheConesThrottlesAtOnce) {
+  params_.seat_depth_m = 0.03;
+  // The axial speed on the cycle a 2.4 N·m twist appears at `at_m` (4 N of
+  // side load from the start: riding a cone, felt at depth 0).
+  auto speed_at_strike = [&](double at_m) {
+    trace_.clear();
+    depth_ = 0;
+    commanded_ = testing::kInitialJoints;
+    auto law = PrepareInsert(cell_, snapshot_, params_);
+    EXPECT_TRUE(law.ok()) << law.status();
+    if (!law.ok()) return -1.0;
+    Run(**law, 20000, [&](int, double d) {
+      geometry::Wrench w;
+      if (d < 12e-3) w.force = Eigen::Vector3d(4.0, 0, 0);
+      if (d >= at_m && d < 12e-3) w.torque = Eigen::Vector3d(0, 0, 2.4);
+      return w;
+    });
+    for (size_t i = 0; i + 1 < trace_.size(); ++i) {
+      if (trace_[i].depth_m >= at_m) return trace_[i + 1].vz_mps;
+    }
+    return -1.0;
+  };
+  const double riding = params_.max_speed_mps * (1 - 4.0 / 30.0);
+  const double early = speed_at_strike(2e-3);
+  EXPECT_NEAR(TraceAt(1e-3, &Sample::vz_mps), riding, 1e-6);
+  EXPECT_NEAR(early, params_.max_speed_mps * (1 - 2.4 / 3.0), 1e-6);
+  // 7 mm: past half the lead-in (5.5 mm), the filter's first step of it.
+  const double alpha = 0.004 / (params_.wrench_filter_s + 0.004);
+  EXPECT_NEAR(speed_at_strike(7e-3),
+              params_.max_speed_mps * (1 - alpha * 2.4 / 3.0), 1e-6);
+}
+
 // A side load above half the push tilts the face at the cone's gain while
 // a hole may be riding its cone, and at the face's once on the shanks: a
 // bore wedged there is as stiff as the face, and the cone's gain drove it
