@@ -16,6 +16,8 @@
 //                    --wrench_filter_s= --wedge_push_n= --wedge_speed_mps=
 //                    (InsertParams overrides)]
 //                   [--seat_depth_sigma_mm=0.5 (the job's seat-depth error)]
+//                   [--only=K (trial K of the draw alone) | --first=K
+//                    (trials K.. of it: a draw split across runs)]
 //                   [scenario.textproto]
 #include <algorithm>
 #include <cmath>
@@ -66,6 +68,7 @@ int main(int argc, char** argv) {
   double max_s = 0;  // simulated, per trial; 0: the law's timeout + 10 s
   double hold = 0;     // --hold_below_thresholds=1: the paper's scheme
   double only = -1;    // --only=N: just trial N of the draw
+  double first = 0;    // --first=N: trials N.. of the draw
   double pins = 1;     // --guide_pins=0: the law not told where the pins are
   double contacts = 0;  // --contacts=1: each traced cycle lists its contacts
   double depth_sigma_mm = 0.5;  // the job's seat-depth error (sigma)
@@ -98,6 +101,7 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--hold_below_thresholds", &hold) ||
         Flag(argv[i], "--guide_pins", &pins) ||
         Flag(argv[i], "--only", &only) ||
+        Flag(argv[i], "--first", &first) ||
         Flag(argv[i], "--contacts", &contacts) ||
         Flag(argv[i], "--seat_depth_sigma_mm", &depth_sigma_mm) ||
         Flag(argv[i], "--jam_gain", &params.jam_gain_rad_s_per_nm) ||
@@ -146,8 +150,14 @@ int main(int argc, char** argv) {
     spec.guide_pins = pins != 0;
     spec.max_s = max_s > 0 ? max_s : params.timeout_s + 10.0;
   }
+  // Printed trial numbers stay the draw's.
+  size_t offset = 0;
   if (only >= 0 && only < specs.size()) {
-    specs = {specs[static_cast<size_t>(only)]};
+    offset = static_cast<size_t>(only);
+    specs = {specs[offset]};
+  } else if (first > 0) {
+    offset = std::min(static_cast<size_t>(first), specs.size());
+    specs.erase(specs.begin(), specs.begin() + static_cast<long>(offset));
   }
   if ((trace > 0 || trace_torque > 0) && !specs.empty()) {
     auto cycle = std::make_shared<int>(0);
@@ -233,7 +243,7 @@ int main(int argc, char** argv) {
               "%s lat %5.1f N T %5.2f N·m (%.1f s %.1f mm %s) push %5.1f N "
               "(%.1f s %.1f mm %s) t %6.2f s depth %.2f of %.2f mm "
               "(seat %.2f)\n",
-              i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg, s.ry_rad / kDeg,
+              offset + i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg, s.ry_rad / kDeg,
               s.rz_rad / kDeg, results[i].start_pin_offset_m * 1e3,
               !errors[i].empty() ? errors[i].c_str()
               : results[i].law_done && results[i].pins_seated
