@@ -530,7 +530,7 @@ TEST_F(CoordinatorTest, RunsTheWholeJobToSeatedWithItsRecord) {
   ASSERT_TRUE(insert.ParseFromString(
       *service_->store().GetRecord(job.id(), "insert")));
   EXPECT_EQ(insert.events_size(), 3);
-  // With the request it sent: the report sets the seat depth beside where
+  // With the request it sent: the report shows its seat depth beside where
   // the insertion ended.
   EXPECT_NEAR(insert.request().seat_depth_m(), 0.012, 1e-12);
   // Replay: events numbered from 1 without gaps; from_seq replays the tail.
