@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <memory>
 #include <vector>
 
 #include "libs/motion/law_test_cell.h"
@@ -54,6 +55,18 @@ class InsertReleaseTest : public ::testing::Test {
           vz_ = out.record.V_tool[2];
           trace_.push_back({depth_, vz_, out.record.W_tool[0]});
         });
+  }
+
+  // A law prepared from the scenario's start, the trace cleared: one of
+  // several runs in a test (nullptr, failing the test, if refused).
+  std::unique_ptr<MotionLaw> FreshLaw() {
+    trace_.clear();
+    depth_ = 0;
+    commanded_ = testing::kInitialJoints;
+    absl::StatusOr<std::unique_ptr<MotionLaw>> law =
+        PrepareInsert(cell_, snapshot_, params_);
+    EXPECT_TRUE(law.ok()) << law.status();
+    return law.ok() ? *std::move(law) : nullptr;
   }
 
   CellModel cell_ = testing::ScenarioToolCell();
@@ -190,13 +203,9 @@ TEST_F(InsertReleaseTest, OneHoleOffItsConeTakesTheShankSpeed) {
   // Across the pins' line for the first 12 mm: 4 N all at pin 0 (T_z =
   // x F_y), or 8 N, 4 N at each.
   auto speed_at_7mm = [&](double force_y, double torque_z) {
-    trace_.clear();  // each run from the scenario's start
-    depth_ = 0;
-    commanded_ = testing::kInitialJoints;
-    auto law = PrepareInsert(cell_, snapshot_, params_);
-    EXPECT_TRUE(law.ok()) << law.status();
-    if (!law.ok()) return -1.0;
-    Run(**law, 20000, [&](int, double d) {
+    std::unique_ptr<MotionLaw> law = FreshLaw();
+    if (law == nullptr) return -1.0;
+    Run(*law, 20000, [&](int, double d) {
       geometry::Wrench w;
       if (d < 12e-3) {
         w.force = Eigen::Vector3d(0, force_y, 0);
@@ -223,13 +232,9 @@ TEST_F(InsertReleaseTest, ABoresStrikeOnTheConesThrottlesAtOnce) {
   // The axial speed on the cycle a 2.4 N·m twist appears at `at_m` (4 N of
   // side load from the start: riding a cone, felt at depth 0).
   auto speed_at_strike = [&](double at_m) {
-    trace_.clear();
-    depth_ = 0;
-    commanded_ = testing::kInitialJoints;
-    auto law = PrepareInsert(cell_, snapshot_, params_);
-    EXPECT_TRUE(law.ok()) << law.status();
-    if (!law.ok()) return -1.0;
-    Run(**law, 20000, [&](int, double d) {
+    std::unique_ptr<MotionLaw> law = FreshLaw();
+    if (law == nullptr) return -1.0;
+    Run(*law, 20000, [&](int, double d) {
       geometry::Wrench w;
       if (d < 12e-3) w.force = Eigen::Vector3d(4.0, 0, 0);
       if (d >= at_m && d < 12e-3) w.torque = Eigen::Vector3d(0, 0, 2.4);
