@@ -244,7 +244,8 @@ int main(int argc, char** argv) {
               "(%.1f s %.1f mm %s) t %6.2f s depth %.2f of %.2f mm "
               "(seat %.2f)\n",
               offset + i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg,
-              s.ry_rad / kDeg, s.rz_rad / kDeg, results[i].start_pin_offset_m * 1e3,
+              s.ry_rad / kDeg, s.rz_rad / kDeg,
+              results[i].start_pin_offset_m * 1e3,
               !errors[i].empty() ? errors[i].c_str()
               : results[i].law_done && results[i].pins_seated
                   ? "seated"
