@@ -154,7 +154,12 @@ absl::Status ServiceHost::Start(const std::string& listen,
   for (const auto& name : service_full_names_) {
     health_.SetStatus(name, grpc::health::v1::HealthCheckResponse::SERVING);
   }
+  for (auto& callback : on_started_) callback();
   return absl::OkStatus();
+}
+
+void ServiceHost::OnStarted(std::function<void()> callback) {
+  on_started_.push_back(std::move(callback));
 }
 
 void ServiceHost::OnShutdown(std::function<void()> callback) {

@@ -74,6 +74,12 @@ class ServiceHost {
   int port() const { return port_; }
   uint16_t metrics_port() const;
 
+  // Runs at the end of a successful Start(), once both ports are bound and
+  // the server serves: the place for a service to start what connects out
+  // (streams from other services), so that a service which cannot bind
+  // says only that.
+  void OnStarted(std::function<void()> callback);
+
   // Runs at Shutdown(), after health turns NOT_SERVING and before the
   // server waits for in-flight RPCs: the place for a service to end its
   // streams and device threads.
@@ -93,6 +99,7 @@ class ServiceHost {
   std::vector<grpc::Service*> services_;
   std::vector<std::string> service_full_names_;
   std::map<std::string, std::string> unimplemented_;
+  std::vector<std::function<void()>> on_started_;
   std::vector<std::function<void()>> on_shutdown_;
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<MetricsExporter> exporter_;

@@ -144,6 +144,25 @@ TEST_F(ServiceHostTest, SecondHostOnSamePortFails) {
   EXPECT_THAT(std::string(m.message()), HasSubstr("metrics"));
 }
 
+TEST_F(ServiceHostTest, OnStartedRunsOnlyOnceBothPortsAreBound) {
+  EmptyPlanning other;
+  ServiceHost second("planning");
+  second.AddService(&other, visforce::v1::PlanningService::service_full_name());
+  int started = 0;
+  second.OnStarted([&] { ++started; });
+  const std::string taken = "127.0.0.1:" + std::to_string(host_.port());
+  EXPECT_FALSE(second.Start(taken, "127.0.0.1:0").ok());
+  EXPECT_FALSE(second
+                   .Start("127.0.0.1:0", "127.0.0.1:" +
+                                             std::to_string(
+                                                 host_.metrics_port()))
+                   .ok());
+  EXPECT_EQ(started, 0);
+  ASSERT_TRUE(second.Start("127.0.0.1:0", "127.0.0.1:0").ok());
+  EXPECT_EQ(started, 1);
+  second.Shutdown(absl::Seconds(1));
+}
+
 TEST_F(ServiceHostTest, ShutdownEndsHealthWatch) {
   auto stub = grpc::health::v1::Health::NewStub(channel_);
   grpc::ClientContext context;

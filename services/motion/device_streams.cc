@@ -54,7 +54,10 @@ DeviceStreams::DeviceStreams(const DeviceStreamsOptions& options,
           "Device stream (re)subscriptions after a drop or a failed "
           "attempt.")),
       wrench_reconnects_(reconnects_.With({{"stream", "wrench"}})),
-      pose_reconnects_(reconnects_.With({{"stream", "pose"}})) {
+      pose_reconnects_(reconnects_.With({{"stream", "pose"}})) {}
+
+void DeviceStreams::Start() {
+  if (wrench_thread_.joinable() || stop_.HasBeenNotified()) return;
   wrench_thread_ = std::thread([this] { RunWrench(); });
   pose_thread_ = std::thread([this] { RunPose(); });
 }

@@ -56,10 +56,13 @@ struct DeviceStreamsOptions {
 
 class DeviceStreams {
  public:
-  // Starts both subscriptions (they connect in the background).
+  // Empty slots, nothing subscribed until Start().
   DeviceStreams(const DeviceStreamsOptions& options,
                 service_kit::Metrics& metrics);
   ~DeviceStreams();
+
+  // Starts both subscriptions (they connect in the background); once.
+  void Start();
 
   // Ends both streams and joins their threads; idempotent.
   void Shutdown();

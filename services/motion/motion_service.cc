@@ -1231,6 +1231,9 @@ absl::StatusOr<std::unique_ptr<service_kit::ServiceInstance>> Create(
       *std::move(service));
   const std::string name = visforce::v1::MotionService::service_full_name();
   host.AddService(instance->service.get(), name);
+  // The streams subscribe once every port is bound: a motion that cannot
+  // start says why in one line, not after a stream's retry warning.
+  host.OnStarted([s = instance->service.get()] { s->StartStreams(); });
   host.OnShutdown([s = instance->service.get()] { s->Shutdown(); });
   spdlog::info(
       "RSI: answering the controller on {} (cycle {} ms, Sen Type "

@@ -107,6 +107,10 @@ class MotionServiceImpl final : public visforce::v1::MotionService::Service {
       service_kit::Metrics& metrics);
   ~MotionServiceImpl() override;
 
+  // Subscribes to sensor's wrench and tracking's poses (they connect and
+  // reconnect in the background); until then the cycle sees no samples.
+  void StartStreams() { streams_->Start(); }
+
   // Stops a running move, then the watchdog and the RSI server; idempotent.
   void Shutdown();
   // rsi.listen's host with the port bound (useful with port 0).
