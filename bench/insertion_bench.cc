@@ -14,6 +14,7 @@
 //                    --pivot_gain= --min_pivot_radius_m= --seat_dwell_s=
 //                    --seat_zone_m= --follow_lead=
 //                    --wrench_filter_s= --wedge_push_n= --wedge_speed_mps=
+//                    --shank_length_m=
 //                    (InsertParams overrides)]
 //                   [--seat_depth_sigma_mm=0.5 (the job's seat-depth error)]
 //                   [--only=K (trial K of the draw alone) | --first=K
@@ -107,6 +108,7 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--jam_gain", &params.jam_gain_rad_s_per_nm) ||
         Flag(argv[i], "--wedge_push_n", &params.wedge_push_n) ||
         Flag(argv[i], "--wedge_speed_mps", &params.wedge_speed_mps) ||
+        Flag(argv[i], "--shank_length_m", &params.shank_length_m) ||
         Flag(argv[i], "--timeout_s", &params.timeout_s) ||
         Flag(argv[i], "--jam_cop_radius_m", &params.jam_cop_radius_m) ||
         Flag(argv[i], "--jam_max_rate", &params.jam_max_rate_rad_s) ||

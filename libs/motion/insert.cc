@@ -308,10 +308,18 @@ LawStep InsertLaw::Step(const CycleState& s) {
       const bool on_shanks =
           passed_lead_in_ ||
           (past_half_lead_in && least_side < p_.follow_force_n);
+      // Where the seat depth puts the shanks' tops, less 1 mm (2 sd of the
+      // target's depth error): a hole centred on its pin is first felt deep
+      // on its cone, and the half lead-in past that touch comes late. The
+      // speed only: the cone's tilt gain stays while the side load says
+      // a hole may still ride its cone.
+      const bool shank_depth =
+          p_.shank_length_m > 0 &&
+          depth_ >= p_.seat_depth_m - p_.shank_length_m - 1e-3;
       double cap = seat_zone ? p_.seat_speed_mps
                    : wedged_ ? p_.wedge_speed_mps
-                   : on_shanks ? p_.shank_speed_mps
-                               : p_.max_speed_mps;
+                   : on_shanks || shank_depth ? p_.shank_speed_mps
+                                              : p_.max_speed_mps;
       // The load throttles the advance: at the response thresholds the
       // axis stops, so the compliance across it catches up before a stiff
       // contact can drive the side load or torque past them. Short of half
@@ -659,10 +667,12 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
   }
   if (!(p.wrench_filter_s >= 0) || !(p.pivot_gain_rad_s_per_nm >= 0) ||
       !(p.pivot_min_push_n >= 0) || !(p.follow_lead >= 0) ||
-      !(p.jam_gain_rad_s_per_nm >= 0) || !(p.wedge_push_n >= 0)) {
+      !(p.jam_gain_rad_s_per_nm >= 0) || !(p.wedge_push_n >= 0) ||
+      !(p.shank_length_m >= 0)) {
     return absl::InvalidArgumentError(
         "wrench_filter_s, pivot_gain_rad_s_per_nm, pivot_min_push_n, "
-        "follow_lead, jam_gain_rad_s_per_nm and wedge_push_n must be >= 0");
+        "follow_lead, jam_gain_rad_s_per_nm, wedge_push_n and shank_length_m "
+        "must be >= 0");
   }
   if (p.release_fraction >= 1) {
     return absl::InvalidArgumentError(absl::StrCat(

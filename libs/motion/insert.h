@@ -2,8 +2,9 @@
 // frame (paper §4, Fig. 7; z out of the mounting face, towards the mount):
 //  - along z: advance at a speed set by the axial force error, an
 //    admittance towards insertion_force_n of push, capped at
-//    max_speed_mps on the cones, shank_speed_mps on the shanks
-//    (wedge_speed_mps once a hole has wedged there), and seat_speed_mps
+//    max_speed_mps on the cones, shank_speed_mps on the shanks (and from
+//    1 mm short of where seat_depth_m puts their tops: shank_length_m;
+//    wedge_speed_mps once a hole has wedged there), and seat_speed_mps
 //    within seat_zone_m of the expected seat depth, and throttled by the
 //    load: cap * (1 - max(|F_xy| / force_threshold_n,
 //    |T| / torque_threshold_nm)), on the filtered wrench and, short of half
@@ -110,6 +111,13 @@ struct InsertParams {
   // above the push and 6.1 N·m (a 20 N push at one pin, 0.29 m off the
   // axis), at 0.25 mm/s 8 N and 5.4 N·m.
   double lead_in_length_m = 0.011;  // the 10 mm cones + 1 mm
+  // The pins' shanks, mount to cone (0: not known): from 1 mm short of
+  // seat_depth_m - shank_length_m on, at shank_speed_mps whatever is felt.
+  // A hole centred on its pin is first felt deep on its cone, so half the
+  // lead-in past that touch can come after its bore is on the shank: one
+  // tilted 1.2 deg wedged 2.4 mm onto it at the cone speed, 4.4 N·m on the
+  // twin. The default is the paper's pins (15 mm shanks, 10 mm cones).
+  double shank_length_m = 0.015;
   double shank_speed_mps = 2.5e-4;
   // Once a push above wedge_push_n comes without a side load there (a hole
   // wedged on its shank), on down to the seat zone at wedge_speed_mps: the

@@ -222,6 +222,36 @@ TEST_F(InsertReleaseTest, OneHoleOffItsConeTakesTheShankSpeed) {
               params_.max_speed_mps * (1 - 8.0 / 30.0), 1e-6);
 }
 
+// A hole centred on its pin is first felt deep on its cone, so half the
+// lead-in past that touch comes late: from 1 mm short of where the seat
+// depth puts the shanks (seat_depth_m - shank_length_m) the bores are on
+// them, whatever is felt. At the cone speed a bore tilted 1.2° to its pin
+// wedged 2.4 mm onto its shank on the twin, 4.4 N·m (Monte-Carlo trial 312
+// of 1000); at the shank speed 3.7 N·m.
+TEST_F(InsertReleaseTest, TheSeatDepthSaysWhereTheShanksBegin) {
+  params_.seat_depth_m = 0.02;  // the shanks 15 mm below it: from 5 mm
+  // The axial speed 4.5 mm deep, riding a cone all the way (4 N of side
+  // load, felt from the start).
+  auto speed_at_4_5mm = [&](double shank_length_m) {
+    params_.shank_length_m = shank_length_m;
+    std::unique_ptr<MotionLaw> law = FreshLaw();
+    if (law == nullptr) return -1.0;
+    Run(*law, 20000, [&](int, double d) {
+      geometry::Wrench w;
+      if (d < 12e-3) w.force = Eigen::Vector3d(4.0, 0, 0);
+      return w;
+    });
+    return TraceAt(4.5e-3, &Sample::vz_mps);
+  };
+  const double throttle = 1 - 4.0 / 30.0;
+  EXPECT_NEAR(speed_at_4_5mm(0.015), params_.shank_speed_mps * throttle,
+              1e-6);
+  EXPECT_NEAR(TraceAt(3.9e-3, &Sample::vz_mps),
+              params_.max_speed_mps * throttle, 1e-6);
+  // Not known (0): the cone speed until the lead-in says otherwise.
+  EXPECT_NEAR(speed_at_4_5mm(0), params_.max_speed_mps * throttle, 1e-6);
+}
+
 // A bore striking its cone: the twist couple rose 3.4 N·m in two cycles on
 // the twin, and the 10 ms filter read under a third of it before the
 // throttle stopped the axis. Short of half the lead-in past the first touch
