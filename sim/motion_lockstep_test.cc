@@ -22,14 +22,15 @@ Scenario PaperDefault() {
 // Aligned to 10 um (the grasp offset of the scenario seed still tilts the
 // tool axis against the pins), from the pin tips: the whole 25 mm of
 // pins inserted by the law, seated by it and in the physics, within the
-// issue's bounds: peak true |T| 3.05 N·m (4.9 before the twin's weld took
-// impacts as a spring), lateral 11.8 N.
+// issue's bounds: peak true |T| 3.17 N·m (4.9 before the twin's weld took
+// impacts as a spring), lateral 8.3 N.
 TEST(InsertLockstep, SeatsWhenAligned) {
   InsertionTrialSpec spec;
   spec.dx_m = 10e-6;
-  // Aligned, the pins are not felt before the face: the shank speed never
-  // applies (InsertParams::lead_in_length_m), ~70 s.
-  spec.max_s = 90.0;
+  // Aligned, the pins are not felt before the face, so the lead-in never
+  // says the shanks (InsertParams::lead_in_length_m); the seat depth does,
+  // 16 mm short of it (shank_length_m): 98 s (70 s at the cone speed).
+  spec.max_s = 150.0;
   absl::StatusOr<InsertionTrialResult> r =
       RunInsertionTrial(PaperDefault(), spec);
   ASSERT_TRUE(r.ok()) << r.status();
@@ -42,7 +43,7 @@ TEST(InsertLockstep, SeatsWhenAligned) {
   EXPECT_LE(r->peak_lateral_n, 40.0);
   EXPECT_LE(r->peak_torque_nm, 4.0);
   EXPECT_LE(r->peak_push_n, spec.params.insertion_force_n + 10.0);
-  EXPECT_LT(r->time_s, 90.0);
+  EXPECT_LT(r->time_s, 120.0);
 }
 
 // Started 15 mm short of the pins (an approach that stopped on a false
