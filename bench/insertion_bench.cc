@@ -244,7 +244,7 @@ int main(int argc, char** argv) {
               "%4zu off %5.2f %5.2f mm r %5.2f %5.2f %5.2f deg pin %.2f mm: "
               "%s lat %5.1f N T %5.2f N·m (%.1f s %.1f mm %s) push %5.1f N "
               "(%.1f s %.1f mm %s) t %6.2f s depth %.2f of %.2f mm "
-              "(seat %.2f)\n",
+              "(seat %.2f) cop %.0f mm (pin %.0f mm)\n",
               offset + i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg,
               s.ry_rad / kDeg, s.rz_rad / kDeg,
               results[i].start_pin_offset_m * 1e3,
@@ -261,7 +261,9 @@ int main(int argc, char** argv) {
               visforce::motion::MotionPhaseName(results[i].peak_push_phase),
               results[i].time_s, results[i].depth_m * 1e3,
               results[i].seat_depth_m * 1e3,
-              results[i].true_seat_depth_m * 1e3);
+              results[i].true_seat_depth_m * 1e3,
+              results[i].seat_cop_radius_m * 1e3,
+              results[i].seat_cop_to_pin_m * 1e3);
         }
       }
     });
@@ -273,7 +275,7 @@ int main(int argc, char** argv) {
 
   std::map<std::string, int> outcomes;
   std::vector<double> t_seat, lateral, torque, overshoot, step_force,
-      chatter_cycles, chatter_steps;
+      chatter_cycles, chatter_steps, seat_cop, seat_cop_pin;
   double simulated = 0;
   const double push = specs.empty() ? 0 : specs[0].params.insertion_force_n;
   for (size_t i = 0; i < specs.size(); ++i) {
@@ -288,6 +290,10 @@ int main(int argc, char** argv) {
                : r.law_done ? "done but not seated (truth)"
                             : visforce::motion::StopReasonName(r.stop.reason)];
     if (ok) t_seat.push_back(r.time_s);
+    if (ok && r.seat_cop_radius_m >= 0) {
+      seat_cop.push_back(r.seat_cop_radius_m * 1e3);
+      seat_cop_pin.push_back(r.seat_cop_to_pin_m * 1e3);
+    }
     lateral.push_back(r.peak_lateral_n);
     torque.push_back(r.peak_torque_nm);
     overshoot.push_back(r.peak_push_n - push);
@@ -309,6 +315,12 @@ int main(int argc, char** argv) {
   PrintDistribution("peak |T|", torque, "N·m");
   PrintDistribution("axial overshoot", overshoot, "N above the push");
   PrintDistribution("peak |F| of one step", step_force, "N (0.5 ms steps)");
+  PrintDistribution("seated: push's centre", seat_cop,
+                    "mm from the axis (the law's, over its dwell)");
+  if (!seat_cop_pin.empty()) {
+    std::printf("  %-22s min %7.2f mm\n", "... from the nearest pin",
+                *std::min_element(seat_cop_pin.begin(), seat_cop_pin.end()));
+  }
   PrintDistribution("chatter: loaded cycles", chatter_cycles,
                     "% with a contact-free step");
   PrintDistribution("chatter: their steps", chatter_steps,

@@ -74,12 +74,12 @@ TEST_P(InsertionMonteCarlo, EveryTrialSeatsWithinTheForceLimits) {
     std::printf(
         "trial %2d: pin off %.2f mm: %-50s lateral %5.1f N, |T| %5.2f N·m, "
         "overshoot %5.1f N, %6.1f s, depth %.2f mm (given %.2f, seat "
-        "%.2f)\n",
+        "%.2f), push centred %.0f mm out\n",
         i, r->start_pin_offset_m * 1e3,
         r->law_done ? "seated" : motion::FormatStop(r->stop).c_str(),
         r->peak_lateral_n, r->peak_torque_nm, r->peak_push_n - push,
         r->time_s, r->depth_m * 1e3, r->seat_depth_m * 1e3,
-        r->true_seat_depth_m * 1e3);
+        r->true_seat_depth_m * 1e3, r->seat_cop_radius_m * 1e3);
     // "Seated" is the truth's too, and a failure is said and backed off.
     EXPECT_EQ(r->law_done, r->pins_seated) << "trial " << i;
     if (r->law_done) {
@@ -88,6 +88,11 @@ TEST_P(InsertionMonteCarlo, EveryTrialSeatsWithinTheForceLimits) {
       // Where the law stopped is the true seat (as the robot's FK reads
       // it), not merely somewhere near the depth it was given.
       EXPECT_NEAR(r->depth_m, r->true_seat_depth_m, 1e-4) << "trial " << i;
+      // The push it judged spread over the face, as its records show it
+      // over the dwell (on trials 0-199: 33-217 mm out).
+      EXPECT_GE(r->seat_cop_radius_m, 0) << "trial " << i;
+      EXPECT_LE(r->seat_cop_radius_m, spec.params.seat_cop_radius_m)
+          << "trial " << i;
     } else {
       EXPECT_NE(r->stop.reason, motion::StopReason::kNone) << "trial " << i;
       EXPECT_TRUE(r->backed_off) << "trial " << i;

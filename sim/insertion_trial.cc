@@ -150,6 +150,36 @@ absl::StatusOr<std::vector<Eigen::Vector3d>> NominalGuidePinsInTool(
   return pins;
 }
 
+namespace {
+
+// InsertionTrialResult::seat_cop_*: the law's own wrench over its seat
+// dwell.
+void SeatCentreOfPressure(const std::vector<motion::MotionRecord>& records,
+                          double cycle_s, const motion::InsertParams& params,
+                          InsertionTrialResult* result) {
+  const size_t n =
+      std::min(records.size(), static_cast<size_t>(std::lround(
+                                   params.seat_dwell_s / cycle_s)));
+  if (n == 0) return;
+  Eigen::Vector3d F = Eigen::Vector3d::Zero(), T = Eigen::Vector3d::Zero();
+  for (size_t i = records.size() - n; i < records.size(); ++i) {
+    F += motion::ToVector3d(records[i].F_tool);
+    T += motion::ToVector3d(records[i].T_tool);
+  }
+  const double push = -F.z() / n;
+  if (push <= 0) return;
+  const Eigen::Vector2d cop = Eigen::Vector2d(T.y(), -T.x()) / (n * push);
+  result->seat_cop_radius_m = cop.norm();
+  for (const Eigen::Vector3d& pin : params.guide_pins_tool) {
+    const double d = (cop - pin.head<2>()).norm();
+    if (result->seat_cop_to_pin_m < 0 || d < result->seat_cop_to_pin_m) {
+      result->seat_cop_to_pin_m = d;
+    }
+  }
+}
+
+}  // namespace
+
 absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     const Scenario& scenario_in, const InsertionTrialSpec& spec) {
   absl::StatusOr<std::unique_ptr<LockstepMotion>> created =
@@ -302,6 +332,10 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
   result.pins_seated = true;
   for (const PinState& pin : lm.physics().PinStates()) {
     result.pins_seated = result.pins_seated && pin.seated;
+  }
+  if (result.law_done) {
+    SeatCentreOfPressure(lm.records(), lm.cell().robot().cycle_s(), params,
+                         &result);
   }
   for (const motion::MotionRecord& r : lm.records()) {
     result.depth_m = std::max(result.depth_m, r.depth_m);

@@ -88,6 +88,13 @@ struct InsertionTrialResult {
   // Where the true seat is, as the controller's FK reads it (truth).
   double true_seat_depth_m = 0;
   bool backed_off = false;  // a kBackingOff phase was recorded
+  // Where the law saw the push when it ended done: the centre of pressure
+  // (T_y, -T_x) / push of its wrench (F_tool, T_tool) averaged over the
+  // last seat_dwell_s, in the tool's xy plane, as its distance from the
+  // tool axis and from the nearest guide pin (nominal, as the law has
+  // them), m; -1 when the law did not end done or had no push there.
+  double seat_cop_radius_m = -1;
+  double seat_cop_to_pin_m = -1;
   // Contact chatter: of the cycles with a step above 5 N of contact, the
   // share that also had a step without contact (LockstepMotion
   // cycle_contact_free_steps), and of all their steps the share without.
