@@ -612,9 +612,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
-    const CellModel& cell, const ControlSnapshot& snapshot,
-    const InsertParams& p) {
+absl::Status CheckInsertParams(const InsertParams& p) {
   for (const auto& [v, name] : {
            std::pair{p.seat_depth_m, "seat_depth_m"},
            {p.seat_depth_tolerance_m, "seat_depth_tolerance_m"},
@@ -708,7 +706,19 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
         " m must exceed seat_depth_m + seat_depth_tolerance_m (",
         p.seat_depth_m + p.seat_depth_tolerance_m, " m), or be 0"));
   }
-  if (absl::Status s = CheckPayloadFinite(p.payload); !s.ok()) return s;
+  if (!(p.lead_in_half_angle_rad < M_PI / 2)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "lead_in_half_angle_rad: ", p.lead_in_half_angle_rad,
+        " rad; a cone's half-angle must be below pi/2 (the paper's pins: "
+        "0.2915, atan(3/10))"));
+  }
+  return CheckPayloadFinite(p.payload);
+}
+
+absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
+    const CellModel& cell, const ControlSnapshot& snapshot,
+    const InsertParams& p) {
+  if (absl::Status s = CheckInsertParams(p); !s.ok()) return s;
   absl::StatusOr<CartesianStart> start = PrepareCartesianStart(cell, snapshot);
   if (!start.ok()) return start.status();
   return std::make_unique<InsertLaw>(p, snapshot.commanded,

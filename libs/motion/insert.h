@@ -252,9 +252,13 @@ struct InsertParams {
 };
 
 // InvalidArgument naming the field (seat_depth_m <= 0, non-positive
-// speeds/gains/limits, thresholds above the abort limits, insertion force
-// above the abort force, max_stroke_m below the seat depth, a payload mass
-// < 0); FailedPrecondition from CheckReadyForCommand / CheckToolForCommand.
+// speeds/gains/limits/lengths, a lead-in half-angle not below 90 deg,
+// thresholds above the abort limits, insertion force above the abort
+// force, max_stroke_m below the seat depth, a payload mass < 0).
+absl::Status CheckInsertParams(const InsertParams& params);
+
+// CheckInsertParams; FailedPrecondition from CheckReadyForCommand /
+// CheckToolForCommand.
 absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareInsert(
     const CellModel& cell, const ControlSnapshot& snapshot,
     const InsertParams& params);

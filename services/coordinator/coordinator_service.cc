@@ -139,6 +139,24 @@ absl::Status ValidateOptions(const CoordinatorOptions& options) {
         "hand_eye_backoff_m: ", options.hand_eye_backoff_m(),
         " must be within 0-0.5 m"));
   }
+  // The cell's guide pins (the Insert template): judged here, not by
+  // motion at the INSERT step, after the approach has touched them.
+  const v1::InsertRequest& insert = options.insert();
+  for (const auto& [value, field] :
+       {std::pair{insert.lead_in_length_m(), "insert.lead_in_length_m"},
+        std::pair{insert.shank_length_m(), "insert.shank_length_m"},
+        std::pair{insert.lead_in_half_angle_rad(),
+                  "insert.lead_in_half_angle_rad"}}) {
+    if (!(value >= 0)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          field, ": ", value, " must be at least 0 (0: the paper's pins)"));
+    }
+  }
+  if (!(insert.lead_in_half_angle_rad() < M_PI / 2)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "insert.lead_in_half_angle_rad: ", insert.lead_in_half_angle_rad(),
+        " rad; a cone's half-angle must be below pi/2"));
+  }
   return absl::OkStatus();
 }
 

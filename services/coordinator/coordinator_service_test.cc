@@ -351,6 +351,8 @@ class CoordinatorTest : public ::testing::Test {
     o.set_database_path(db);
     o.set_report_dir(db + "_reports");
     o.mutable_hand_eye_poses()->set_count(4);
+    // A cell whose pins have 20 mm shanks: its Insert template says so.
+    o.mutable_insert()->set_shank_length_m(0.020);
     ASSERT_TRUE(ValidateOptions(o).ok());
     auto store = JobStore::Open(db);
     ASSERT_TRUE(store.ok()) << store.status();
@@ -515,6 +517,8 @@ TEST_F(CoordinatorTest, RunsTheWholeJobToSeatedWithItsRecord) {
   ASSERT_EQ(cell_->insert_request_.guide_pins_tool_size(), 2);
   EXPECT_NEAR(cell_->insert_request_.guide_pins_tool(0).x(), 0.1, 1e-12);
   EXPECT_NEAR(cell_->insert_request_.guide_pins_tool(1).x(), 0.4, 1e-12);
+  // The pins' geometry from the cell's options.
+  EXPECT_EQ(cell_->insert_request_.shank_length_m(), 0.020);
   EXPECT_EQ(cell_->stops, 0);
   // Eight measurement prompts, each naming the side and the hole.
   ASSERT_EQ(prompts_.size(), 8);
@@ -596,6 +600,25 @@ TEST_F(CoordinatorTest, TheReportIsServedAndWrittenWhenTheJobEnds) {
   s = report(job.id(), static_cast<v1::ReportFormat>(7), &none);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(s.error_message(), HasSubstr("format: 7"));
+}
+
+// A cell config with impossible guide pins stops the coordinator at
+// start, naming the field, not the first job at its INSERT step.
+TEST(CoordinatorOptionsTest, ImpossiblePinsInTheInsertTemplateAreRefused) {
+  CoordinatorOptions o = DefaultOptions();
+  o.set_database_path("unused.db");
+  ASSERT_TRUE(ValidateOptions(o).ok()) << ValidateOptions(o);
+  o.mutable_insert()->set_shank_length_m(-0.015);
+  absl::Status s = ValidateOptions(o);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("insert.shank_length_m: -0.015"));
+  o.mutable_insert()->set_shank_length_m(0.02);
+  o.mutable_insert()->set_lead_in_half_angle_rad(M_PI / 2);
+  s = ValidateOptions(o);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("insert.lead_in_half_angle_rad"));
+  o.mutable_insert()->set_lead_in_half_angle_rad(0.3);
+  EXPECT_TRUE(ValidateOptions(o).ok()) << ValidateOptions(o);
 }
 
 TEST_F(CoordinatorTest, BadRequestsGetClearErrors) {

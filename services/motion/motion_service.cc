@@ -1149,6 +1149,9 @@ absl::Status MotionServiceImpl::DoInsert(
   set(request.abort_force_n(), &params.abort_force_n);
   set(request.abort_torque_nm(), &params.abort_torque_nm);
   set(request.max_speed_mps(), &params.max_speed_mps);
+  set(request.lead_in_length_m(), &params.lead_in_length_m);
+  set(request.shank_length_m(), &params.shank_length_m);
+  set(request.lead_in_half_angle_rad(), &params.lead_in_half_angle_rad);
   params.hold_below_thresholds = request.hold_below_thresholds();
   for (int i = 0; i < request.guide_pins_tool_size(); ++i) {
     absl::StatusOr<Eigen::Vector3d> p = geometry::FromProto(
@@ -1156,6 +1159,9 @@ absl::Status MotionServiceImpl::DoInsert(
     if (!p.ok()) return p.status();
     params.guide_pins_tool.push_back(*p);
   }
+  // The request's own fields are judged before sensor is asked for the
+  // payload (CheckInsertParams again then, with it).
+  if (absl::Status s = CheckInsertParams(params); !s.ok()) return s;
   absl::StatusOr<force::Payload> payload = GetPayload();
   if (!payload.ok()) return payload.status();
   params.payload = *payload;

@@ -423,6 +423,23 @@ TEST_F(MotionServiceScenarioToolTest, BadInsertsAreRefusedBeforeAnythingMoves) {
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(s.error_message(), HasSubstr("insertion_axis_tool: only +z"));
   request.clear_insertion_axis_tool();
+  // The pins' geometry, judged before sensor is asked for the payload.
+  request.set_shank_length_m(-0.015);
+  s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("shank_length_m must be >= 0"));
+  request.clear_shank_length_m();
+  request.set_lead_in_length_m(-0.011);
+  s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("lead_in_length_m"));
+  request.clear_lead_in_length_m();
+  request.set_lead_in_half_angle_rad(1.6);
+  s = insert(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(),
+              HasSubstr("lead_in_half_angle_rad: 1.6 rad; a cone's"));
+  request.clear_lead_in_half_angle_rad();
   // No sensor in this test: no payload model to compensate gravity with.
   s = insert(request);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
