@@ -305,6 +305,8 @@ grpc::Status CellSimServiceImpl::GetGroundTruth(
       out->set_hole(pin.hole);
       out->set_seated(pin.seated);
       out->set_lateral_offset_m(pin.lateral_offset_m);
+      out->set_gap_m(pin.gap_m);
+      out->set_tilt_rad(pin.tilt_rad);
     }
     for (const sim::HoleTruth& h : p.WorkpieceHolesWorld()) {
       v1::MeasuredPoint* out = response->add_workpiece_holes();

@@ -187,6 +187,7 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   clients::TwinOperator hand(coordinator.channel, cellsim_->channel);
   absl::StatusOr<v1::Job> ended = hand.Run(job.id(), [&](const v1::JobEvent& e) {
     if (absl::StrContains(e.message(), " done: ") ||
+        absl::StrContains(e.message(), "inserting: ") ||
         e.job_state() == v1::JOB_STATE_FAILED) {
       std::printf("[%6.1f s] %s\n", absl::ToDoubleSeconds(absl::Now() - t0),
                   e.message().c_str());
@@ -209,6 +210,22 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
     EXPECT_NEAR(std::atof(m.c_str() + at + 8), 30.0, 0.05) << m;
   }
   const v1::GroundTruth after = Truth();
+  // What the law stopped on and where the truth has the workpiece: each
+  // hole's face gap, tilt and offset on its pin.
+  {
+    const v1::Wrench& w = job.final_f_tool();
+    std::printf("final wrench in tool: F (%.1f, %.1f, %.1f) N, "
+                "T (%.2f, %.2f, %.2f) N*m\n",
+                w.force().x(), w.force().y(), w.force().z(), w.torque().x(),
+                w.torque().y(), w.torque().z());
+    for (const v1::PinState& pin : after.pins()) {
+      std::printf("truth %s: %s, face gap %.3f mm, tilt %.3f mrad, "
+                  "off its pin %.3f mm\n",
+                  pin.hole().c_str(), pin.seated() ? "seated" : "NOT seated",
+                  1e3 * pin.gap_m(), 1e3 * pin.tilt_rad(),
+                  1e3 * pin.lateral_offset_m());
+    }
+  }
   // The go/no-go decides on the twin's measurement scatter: the pin hole
   // hole_01's lateral matching error varies run to run (0.5-3 mm seen
   // before metrology's dwell stopped averaging in a tip from the previous
