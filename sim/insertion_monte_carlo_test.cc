@@ -10,11 +10,12 @@
 // physics' truth, at the true seat (the law is given the depth as the job
 // would know it: sim/insertion_trial.h seat_depth_sigma_m); the true
 // lateral force stays within the 40 N, the axial overshoot within
-// its 10 N (at most 4.4 N over these 50, since holes wedged on the shanks
+// its 10 N (at most 5.3 N over these 50; holes wedged on the shanks
 // advance at 0.15 mm/s: libs/motion/insert.h wedge_push_n) and the peak |T|
-// within its 4 N·m (at most 3.87 N·m, trial 7, the face landing on the
-// mount at the seat; 3.97 N·m, trial 32, before the cones' first half
-// throttled on the unfiltered load too). The test is deterministic (same
+// within its 4 N·m (at most 3.86 N·m, trial 32; 3.87 N·m, trial 7, the
+// face landing on the mount, before the seat speed fell from 0.15 to 0.12
+// mm/s; 3.97 N·m, trial 32, before the cones' first half throttled on the
+// unfiltered load too). The test is deterministic (same
 // seeds, same numbers); each trial prints its figures.
 // bench/insertion_bench runs 1000 and prints the distributions.
 #include <gtest/gtest.h>

@@ -431,6 +431,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
       // rest of the face comes down while the point keeps its load. The
       // point follows from the wrench: T_xy = p x F_z for a force on the
       // face plane.
+      bool pivoting = false;
       if (p_.pivot_gain_rad_s_per_nm > 0 && push > p_.pivot_min_push_n &&
           side < push && !flat_) {
         const Eigen::Vector3d c(T.y() / push, -T.x() / push, 0);
@@ -451,6 +452,7 @@ LawStep InsertLaw::Step(const CycleState& s) {
               p_.seat_speed_mps / (c.norm() + p_.max_pivot_radius_m));
           omega += w;
           v -= w.cross(c);
+          pivoting = true;
         }
       }
       // Jammed on the shanks: the holes tilted to the pins about the line
@@ -514,9 +516,13 @@ LawStep InsertLaw::Step(const CycleState& s) {
       const bool spread = std::hypot(T_slow_.x(), T_slow_.y()) <=
                           push_slow_ * p_.seat_cop_radius_m;
       // And no progress: the setpoint has not moved on by more than
-      // seat_progress_m since the dwell began (a face still closing its
-      // tilt creeps on at the seat speed).
-      if (!(at_push && deep_enough && spread) ||
+      // seat_progress_m since the dwell began, and the face is not turning
+      // about a corner (its far side comes down at the seat speed, while
+      // the axis moves on by only the corner's share of that: 8 um in the
+      // dwell at 0.12 mm/s with the corner 0.27 m out, and on the
+      // real-time twin faces on one corner, 0.3 mm up at the far pin,
+      // passed for seated).
+      if (!(at_push && deep_enough && spread) || pivoting ||
           depth_ - seat_from_depth_ > p_.seat_progress_m) {
         seated_s_ = 0;
         seat_from_depth_ = depth_;

@@ -20,8 +20,10 @@
 // Ends
 //   done (phase kSeated) — the mounting faces meet: depth within
 //        seat_depth_tolerance_m of seat_depth_m, the axial push within
-//        seat_force_tolerance_n of insertion_force_n and no progress
-//        (axial speed under seat_speed_mps / 4) for seat_dwell_s;
+//        seat_force_tolerance_n of insertion_force_n, its centre of
+//        pressure within seat_cop_radius_m of the axis and no progress
+//        (the setpoint on by under seat_progress_m, not turning about a
+//        corner) for seat_dwell_s;
 //   failed, after backing off backoff_m along -z at backoff_speed_mps
 //        (phase kBackingOff; the reason is set from the start of it),
 //        complying across z as it goes (v_xy = 2 lateral_gain F_xy,
@@ -92,7 +94,7 @@ struct InsertParams {
   // face tilted by up to ~1 deg, whose corner meets the mount early) the
   // gain and cap drop to seat_axial_gain / seat_speed: the stiff face may
   // come any moment, and its stiffness times the loop's delay bounds the
-  // overshoot (7.7e6 N/m x 8 ms x 0.15 mm/s = 9 N on the twin). The cap
+  // overshoot (7.7e6 N/m x 8 ms x 0.12 mm/s = 7 N on the twin). The cap
   // falls linearly with the load max(|F_xy| / force_threshold,
   // |T| / torque_threshold) to zero at the thresholds.
   double max_speed_mps = 5e-4;
@@ -128,7 +130,16 @@ struct InsertParams {
   double wedge_push_n = 5.0;
   double wedge_speed_mps = 1.5e-4;
   double seat_zone_m = 0.004;
-  double seat_speed_mps = 1.5e-4;
+  // 0.12 mm/s: a face landing on one corner loads it with the shanks'
+  // rub plus the mount's stiffness times this speed times the loop's
+  // delay, at a 0.29 m lever. At 0.15 mm/s, of the 1000 Monte-Carlo
+  // trials two landings (and two bores striking their cones) passed
+  // 4 N·m and one seated face rocked 11.5 N of overshoot; at 0.12 mm/s
+  // one landing does (4.16 N·m) and the overshoot stays under 8.5 N, for
+  // +11 s median.
+  // (A face turning about a corner moves the axis on by only the corner's
+  // share of this speed: the seat test counts that turn as progress.)
+  double seat_speed_mps = 1.2e-4;
   double seat_axial_gain_mps_per_n = 8e-6;
   // Compliance across z: v_xy = lateral_gain F_xy, w_z = angular_gain T_z,
   // w_xy = tilt_gain T_xy. angular_gain = lateral_gain / r^2 with r the
@@ -220,7 +231,7 @@ struct InsertParams {
   double seat_force_tolerance_n = 2.0;
   double seat_cop_radius_m = 0.25;
   // ... and no progress: the setpoint moves on by less than this over the
-  // dwell.
+  // dwell, and does not turn the face about a corner (the pivot above).
   double seat_progress_m = 1e-5;
   double seat_dwell_s = 0.2;
   // Blocked short of the seat (push reached, depth below seat_depth -

@@ -311,5 +311,57 @@ TEST_F(InsertReleaseTest, OnTheShanksTheTiltTurnsAtTheFacesGain) {
   EXPECT_NEAR(tilt_rate_at(8e-3), params_.tilt_gain_rad_s_per_nm * 0.6, 1e-6);
 }
 
+
+// A face down on one corner, 0.17 m from the axis, with the push there: the
+// law turns about that corner to bring the far side down at the seat speed,
+// which moves the axis on by only the corner's share of it (with the push
+// held at 8.5 N, 8.5 um in the 0.2 s dwell at 0.12 mm/s: under
+// seat_progress_m, and without the turn counted it seated 1.7 s after the
+// touch). On the real-time twin such a face passed for seated, 0.3 mm up
+// at the far pin. Not seated while it turns; seated once the push comes to
+// the middle (the face flat).
+TEST_F(InsertReleaseTest, AFaceTurningAboutACornerIsNotSeated) {
+  params_.seat_depth_m = 0.005;  // earliest seat 3 mm
+  params_.guide_pins_tool.clear();
+  auto law = PrepareInsert(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  const double face_at = 0.0035, stiffness = 2e5;  // N/m
+  const int on_corner = 2500;  // cycles: 10 s
+  int touched = -1;
+  double turn_x = 0;  // the face's turn about x since the start, rad
+  double lift = 0;
+  const LawStep last = Run(**law, 20000, [&](int i, double d) {
+    if (!trace_.empty()) turn_x += trace_.back().wx_rad_s * 0.004;  // 4 ms
+    geometry::Wrench w;
+    const bool on_it = touched < 0 || i - touched < on_corner;
+    const double r = on_it ? 0.17 : 0.0;
+    // The corner's travel at (0, r): the axis's plus the turn's there; the
+    // face, once flat, is pressed at the axis from where the corner was.
+    if (on_it) lift = r * turn_x;
+    const double corner = d + lift;
+    if (corner < face_at) return w;
+    if (touched < 0) touched = i;
+    const double push = stiffness * (corner - face_at);
+    w.force = Eigen::Vector3d(0, 0, -push);  // on the load, along -z
+    w.torque = Eigen::Vector3d(-r * push, 0, 0);  // (0, r, 0) x force
+    return w;
+  });
+  ASSERT_GE(touched, 0) << "never reached the face";
+  // Never seated on the corner, where it turned; seated once flat.
+  ASSERT_GE(static_cast<int>(trace_.size()), touched + on_corner)
+      << "seated on the corner";
+  double turned = 0;
+  for (int i = touched; i < touched + on_corner; ++i) {
+    turned = std::max(turned, std::abs(trace_[i].wx_rad_s));
+  }
+  EXPECT_GT(turned, 1e-4);
+  EXPECT_EQ(last.result, MoveResult::kDone);
+  EXPECT_TRUE(last.record.phase == MotionPhase::kSeated);
+  EXPECT_LE(static_cast<int>(trace_.size()), touched + on_corner + 500)
+      << "not seated within 2 s of the face lying flat";
+  std::printf("touched at cycle %d, seated at %zu, turned up to %.2e rad/s\n",
+              touched, trace_.size(), turned);
+}
+
 }  // namespace
 }  // namespace visforce::motion
