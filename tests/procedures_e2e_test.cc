@@ -423,9 +423,9 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
     const double contact_n = std::hypot(F.x(), F.y(), F.z());
     std::printf("contact: %s m before the seated pose, the twin's contact "
                 "force %.1f N\n", depth.c_str(), contact_n);
-    // The truth's face gap at each pin is that travel still to go (the
-    // registered target's error and the face's tilt at the pins' 0.29 m
-    // apart: well under 2 mm).
+    // The truth's face gap at each pin is that travel still to go, but for
+    // the registered target's error and the face's tilt at the pins, 0.29 m
+    // from the axis: well under 2 mm.
     for (const v1::PinState& pin : touching.pins()) {
       EXPECT_NEAR(pin.gap_m(), std::stod(depth), 2e-3) << pin.hole();
     }

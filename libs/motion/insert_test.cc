@@ -311,7 +311,6 @@ TEST_F(InsertReleaseTest, OnTheShanksTheTiltTurnsAtTheFacesGain) {
   EXPECT_NEAR(tilt_rate_at(8e-3), params_.tilt_gain_rad_s_per_nm * 0.6, 1e-6);
 }
 
-
 // A face down on one corner, 0.17 m from the axis, with the push there: the
 // law turns about that corner to bring the far side down at the seat speed,
 // which moves the axis on by only the corner's share of it (with the push
