@@ -128,7 +128,8 @@ add_dependencies(store_e2e_test visforce-calibration)
 visforce_test(coordinator_twin_test
   SOURCES coordinator_twin_test.cc
   DEPS visforce_tests_twin_processes visforce_twin_operator
-       visforce_coordinator visforce_geometry_proto visforce_api_proto
+       visforce_coordinator visforce_job_store visforce_service_options_proto
+       visforce_geometry_proto visforce_api_proto
        gRPC::grpc++ absl::strings absl::time
   LABELS e2e
   RUN_SERIAL)

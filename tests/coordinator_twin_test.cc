@@ -11,7 +11,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
+#include <memory>
+#include <string>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -26,6 +30,8 @@
 #include "clients/twin_operator.h"
 #include "libs/coordinator/job_machine.h"
 #include "libs/geometry/proto_conversions.h"
+#include "services/coordinator/coordinator_options.pb.h"
+#include "services/coordinator/job_store.h"
 #include "tests/twin_processes.h"
 #include "visforce/v1/calibration.grpc.pb.h"
 #include "visforce/v1/cellsim.grpc.pb.h"
@@ -39,6 +45,34 @@ using ::testing::HasSubstr;
 
 std::string TempDb(const std::string& name) {
   return TempPath(absl::StrCat("job_", name, ".db"));
+}
+
+// The approach as the job recorded it (one event per 4 ms cycle): how long
+// it ran and its last cycles, so a switch to "contact" away from the pins
+// shows what the law read there.
+void PrintApproachRecord(const std::string& db, const std::string& job_id) {
+  absl::StatusOr<std::unique_ptr<coordinator::JobStore>> store =
+      coordinator::JobStore::Open(db);
+  if (!store.ok()) {
+    std::printf("approach record: %s\n", store.status().ToString().c_str());
+    return;
+  }
+  absl::StatusOr<std::string> bytes = (*store)->GetRecord(job_id, "approach");
+  coordinator::ApproachRecord record;
+  if (!bytes.ok() || !record.ParseFromString(*bytes)) {
+    std::printf("approach record: none\n");
+    return;
+  }
+  const int n = record.events_size();
+  std::printf("approach record: %d cycles (%.2f s); its last ones, "
+              "remaining / |F| (F in tool):\n", n, 0.004 * n);
+  for (int i = std::max(0, n - 12); i < n; ++i) {
+    const v1::ApproachEvent& e = record.events(i);
+    const v1::Vector3& F = e.f_tool().force();
+    std::printf("  %5d  %6.2f mm  %5.1f N (%6.1f, %6.1f, %6.1f)%s\n", i,
+                1e3 * e.remaining_m(), std::hypot(F.x(), F.y(), F.z()), F.x(),
+                F.y(), F.z(), e.contact() ? " contact" : "");
+  }
 }
 
 v1::JobSpec TwinSpec() {
@@ -178,8 +212,8 @@ Running* CoordinatorTwin::cellsim_ = nullptr;
 Running* CoordinatorTwin::calibration_ = nullptr;
 
 TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
-  Running coordinator =
-      StartService("coordinator", CoordinatorConfig(TempDb("job")));
+  const std::string db = TempDb("job");
+  Running coordinator = StartService("coordinator", CoordinatorConfig(db));
   ASSERT_NE(coordinator.channel, nullptr);
   auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
   const absl::Time t0 = absl::Now();
@@ -209,6 +243,7 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
     ASSERT_NE(at, std::string::npos) << m;
     EXPECT_NEAR(std::atof(m.c_str() + at + 8), 30.0, 0.05) << m;
   }
+  PrintApproachRecord(db, job.id());
   const v1::GroundTruth after = Truth();
   // What the law stopped on and where the truth has the workpiece: each
   // hole's face gap, tilt and offset on its pin.
