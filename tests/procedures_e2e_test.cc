@@ -416,8 +416,9 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
     ASSERT_NE(next, std::string::npos) << a.err;
     const std::string depth =
         a.err.substr(next + 15, a.err.find('\n', next) - next - 15);
-    EXPECT_GT(std::stod(depth), 0.0);
-    EXPECT_LT(std::stod(depth), 0.1);
+    const double depth_m = std::stod(depth);
+    EXPECT_GT(depth_m, 0.0);
+    EXPECT_LT(depth_m, 0.1);
     const v1::GroundTruth touching = Truth(twin_->cellsim);
     const v1::Vector3& F = touching.f_tool_contact().force();
     const double contact_n = std::hypot(F.x(), F.y(), F.z());
@@ -427,7 +428,7 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
     // the registered target's error and the face's tilt at the pins, 0.29 m
     // from the axis: well under 2 mm.
     for (const v1::PinState& pin : touching.pins()) {
-      EXPECT_NEAR(pin.gap_m(), std::stod(depth), 2e-3) << pin.hole();
+      EXPECT_NEAR(pin.gap_m(), depth_m, 2e-3) << pin.hole();
     }
     if (contact_n > 5.0) {
       const Result i = Run("insert.sh", {depth}, 180);
