@@ -1,5 +1,6 @@
 #include "libs/service_kit/status.h"
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 
@@ -29,18 +30,39 @@ absl::Status FromGrpcStatus(const grpc::Status& status) {
   return absl::Status(absl_code, status.error_message());
 }
 
+absl::Status InterruptStatus(std::string_view what,
+                             std::chrono::system_clock::time_point start,
+                             std::chrono::system_clock::time_point now,
+                             std::chrono::system_clock::time_point deadline,
+                             bool cancelled) {
+  using Duration = std::chrono::system_clock::duration;
+  const std::string name(what);
+  const bool has_deadline =
+      deadline != std::chrono::system_clock::time_point::max();
+  if (has_deadline && now >= deadline) {
+    return absl::DeadlineExceededError(
+        absl::StrCat(name, ": the client's deadline passed; stopped"));
+  }
+  if (!cancelled) return absl::OkStatus();
+  if (has_deadline && deadline - now <= std::min<Duration>(
+                                            std::chrono::seconds(1),
+                                            (deadline - start) / 2)) {
+    const auto early_ms =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now);
+    return absl::DeadlineExceededError(absl::StrCat(
+        name, ": the client's deadline passed (its clock ended the call ",
+        early_ms.count(), " ms before ours); stopped"));
+  }
+  return absl::CancelledError(
+      absl::StrCat(name, ": the client cancelled the call; stopped"));
+}
+
 std::function<absl::Status()> InterruptOf(const grpc::ServerContext& context,
                                           std::string_view what) {
-  return [&context, what = std::string(what)]() -> absl::Status {
-    if (std::chrono::system_clock::now() >= context.deadline()) {
-      return absl::DeadlineExceededError(
-          absl::StrCat(what, ": the client's deadline passed; stopped"));
-    }
-    if (context.IsCancelled()) {
-      return absl::CancelledError(
-          absl::StrCat(what, ": the client cancelled the call; stopped"));
-    }
-    return absl::OkStatus();
+  const auto start = std::chrono::system_clock::now();
+  return [&context, start, what = std::string(what)]() -> absl::Status {
+    return InterruptStatus(what, start, std::chrono::system_clock::now(),
+                           context.deadline(), context.IsCancelled());
   };
 }
 

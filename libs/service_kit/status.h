@@ -5,6 +5,7 @@
 #include <grpcpp/server_context.h>
 #include <grpcpp/support/status.h>
 
+#include <chrono>
 #include <functional>
 #include <string_view>
 
@@ -24,6 +25,17 @@ absl::Status FromGrpcStatus(const grpc::Status& status);
 // context must outlive the returned function.
 std::function<absl::Status()> InterruptOf(const grpc::ServerContext& context,
                                           std::string_view what);
+
+// InterruptOf's decision, at `now`, for a call that began at `start` with
+// `deadline` (time_point::max() for none). A client whose own deadline
+// fires cancels the call a little before ours does (ours is its timeout
+// counted from when the request got here), so a cancel in the last half of
+// the call's time and within 1 s of the deadline counts as the deadline.
+absl::Status InterruptStatus(std::string_view what,
+                             std::chrono::system_clock::time_point start,
+                             std::chrono::system_clock::time_point now,
+                             std::chrono::system_clock::time_point deadline,
+                             bool cancelled);
 
 // "OK", "INVALID_ARGUMENT", ... as in the gRPC status code names (metrics
 // labels, the CLI's error line); "UNKNOWN" for a value outside the codes.
