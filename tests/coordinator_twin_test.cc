@@ -64,14 +64,17 @@ void PrintApproachRecord(const std::string& db, const std::string& job_id) {
     return;
   }
   const int n = record.events_size();
-  std::printf("approach record: %d cycles (%.2f s); its last ones, "
-              "remaining / |F| (F in tool):\n", n, 0.004 * n);
-  for (int i = std::max(0, n - 12); i < n; ++i) {
+  std::printf("approach record: %d cycles (%.2f s); every 50th, those over "
+              "10 N and the last 12, remaining / |F| (F in tool):\n",
+              n, 0.004 * n);
+  for (int i = 0; i < n; ++i) {
     const v1::ApproachEvent& e = record.events(i);
     const v1::Vector3& F = e.f_tool().force();
+    const double f = std::hypot(F.x(), F.y(), F.z());
+    if (i % 50 != 0 && !(f > 10) && i < n - 12) continue;
     std::printf("  %5d  %6.2f mm  %5.1f N (%6.1f, %6.1f, %6.1f)%s\n", i,
-                1e3 * e.remaining_m(), std::hypot(F.x(), F.y(), F.z()), F.x(),
-                F.y(), F.z(), e.contact() ? " contact" : "");
+                1e3 * e.remaining_m(), f, F.x(), F.y(), F.z(),
+                e.contact() ? " contact" : "");
   }
 }
 

@@ -21,6 +21,9 @@ class ApproachLaw : public MotionLaw {
               const Eigen::Isometry3d& X_base_tool_start)
       : p_(p), start_(start), X_sp_(X_base_tool_start) {
     if (!p_.closed_loop) have_correction_ = true;  // C = identity
+    remaining_m_ = (p_.X_base_tool_target.translation() -
+                    X_base_tool_start.translation())
+                       .dot(p_.X_base_tool_target.linear().col(2));
   }
 
   MotionKind kind() const override { return MotionKind::kApproach; }
@@ -87,6 +90,11 @@ class ApproachLaw : public MotionLaw {
   double stale_s_ = 0;        // time the wrench has been stale (held)
   bool settled_ = false;      // the wrench has settled before the move
   double quiet_s_ = 0;        // time it has been under half the switch
+  double settle_start_s_ = 0;  // when the (last) hold for it began
+  // The last guided cycle's remaining distance and lateral error (the
+  // start's distance before the first), for the events of a hold.
+  double remaining_m_ = 0;
+  double lateral_m_ = 0;
   // The last cycle's goal axis and rotation rate (base), for a coast.
   bool have_twist_ = false;
   Eigen::Vector3d z_ = Eigen::Vector3d::UnitZ();
@@ -173,17 +181,46 @@ LawStep ApproachLaw::Step(const CycleState& s) {
     return Halt(out, StopReason::kTorqueLimit, torque, p_.abort_torque_nm,
                 s.ipoc);
   }
+  bool settle_ran_out = false;
   if (!settled_) {
     // Before the first move: the wrench must settle (the move to the
     // stand-off has just stopped the payload, whose inertia the sensor
     // weighs; the pins are tens of millimetres away). Held still
-    // meanwhile; a load that stays is taken for what it is.
+    // meanwhile; a load that stays is taken for what it is. The same
+    // after a load beyond the slow zone (below).
     quiet_s_ = force < 0.5 * p_.contact_force_n ? quiet_s_ + elapsed : 0;
-    settled_ = quiet_s_ >= p_.settle_s || time_s_ >= p_.max_settle_s;
+    settled_ = quiet_s_ >= p_.settle_s ||
+               time_s_ - settle_start_s_ >= p_.max_settle_s;
     if (!settled_) {
       r.phase = phase_;
+      r.remaining_m = remaining_m_;
+      r.lateral_error_m = lateral_m_;
+      r.holding_load = true;
       return out;
     }
+    settle_ran_out = quiet_s_ < p_.settle_s;
+  }
+  if (force > p_.contact_force_n && phase_ == MotionPhase::kGuided &&
+      !settle_ran_out) {
+    // Beyond slow_distance_m the pins are out of reach: a load there is
+    // the payload's inertia (a jolt of the robot at speed: on the loaded
+    // real-time twin, 10-18 N spikes along z at 20 mm/s, and twice over
+    // 30 N, where the approach ended "in contact" 20 mm short of the
+    // pins) or something in the way. The setpoint stops on this cycle, as
+    // for a contact, and holds until the wrench settles again; then the
+    // approach goes on from rest. A load that stays max_settle_s is taken
+    // for a contact, as at the start.
+    settled_ = false;
+    quiet_s_ = 0;
+    settle_start_s_ = time_s_;
+    v_axial_ = 0;
+    v_lateral_.setZero();
+    w_base_.setZero();
+    r.phase = phase_;
+    r.remaining_m = remaining_m_;
+    r.lateral_error_m = lateral_m_;
+    r.holding_load = true;
+    return out;
   }
   if (force > p_.contact_force_n) {
     // Contact: the setpoint freezes on this cycle; Insert takes over.
@@ -266,6 +303,8 @@ LawStep ApproachLaw::Step(const CycleState& s) {
       geometry::LogSO3(G.linear() * X_sp_.linear().transpose());
   r.remaining_m = remaining;
   r.lateral_error_m = e_lateral.norm();
+  remaining_m_ = remaining;
+  lateral_m_ = r.lateral_error_m;
   if (remaining < -p_.overtravel_m) {
     r.phase = phase_;
     return Halt(out, StopReason::kNoContact, -remaining, p_.overtravel_m,

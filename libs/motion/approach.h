@@ -42,7 +42,12 @@
 // Ends
 //   done   (phase kContact) — the gravity-compensated contact |F| exceeds
 //          contact_force_n: the setpoint freezes on the cycle that sees it
-//          (Insert takes over from there);
+//          (Insert takes over from there). Beyond slow_distance_m (phase
+//          kGuided), where the pins are out of reach, the setpoint freezes
+//          the same way but the approach holds, as at the start, until the
+//          wrench settles, then goes on from rest: a jolt of the payload at
+//          speed is no contact. A load that stays max_settle_s there is
+//          taken for one. The hold's events have holding_load set;
 //   failed — kNoContact: the setpoint reached the target plus overtravel_m
 //          along the axis without contact;
 //          kTrackingStale: the newest valid tracker frame older than
@@ -123,6 +128,7 @@ struct ApproachParams {
   // half of contact_force_n for settle_s (the stop at the stand-off rings
   // through the payload's inertia), or for max_settle_s at most (a load
   // that stays is then judged as it is: above contact_force_n, a contact).
+  // The same after a load over contact_force_n beyond slow_distance_m.
   double settle_s = 0.2;
   double max_settle_s = 2.0;
   double timeout_s = 60.0;

@@ -114,12 +114,10 @@ TEST_F(ApproachSettleTest, RingingAtTheStartIsWaitedOutThenItMoves) {
   out = Run(**law, 40, 0.0);
   EXPECT_EQ(out.result, MoveResult::kRunning);
   EXPECT_EQ(commanded_, kInitial);
-  // Then it moves, and 40 N is a contact.
+  // Then it moves (what 40 N is from there: the tests below).
   out = Run(**law, 20, 0.0);
   EXPECT_NE(commanded_, kInitial);
-  out = Run(**law, 1, 40.0);
-  EXPECT_EQ(out.result, MoveResult::kDone);
-  EXPECT_EQ((*law)->phase(), MotionPhase::kContact);
+  EXPECT_FALSE(out.record.holding_load);
 }
 
 TEST_F(ApproachSettleTest, ALoadThatStaysIsAContactAfterMaxSettle) {
@@ -132,6 +130,66 @@ TEST_F(ApproachSettleTest, ALoadThatStaysIsAContactAfterMaxSettle) {
   out = Run(**law, 4, 40.0);
   EXPECT_EQ(out.result, MoveResult::kDone);
   EXPECT_EQ(commanded_, kInitial);  // never moved
+}
+
+// Beyond slow_distance_m (30 mm) the pins are out of reach: on the loaded
+// real-time twin a jolt at 20 mm/s read 10-18 N along z, and twice over the
+// 30 N switch, 20 mm short of the pins, where the approach ended "in
+// contact". Such a load stops the setpoint on its cycle, as a contact
+// does; the law holds until the wrench settles, then goes on. In the slow
+// zone the same load is the contact.
+TEST_F(ApproachSettleTest, AJoltBeyondTheSlowZoneIsWaitedOutThenItGoesOn) {
+  auto law = PrepareApproach(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  LawStep out = Run(**law, 150, 0.0);  // settled (0.2 s), then 0.4 s moving
+  ASSERT_EQ(out.result, MoveResult::kRunning);
+  EXPECT_FALSE(out.record.holding_load);
+  ASSERT_EQ((*law)->phase(), MotionPhase::kGuided);
+  const double remaining_mm = 1e3 * out.record.remaining_m;
+  EXPECT_GT(remaining_mm, 40);
+  EXPECT_LT(remaining_mm, 49);
+  const Joints moving = commanded_;
+  // One cycle at 40 N: the setpoint stops there, the law goes on holding.
+  out = Run(**law, 1, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kRunning);
+  EXPECT_TRUE(out.record.holding_load);
+  EXPECT_EQ(commanded_, moving);
+  EXPECT_NEAR(1e3 * out.record.remaining_m, remaining_mm, 0.2);
+  // Quiet for less than settle_s: still held.
+  out = Run(**law, 45, 0.0);
+  EXPECT_TRUE(out.record.holding_load);
+  EXPECT_EQ(commanded_, moving);
+  // Then it moves on, from rest.
+  out = Run(**law, 10, 0.0);
+  EXPECT_FALSE(out.record.holding_load);
+  EXPECT_NE(commanded_, moving);
+  EXPECT_EQ(out.result, MoveResult::kRunning);
+  // Into the slow zone: there 40 N is the contact, on its cycle.
+  for (int i = 0; i < 2000 && (*law)->phase() == MotionPhase::kGuided; ++i) {
+    out = Run(**law, 1, 0.0);
+  }
+  ASSERT_EQ((*law)->phase(), MotionPhase::kSlow);
+  const Joints slow = commanded_;
+  out = Run(**law, 1, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kDone);
+  EXPECT_EQ((*law)->phase(), MotionPhase::kContact);
+  EXPECT_EQ(commanded_, slow);
+}
+
+TEST_F(ApproachSettleTest, ALoadThatStaysBeyondTheSlowZoneIsAContact) {
+  auto law = PrepareApproach(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  ASSERT_EQ(Run(**law, 150, 0.0).result, MoveResult::kRunning);
+  const Joints moving = commanded_;
+  const int max_settle_cycles =
+      static_cast<int>(std::lround(params_.max_settle_s / 0.004));
+  LawStep out = Run(**law, max_settle_cycles - 2, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kRunning);
+  EXPECT_TRUE(out.record.holding_load);
+  out = Run(**law, 4, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kDone);
+  EXPECT_EQ((*law)->phase(), MotionPhase::kContact);
+  EXPECT_EQ(commanded_, moving);  // held where the load came
 }
 
 }  // namespace

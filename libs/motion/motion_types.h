@@ -195,6 +195,9 @@ struct MotionRecord {
   double guidance_age_s = 0;  // approach; 0 otherwise
   bool contact = false;       // |F| above the contact / response threshold
   bool seated = false;
+  // approach: the setpoint holding for the wrench to settle (at the start,
+  // or after a load beyond the slow zone)
+  bool holding_load = false;
 };
 static_assert(std::is_trivially_copyable_v<MotionRecord>);
 

@@ -922,10 +922,32 @@ absl::Status JobRunner::Approach(Context& ctx) {
         "the approach ended without contact: %.1f mm to go, lateral error "
         "%.2f mm", Mm(last->remaining_m()), Mm(last->lateral_error_m())));
   }
-  ctx.message = absl::StrFormat(
-      "contact, lateral error %.2f mm, |F| %.1f N", Mm(last->lateral_error_m()),
-      std::hypot(last->f_tool().force().x(), last->f_tool().force().y(),
-                 last->f_tool().force().z()));
+  const auto norm = [](const v1::Vector3& v) {
+    return std::hypot(v.x(), v.y(), v.z());
+  };
+  ctx.message = absl::StrFormat("contact, lateral error %.2f mm, |F| %.1f N",
+                                Mm(last->lateral_error_m()),
+                                norm(last->f_tool().force()));
+  // Loads that stopped it before the pins' reach (motion held, let the
+  // wrench settle and went on): each hold that began after a move.
+  int holds = 0;
+  double hold_force_n = 0, hold_remaining_m = 0;
+  for (int i = 1; i < record.events_size(); ++i) {
+    const v1::ApproachEvent& e = record.events(i);
+    if (e.holding_load() && !record.events(i - 1).holding_load()) {
+      ++holds;
+      if (norm(e.f_tool().force()) > hold_force_n) {
+        hold_force_n = norm(e.f_tool().force());
+        hold_remaining_m = e.remaining_m();
+      }
+    }
+  }
+  if (holds > 0) {
+    absl::StrAppendFormat(&ctx.message,
+                          "; %d load(s) before the pins' reach waited out "
+                          "(the largest %.1f N at %.1f mm to go)",
+                          holds, hold_force_n, Mm(hold_remaining_m));
+  }
   return absl::OkStatus();
 }
 

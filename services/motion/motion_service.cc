@@ -1080,6 +1080,7 @@ absl::Status MotionServiceImpl::DoApproach(
     v1::ApproachEvent e;
     e.set_remaining_m(r.remaining_m);
     e.set_lateral_error_m(r.lateral_error_m);
+    e.set_holding_load(r.holding_load);
     geometry::Wrench F;
     F.force = ToVector3d(r.F_tool);
     F.torque = ToVector3d(r.T_tool);
