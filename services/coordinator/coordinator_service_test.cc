@@ -267,8 +267,23 @@ class FakeCell : public CellServices {
       const std::function<void(const v1::ApproachEvent&)>& on_event) override {
     ++approaches;
     if (!approach_error.ok()) return approach_error;
+    // The hold at the start, a move, a 35 N jolt 42 mm out held for two
+    // cycles, the move on, the contact.
+    const auto event = [&](bool holding, double remaining_m, double f_n) {
+      v1::ApproachEvent e;
+      e.set_holding_load(holding);
+      e.set_remaining_m(remaining_m);
+      e.mutable_f_tool()->mutable_force()->set_z(f_n);
+      on_event(e);
+    };
+    event(true, 0.05, 20);
+    event(false, 0.045, 1);
+    event(true, 0.042, 35);
+    event(true, 0.042, 10);
+    event(false, 0.041, 1);
     v1::ApproachEvent e;
     e.set_contact(true);
+    e.mutable_f_tool()->mutable_force()->set_z(31);
     on_event(e);
     return e;
   }
@@ -499,6 +514,16 @@ TEST_F(CoordinatorTest, RunsTheWholeJobToSeatedWithItsRecord) {
   EXPECT_EQ(job.steps(1).produced(0), "hand_eye-000007");
   EXPECT_EQ(job.steps(3).produced(0), "job-000001-workpiece");
   EXPECT_THAT(job.steps(5).message(), HasSubstr("go: predicted pin-tip error"));
+  // The approach's holds after it moved are counted (not the start's).
+  int approach_steps = 0;
+  for (const v1::JobStep& s : job.steps()) {
+    if (s.kind() != v1::STEP_KIND_APPROACH) continue;
+    ++approach_steps;
+    EXPECT_THAT(s.message(),
+                HasSubstr("|F| 31.0 N; 1 load(s) before the pins' reach "
+                          "waited out (the largest 35.0 N at 42.0 mm to go)"));
+  }
+  EXPECT_EQ(approach_steps, 1);
   // 4 hand-eye poses + the way back; every pose sampled.
   EXPECT_EQ(cell_->moves, 5);
   EXPECT_EQ(cell_->samples_, 4);
