@@ -112,7 +112,7 @@ struct InsertParams {
   // either pin without its own side load: one hole off its cone wedges as
   // hard as two), the holes slide along
   // the shanks at up to shank_speed_mps. Never felt (started short of the
-  // pins: a false contact), it stays at max_speed_mps. A hole tilted to its
+  // pins: a false contact), it stays at strike_speed_mps. A hole tilted to its
   // pin wedges on the shank as stiffly as the face meets the mount, and
   // the load rises over the loop's delay by that stiffness times the speed
   // (~5e6 N/m x 8 ms on the twin): at 2 mm/s 58 N and 10 N·m within one
