@@ -204,9 +204,9 @@ LawStep ApproachLaw::Step(const CycleState& s) {
       !settle_ran_out) {
     // Beyond slow_distance_m the pins are out of reach: a load there is
     // the payload's inertia (a jolt of the robot at speed: on the loaded
-    // real-time twin, 10-18 N spikes along z at 20 mm/s, and twice over
-    // 30 N, where the approach ended "in contact" 20 mm short of the
-    // pins) or something in the way. The setpoint stops on this cycle, as
+    // real-time twin, 10-35 N spikes along z at 20 mm/s; twice, before
+    // this, one over 30 N ended the approach "in contact" 20 mm short of
+    // the pins) or something in the way. The setpoint stops on this cycle, as
     // for a contact, and holds until the wrench settles again; then the
     // approach goes on from rest. A load that stays max_settle_s is taken
     // for a contact, as at the start.
