@@ -88,7 +88,6 @@ int main(int argc, char** argv) {
         Flag(argv[i], "--push_n", &params.insertion_force_n) ||
         Flag(argv[i], "--max_speed_mps", &params.max_speed_mps) ||
         Flag(argv[i], "--shank_speed_mps", &params.shank_speed_mps) ||
-        Flag(argv[i], "--strike_speed_mps", &params.strike_speed_mps) ||
         Flag(argv[i], "--lateral_gain", &params.lateral_gain_mps_per_n) ||
         Flag(argv[i], "--angular_gain", &params.angular_gain_rad_s_per_nm) ||
         Flag(argv[i], "--tilt_gain", &params.tilt_gain_rad_s_per_nm) ||

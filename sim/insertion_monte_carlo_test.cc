@@ -10,11 +10,9 @@
 // physics' truth, at the true seat (the law is given the depth as the job
 // would know it: sim/insertion_trial.h seat_depth_sigma_m); the true
 // lateral force stays within the 40 N, the axial overshoot within
-// its 10 N (at most 6.2 N over these 50, trial 17, 5.3 N before the cones'
-// first half was taken at 0.35 mm/s; holes wedged on the shanks
+// its 10 N (at most 5.3 N over these 50; holes wedged on the shanks
 // advance at 0.15 mm/s: libs/motion/insert.h wedge_push_n) and the peak |T|
-// within its 4 N·m (at most 3.41 N·m, trial 0; 3.86 N·m, trial 32, before
-// the cones' first half was taken at 0.35 mm/s; 3.87 N·m, trial 7, the
+// within its 4 N·m (at most 3.86 N·m, trial 32; 3.87 N·m, trial 7, the
 // face landing on the mount, before the seat speed fell from 0.15 to 0.12
 // mm/s; 3.97 N·m, trial 32, before the cones' first half throttled on the
 // unfiltered load too). The test is deterministic (same
@@ -92,7 +90,7 @@ TEST_P(InsertionMonteCarlo, EveryTrialSeatsWithinTheForceLimits) {
       // it), not merely somewhere near the depth it was given.
       EXPECT_NEAR(r->depth_m, r->true_seat_depth_m, 1e-4) << "trial " << i;
       // The push it judged spread over the face, as its records show it
-      // over the dwell (on trials 0-199: 14-212 mm out).
+      // over the dwell (on trials 0-199: 33-217 mm out).
       EXPECT_GE(r->seat_cop_radius_m, 0) << "trial " << i;
       EXPECT_LE(r->seat_cop_radius_m, spec.params.seat_cop_radius_m)
           << "trial " << i;

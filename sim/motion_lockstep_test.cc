@@ -29,9 +29,7 @@ TEST(InsertLockstep, SeatsWhenAligned) {
   spec.dx_m = 10e-6;
   // Aligned, the pins are not felt before the face, so the lead-in never
   // says the shanks (InsertParams::lead_in_length_m); the seat depth does,
-  // 16 mm short of it (shank_length_m): 116 s (107 s before the first half
-  // of the cones was capped at 0.35 mm/s: never felt, that cap holds down
-  // to the shanks).
+  // 16 mm short of it (shank_length_m): 98 s (70 s at the cone speed).
   spec.max_s = 150.0;
   absl::StatusOr<InsertionTrialResult> r =
       RunInsertionTrial(PaperDefault(), spec);
@@ -51,16 +49,14 @@ TEST(InsertLockstep, SeatsWhenAligned) {
 // Started 15 mm short of the pins (an approach that stopped on a false
 // contact), 1.5 mm off: nothing is felt for the first 15 mm, so the
 // lead-in is not taken for passed and the pins' cones are met at the cone
-// speed (the first half's 0.35 mm/s, strike_speed_mps), not the shank's
-// (2 mm/s, which on the real-time twin met them at 9.5 N·m and aborted):
-// it seats within the lateral bound and the true |F| stays under
-// the abort limit. (Seated in 153 s; 135 s at 0.5 mm/s before the first
-// half's cap.)
+// speed (0.5 mm/s), not the shank's (2 mm/s, which on the real-time twin
+// met them at 9.5 N·m and aborted): it seats within the lateral
+// bound and the true |F| stays under the abort limit.
 TEST(InsertLockstep, StartedShortOfThePinsMeetsThemAtTheConeSpeed) {
   InsertionTrialSpec spec;
   spec.dx_m = 1.5e-3;
   spec.start_clearance_m = 0.015;
-  spec.max_s = 200.0;
+  spec.max_s = 150.0;
   double fastest_at_touch_mps = 0;
   bool touched = false;
   double last_depth = 0;
@@ -77,7 +73,7 @@ TEST(InsertLockstep, StartedShortOfThePinsMeetsThemAtTheConeSpeed) {
       RunInsertionTrial(PaperDefault(), spec);
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_TRUE(touched);
-  EXPECT_LE(fastest_at_touch_mps, spec.params.strike_speed_mps * 1.01);
+  EXPECT_LE(fastest_at_touch_mps, spec.params.max_speed_mps * 1.01);
   EXPECT_TRUE(r->law_done) << motion::FormatStop(r->stop);
   EXPECT_TRUE(r->pins_seated);
   EXPECT_LT(r->peak_force_n, spec.params.abort_force_n);

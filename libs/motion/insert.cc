@@ -338,7 +338,6 @@ LawStep InsertLaw::Step(const CycleState& s) {
                              p_.force_threshold_n,
                          c.torque.norm() / p_.torque_threshold_nm});
       }
-      if (!past_half_lead_in) cap = std::min(cap, p_.strike_speed_mps);
       cap *= std::clamp(1.0 - load, 0.0, 1.0);
       // Before the first push the cap (the admittance's gain is set for
       // the stiff face, not for the approach to it).
@@ -631,7 +630,6 @@ absl::Status CheckInsertParams(const InsertParams& p) {
            {p.abort_torque_nm, "abort_torque_nm"},
            {p.max_speed_mps, "max_speed_mps"},
            {p.shank_speed_mps, "shank_speed_mps"},
-           {p.strike_speed_mps, "strike_speed_mps"},
            {p.lead_in_length_m, "lead_in_length_m"},
            {p.axial_gain_mps_per_n, "axial_gain_mps_per_n"},
            {p.seat_zone_m, "seat_zone_m"},

@@ -89,8 +89,7 @@ struct InsertParams {
   double abort_torque_nm = 8.0;
 
   // Axial admittance: v_z = axial_gain * (insertion_force - push), capped
-  // at max_speed_mps on the lead-in cones (strike_speed_mps, below, on
-  // their first half); within seat_zone_m of the
+  // at max_speed_mps on the lead-in cones; within seat_zone_m of the
   // earliest possible seat (seat_depth - tolerance; the zone also covers a
   // face tilted by up to ~1 deg, whose corner meets the mount early) the
   // gain and cap drop to seat_axial_gain / seat_speed: the stiff face may
@@ -100,19 +99,13 @@ struct InsertParams {
   // |T| / torque_threshold) to zero at the thresholds.
   double max_speed_mps = 5e-4;
   double axial_gain_mps_per_n = 1e-4;
-  // Short of half the lead-in past the first touch (and before it), at
-  // most this: there a hole's bore may strike its cone while the other
-  // hole rides its own, a twist couple that rises ~3.4 N·m in two cycles at
-  // 0.5 mm/s, before the filtered load can throttle the advance
-  // (Monte-Carlo trials 411 and 888 of 1000: 4.24 and 4.85 N·m).
-  double strike_speed_mps = 3.5e-4;
   // Past the lead-in (lead_in_length_m, the pins' cone length, deeper than
   // where the pins were first felt, and nothing felt for 0.2 s), or past
   // half of it without a side load (off the cones; with guide_pins_tool,
   // either pin without its own side load: one hole off its cone wedges as
   // hard as two), the holes slide along
   // the shanks at up to shank_speed_mps. Never felt (started short of the
-  // pins: a false contact), it stays at strike_speed_mps. A hole tilted to its
+  // pins: a false contact), it stays at max_speed_mps. A hole tilted to its
   // pin wedges on the shank as stiffly as the face meets the mount, and
   // the load rises over the loop's delay by that stiffness times the speed
   // (~5e6 N/m x 8 ms on the twin): at 2 mm/s 58 N and 10 N·m within one

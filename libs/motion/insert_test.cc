@@ -159,8 +159,7 @@ TEST_F(InsertReleaseTest, ALoadThatKeepsGrowingFailsAndBacksOff) {
   EXPECT_NEAR(out.stop.limit, 1.25 * params_.abort_torque_nm, 1e-9);
 }
 
-// The speeds along the pins: the cones at strike_speed_mps short of half the
-// lead-in past the first touch and max_speed_mps from there, the shanks (half
+// The speeds along the pins: the cones at max_speed_mps, the shanks (half
 // the lead-in past the first touch, no side load) at shank_speed_mps, and
 // once a hole has wedged there (a push above wedge_push_n without a side
 // load) at wedge_speed_mps on down to the seat zone, even after the push
@@ -185,7 +184,7 @@ TEST_F(InsertReleaseTest, AWedgeOnTheShanksSlowsTheRestOfThem) {
   auto speed_at = [&](double depth_m) {
     return TraceAt(depth_m, &Sample::vz_mps);
   };
-  EXPECT_NEAR(speed_at(3e-3), params_.strike_speed_mps, 1e-6);
+  EXPECT_NEAR(speed_at(3e-3), params_.max_speed_mps, 1e-6);
   EXPECT_NEAR(speed_at(7e-3), params_.shank_speed_mps, 1e-6);
   EXPECT_NEAR(speed_at(12e-3), params_.wedge_speed_mps, 1e-6);
   EXPECT_NEAR(speed_at(20e-3), params_.wedge_speed_mps, 1e-6);
@@ -248,21 +247,16 @@ TEST_F(InsertReleaseTest, TheSeatDepthSaysWhereTheShanksBegin) {
   EXPECT_NEAR(speed_at_4_5mm(0.015), params_.shank_speed_mps * throttle,
               1e-6);
   EXPECT_NEAR(TraceAt(3.9e-3, &Sample::vz_mps),
-              params_.strike_speed_mps * throttle, 1e-6);
-  // Not known (0): the cone speed until the lead-in says otherwise (the
-  // strike speed short of half of it).
-  EXPECT_NEAR(speed_at_4_5mm(0), params_.strike_speed_mps * throttle, 1e-6);
-  EXPECT_NEAR(TraceAt(6e-3, &Sample::vz_mps),
               params_.max_speed_mps * throttle, 1e-6);
+  // Not known (0): the cone speed until the lead-in says otherwise.
+  EXPECT_NEAR(speed_at_4_5mm(0), params_.max_speed_mps * throttle, 1e-6);
 }
 
 // A bore striking its cone: the twist couple rose 3.4 N·m in two cycles on
 // the twin, and the 10 ms filter read under a third of it before the
 // throttle stopped the axis. Short of half the lead-in past the first touch
 // the unfiltered torque throttles the advance on the cycle it is read; past
-// it (a hole on its shank, stick-slip) the filtered one alone. The cap
-// there is strike_speed_mps: at the cone speed (0.5 mm/s) such strikes
-// peaked at 4.24 and 4.85 N·m (Monte-Carlo trials 411 and 888 of 1000).
+// it (a hole on its shank, stick-slip) the filtered one alone.
 TEST_F(InsertReleaseTest, ABoresStrikeOnTheConesThrottlesAtOnce) {
   params_.seat_depth_m = 0.03;
   // The axial speed on the cycle a 2.4 N·m twist appears at `at_m` (4 N of
@@ -281,11 +275,10 @@ TEST_F(InsertReleaseTest, ABoresStrikeOnTheConesThrottlesAtOnce) {
     }
     return -1.0;
   };
-  ASSERT_LT(params_.strike_speed_mps, params_.max_speed_mps);
-  const double riding = params_.strike_speed_mps * (1 - 4.0 / 30.0);
+  const double riding = params_.max_speed_mps * (1 - 4.0 / 30.0);
   const double early = speed_at_strike(2e-3);
   EXPECT_NEAR(TraceAt(1e-3, &Sample::vz_mps), riding, 1e-6);
-  EXPECT_NEAR(early, params_.strike_speed_mps * (1 - 2.4 / 3.0), 1e-6);
+  EXPECT_NEAR(early, params_.max_speed_mps * (1 - 2.4 / 3.0), 1e-6);
   // 7 mm: past half the lead-in (5.5 mm), the filter's first step of it.
   const double alpha = 0.004 / (params_.wrench_filter_s + 0.004);
   EXPECT_NEAR(speed_at_strike(7e-3),
