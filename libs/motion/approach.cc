@@ -181,13 +181,29 @@ LawStep ApproachLaw::Step(const CycleState& s) {
     return Halt(out, StopReason::kTorqueLimit, torque, p_.abort_torque_nm,
                 s.ipoc);
   }
-  bool settle_ran_out = false;
+  if (settled_ && force > p_.contact_force_n &&
+      phase_ == MotionPhase::kGuided) {
+    // Beyond slow_distance_m the pins are out of reach: a load there is
+    // the payload's inertia (a jolt of the robot at speed: on the loaded
+    // real-time twin, 10-35 N spikes along z at 20 mm/s; twice, before
+    // this, one over 30 N ended the approach "in contact" 20 mm short of
+    // the pins) or something in the way. The setpoint stops on this
+    // cycle, as for a contact, and holds until the wrench settles again
+    // (below); then the approach goes on from rest. A load that stays
+    // max_settle_s is taken for a contact, as at the start.
+    settled_ = false;
+    quiet_s_ = 0;
+    settle_start_s_ = time_s_;
+    v_axial_ = 0;
+    v_lateral_.setZero();
+    w_base_.setZero();
+  }
   if (!settled_) {
     // Before the first move: the wrench must settle (the move to the
     // stand-off has just stopped the payload, whose inertia the sensor
     // weighs; the pins are tens of millimetres away). Held still
     // meanwhile; a load that stays is taken for what it is. The same
-    // after a load beyond the slow zone (below).
+    // after a load beyond the slow zone (above).
     quiet_s_ = force < 0.5 * p_.contact_force_n ? quiet_s_ + elapsed : 0;
     settled_ = quiet_s_ >= p_.settle_s ||
                time_s_ - settle_start_s_ >= p_.max_settle_s;
@@ -198,29 +214,6 @@ LawStep ApproachLaw::Step(const CycleState& s) {
       r.holding_load = true;
       return out;
     }
-    settle_ran_out = quiet_s_ < p_.settle_s;
-  }
-  if (force > p_.contact_force_n && phase_ == MotionPhase::kGuided &&
-      !settle_ran_out) {
-    // Beyond slow_distance_m the pins are out of reach: a load there is
-    // the payload's inertia (a jolt of the robot at speed: on the loaded
-    // real-time twin, 10-35 N spikes along z at 20 mm/s; twice, before
-    // this, one over 30 N ended the approach "in contact" 20 mm short of
-    // the pins) or something in the way. The setpoint stops on this cycle, as
-    // for a contact, and holds until the wrench settles again; then the
-    // approach goes on from rest. A load that stays max_settle_s is taken
-    // for a contact, as at the start.
-    settled_ = false;
-    quiet_s_ = 0;
-    settle_start_s_ = time_s_;
-    v_axial_ = 0;
-    v_lateral_.setZero();
-    w_base_.setZero();
-    r.phase = phase_;
-    r.remaining_m = remaining_m_;
-    r.lateral_error_m = lateral_m_;
-    r.holding_load = true;
-    return out;
   }
   if (force > p_.contact_force_n) {
     // Contact: the setpoint freezes on this cycle; Insert takes over.
