@@ -52,7 +52,7 @@ visforce_bench(request_limits_bench
 visforce_bench(insertion_bench
   SOURCES insertion_bench.cc
   DEPS visforce_sim_insertion_trial visforce_sim_scenario visforce_geometry
-       visforce_kinematics Threads::Threads)
+       visforce_kinematics absl::str_format Threads::Threads)
 
 # Per-call cost of TLS and of the client-certificate check (issue 12).
 visforce_bench(tls_bench

@@ -34,6 +34,7 @@
 #include <thread>
 #include <vector>
 
+#include "absl/strings/str_format.h"
 #include "libs/geometry/statistics.h"
 #include "libs/kinematics/kr210.h"
 #include "sim/insertion_trial.h"
@@ -239,12 +240,19 @@ int main(int argc, char** argv) {
         }
         if (verbose) {
           const auto& s = specs[i];
+          // The seated push's centre of pressure (none unless seated).
+          const std::string cop =
+              results[i].seat_cop_radius_m >= 0
+                  ? absl::StrFormat("cop %.0f mm (pin %.0f mm)",
+                                    results[i].seat_cop_radius_m * 1e3,
+                                    results[i].seat_cop_to_pin_m * 1e3)
+                  : "cop -";
           std::lock_guard<std::mutex> lock(print_mu);
           std::printf(
               "%4zu off %5.2f %5.2f mm r %5.2f %5.2f %5.2f deg pin %.2f mm: "
               "%s lat %5.1f N T %5.2f N·m (%.1f s %.1f mm %s) push %5.1f N "
               "(%.1f s %.1f mm %s) t %6.2f s depth %.2f of %.2f mm "
-              "(seat %.2f) cop %.0f mm (pin %.0f mm)\n",
+              "(seat %.2f) %s\n",
               offset + i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg,
               s.ry_rad / kDeg, s.rz_rad / kDeg,
               results[i].start_pin_offset_m * 1e3,
@@ -262,8 +270,7 @@ int main(int argc, char** argv) {
               results[i].time_s, results[i].depth_m * 1e3,
               results[i].seat_depth_m * 1e3,
               results[i].true_seat_depth_m * 1e3,
-              results[i].seat_cop_radius_m * 1e3,
-              results[i].seat_cop_to_pin_m * 1e3);
+              cop.c_str());
         }
       }
     });
