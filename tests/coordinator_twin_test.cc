@@ -112,6 +112,37 @@ void ExpectRobotStill(Running& motion, Running& cellsim) {
   }
 }
 
+// Both ends' RSI counters over the run (a loaded machine shows here: late
+// replies, off-cycle telegrams, the twin's real-time factor). Returns the
+// twin's count of replies that came late (-1: not read).
+int64_t PrintRsiCounters(Running& motion, Running& cellsim) {
+  grpc::ClientContext c1, c2;
+  v1::RobotState s;
+  v1::SimStatus sim;
+  if (!v1::MotionService::NewStub(motion.channel)->GetState(&c1, {}, &s).ok() ||
+      !v1::CellSimService::NewStub(cellsim.channel)
+           ->GetSimStatus(&c2, {}, &sim)
+           .ok()) {
+    std::printf("RSI counters: not read\n");
+    return -1;
+  }
+  const v1::RsiLinkStatus& r = s.rsi();
+  std::printf("RSI at motion: %llu telegrams, %llu late replies, %llu off "
+              "cycle, %llu missed cycles, controller's <Delay> %lld, longest "
+              "turnaround %.2f ms; at the twin: %llu sent, %llu late replies, "
+              "real-time factor %.3f\n",
+              static_cast<unsigned long long>(r.telegrams()),
+              static_cast<unsigned long long>(r.late_replies()),
+              static_cast<unsigned long long>(r.off_cycle_packets()),
+              static_cast<unsigned long long>(r.missed_cycles()),
+              static_cast<long long>(r.controller_late_telegrams()),
+              1e3 * r.max_turnaround_s(),
+              static_cast<unsigned long long>(sim.rsi_packets_sent()),
+              static_cast<unsigned long long>(sim.rsi_late_replies()),
+              sim.real_time_factor());
+  return static_cast<int64_t>(sim.rsi_late_replies());
+}
+
 v1::JobReport Report(v1::CoordinatorService::Stub& stub, const std::string& id) {
   grpc::ClientContext c;
   v1::GetJobReportRequest r;
@@ -247,6 +278,7 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
     EXPECT_NEAR(std::atof(m.c_str() + at + 8), 30.0, 0.05) << m;
   }
   PrintApproachRecord(db, job.id());
+  const int64_t late_replies = PrintRsiCounters(*motion_, *cellsim_);
   const v1::GroundTruth after = Truth();
   // What the law stopped on and where the truth has the workpiece: each
   // hole's face gap, tilt and offset on its pin.
@@ -270,12 +302,11 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   // hole; ~0.5 mm since).
   // A no-go must refuse before anything moves and say why with the
   // numbers; a go must move to the stand-off (motion's ExecuteTrajectory)
-  // and approach under the tracker, then either seat (the operator
-  // fastens, the job succeeds, the twin's pins are in their holes) or fail
-  // at APPROACH or INSERT with motion's reason and the robot stopped. (On
-  // the loaded 2-core machine the insertion has ended on torque_limit and
-  // on an RSI link loss, and has seated the pins in the truth before the
-  // law declared it.)
+  // and approach under the tracker, then seat (the operator fastens, the
+  // job succeeds, the twin's pins are in their holes). A failure at
+  // APPROACH or INSERT, with motion's reason and the robot stopped, passes
+  // only where the twin counted late RSI replies: beside busy loops the
+  // insertion has ended on torque_limit, and earlier on an RSI link loss.
   if (job.steps(5).state() == v1::JOB_STATE_FAILED) {
     EXPECT_EQ(job.state(), v1::JOB_STATE_FAILED);
     EXPECT_THAT(job.failure(),
@@ -300,6 +331,15 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
       EXPECT_THAT(job.failure(), ::testing::AnyOf(HasSubstr("APPROACH: "),
                                                   HasSubstr("INSERT: ")));
       EXPECT_THAT(job.failure(), HasSubstr("robot stopped"));
+      // Only a machine that did not keep the 4 ms cycle excuses it: of 26
+      // whole jobs on the 2-core development machine (9 of them beside
+      // busy loops), 25 seated; the one that did not ran beside two busy
+      // loops. On a machine that kept real time (no reply late at the
+      // twin) a go must seat.
+      EXPECT_GT(late_replies, 0)
+          << "a go did not seat although the twin counted no late RSI "
+             "reply: "
+          << job.failure();
     }
   }
   ASSERT_EQ(job.steps(1).produced_size(), 1) << job.failure();

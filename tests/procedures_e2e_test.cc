@@ -72,6 +72,19 @@ v1::GroundTruth Truth(const Running& cellsim) {
   return t;
 }
 
+// The twin's count of RSI replies that came after their cycle, since the
+// scenario loaded (-1: not read).
+int64_t TwinLateReplies(const Running& cellsim) {
+  grpc::ClientContext c;
+  v1::SimStatus s;
+  if (!v1::CellSimService::NewStub(cellsim.channel)
+           ->GetSimStatus(&c, {}, &s)
+           .ok()) {
+    return -1;
+  }
+  return static_cast<int64_t>(s.rsi_late_replies());
+}
+
 const v1::MeasuredPoint* FindPoint(
     const google::protobuf::RepeatedPtrField<v1::MeasuredPoint>& points,
     const std::string& name) {
@@ -402,14 +415,23 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   // and run to the stand-off, then towards pin contact under visual
   // guidance; insert.sh from there with the depth approach.sh reports.
   // Judged as scripts: exit 0 with the next step's line, or exit 1 with
-  // motion's refusal as grpcurl prints it. The control's own quality is
-  // issue 9's: on the loaded real-time twin the insertion has ended on
-  // torque_limit and on an RSI link loss.
+  // motion's refusal as grpcurl prints it. A refusal passes only where the
+  // twin counted late RSI replies meanwhile (beside busy loops the
+  // insertion has ended on torque_limit, and earlier on an RSI link loss);
+  // on a machine that kept the 4 ms cycle both must go through.
+  const int64_t late_before = TwinLateReplies(twin_->cellsim);
+  const auto late_since = [&] {
+    return TwinLateReplies(twin_->cellsim) - late_before;
+  };
   const Result a =
       Run("approach.sh", {WriteTempFile("target.json", t.out)}, 180);
   if (a.exit_code != 0) {
     EXPECT_EQ(a.exit_code, 1) << a.err;
     EXPECT_THAT(a.err, HasSubstr("Code: Aborted")) << a.err;
+    EXPECT_GT(late_since(), 0)
+        << "approach.sh stopped although the twin counted no late RSI "
+           "reply: "
+        << a.err.substr(0, 2000);
     std::printf("approach.sh stopped: %s\n", a.err.substr(0, 400).c_str());
   } else {
     const size_t next = a.err.rfind("next insert.sh ");
@@ -440,6 +462,10 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
         }
       } else {
         EXPECT_EQ(i.exit_code, 1) << i.err.substr(0, 4000);
+        EXPECT_GT(late_since(), 0)
+            << "insert.sh failed although the twin counted no late RSI "
+               "reply: "
+            << i.err.substr(0, 2000);
         std::printf("insert.sh: %s\n", i.err.substr(0, 400).c_str());
       }
     } else {
