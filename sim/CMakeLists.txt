@@ -105,8 +105,9 @@ visforce_library(visforce_sim_insertion_trial
 visforce_library(visforce_sim_approach_trial
   SOURCES approach_trial.cc
   HEADERS approach_trial.h
-  DEPS visforce_sim_lockstep_motion visforce_sim_scenario visforce_motion
-       visforce_geometry absl::status absl::statusor absl::strings)
+  DEPS visforce_sim_lockstep_motion visforce_sim_insertion_trial
+       visforce_sim_scenario visforce_motion visforce_geometry absl::status
+       absl::statusor absl::strings)
 
 # MoveLinear and Approach on the lockstep twin, judged by its truth.
 visforce_test(approach_lockstep_test

@@ -123,6 +123,60 @@ TEST(ApproachLockstep, ClosedLoopBeatsOpenLoopWellInsideTheCaptureRadius) {
   EXPECT_LT(mean(closed), mean(open) / 2);
 }
 
+// The job's two steps on one twin: the approach from the 50 mm stand-off,
+// closed loop on the tracker, to its contact with the pins, then the
+// insertion from there with the seat depth the job would give it
+// (sim/insertion_trial.h InsertFromHere). The approach's stop leaves a
+// bore pressed on its pin's cone (the switch trips at 30 N and the stiff
+// cone keeps rising for the two cycles of the stop: 29-50 N, up to 8.7 N·m
+// at the tool with the pins 0.29 m out), and the robot holds it there
+// until the insertion starts: its first cycle carries that load, which it
+// releases first. Seated by the truth; the true |F| under the abort limit;
+// and from the release on (true |F_xy| under 30 N and |T| under 3 N·m)
+// within the 40 N lateral and 4 N·m.
+TEST(ApproachLockstep, ThenTheInsertionSeatsFromItsContact) {
+  const Scenario scenario = PaperDefault();
+  for (uint64_t seed : {21, 22, 23, 24}) {
+    ApproachTrialSpec spec;
+    spec.seed = seed;
+    spec.then_insert.emplace();
+    spec.then_insert->max_s = 240.0;
+    bool released = false;
+    double start_torque = -1, lateral = 0, torque = 0;
+    spec.then_insert->observer = [&](LockstepMotion& m) {
+      const geometry::Wrench& w = m.cycle_contact_mean();
+      const double f_xy = std::hypot(w.force.x(), w.force.y());
+      if (start_torque < 0) start_torque = w.torque.norm();
+      released = released || (f_xy < 30.0 && w.torque.norm() < 3.0);
+      if (!released) return;
+      lateral = std::max(lateral, f_xy);
+      torque = std::max(torque, w.torque.norm());
+    };
+    absl::StatusOr<ApproachTrialResult> r = RunApproachTrial(scenario, spec);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ASSERT_EQ(r->move.result, motion::MoveResult::kDone)
+        << "seed " << seed << ": " << motion::FormatStop(r->move.stop);
+    ASSERT_TRUE(r->insertion.has_value());
+    const InsertionTrialResult& in = *r->insertion;
+    std::printf(
+        "seed %d: contact at pin error %.3f mm, peak |F| %.1f N; the "
+        "insertion's first cycle %.2f N·m; %s in %.1f s; from the release "
+        "on peak lateral %.1f N, |T| %.2f N·m; push %.1f N\n",
+        static_cast<int>(seed), r->end_pin_error_m * 1e3, r->peak_force_n,
+        start_torque,
+        in.law_done ? "seated" : motion::FormatStop(in.stop).c_str(),
+        in.time_s, lateral, torque, in.peak_push_n);
+    EXPECT_TRUE(in.law_done) << "seed " << seed << ": "
+                             << motion::FormatStop(in.stop);
+    EXPECT_TRUE(in.pins_seated) << "seed " << seed;
+    EXPECT_LT(in.peak_force_n, spec.then_insert->params.abort_force_n)
+        << "seed " << seed;
+    EXPECT_TRUE(released) << "seed " << seed;
+    EXPECT_LE(lateral, 40.0) << "seed " << seed;
+    EXPECT_LE(torque, 4.0) << "seed " << seed;
+  }
+}
+
 // A hand-eye 2 mrad off (the real-time twin's calibrations come out at
 // 1.8-2.2 mrad rms): the first tracker frames turn the goal at once. The
 // law's turn rate is acceleration-bound, so the payload's inertia does not

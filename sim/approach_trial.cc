@@ -136,6 +136,14 @@ absl::StatusOr<ApproachTrialResult> RunApproachTrial(
   absl::StatusOr<Eigen::Isometry3d> later = lm.physics().X_world("tool");
   if (!later.ok()) return later.status();
   result.coast_m = (later->translation() - end->translation()).norm();
+  if (spec.then_insert.has_value() &&
+      result.move.result == motion::MoveResult::kDone) {
+    InsertionTrialSpec insert = *spec.then_insert;
+    insert.seed = scenario.seed();
+    absl::StatusOr<InsertionTrialResult> inserted = InsertFromHere(lm, insert);
+    if (!inserted.ok()) return inserted.status();
+    result.insertion = *inserted;
+  }
   return result;
 }
 

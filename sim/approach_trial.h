@@ -20,10 +20,12 @@
 
 #include <cstdint>
 #include <functional>
+#include <optional>
 
 #include "absl/status/statusor.h"
 #include "libs/motion/approach.h"
 #include "libs/motion/motion_types.h"
+#include "sim/insertion_trial.h"
 #include "sim/lockstep_motion.h"
 #include "sim/scenario.pb.h"
 
@@ -45,6 +47,10 @@ struct ApproachTrialSpec {
   // Called after every cycle of the law (fault injection, diagnostics);
   // the argument is the time since the law started.
   std::function<void(LockstepMotion&, double)> observer;
+  // Then insert from the approach's contact, as the job does
+  // (InsertFromHere with this spec; its seed is the trial's): only when
+  // the approach ended done.
+  std::optional<InsertionTrialSpec> then_insert;
 };
 
 struct ApproachTrialResult {
@@ -70,6 +76,9 @@ struct ApproachTrialResult {
   double coast_m = 0;
   // How far the commanded axes moved over those 0.3 s, rad.
   double setpoint_moved_rad = 0;
+  // The insertion after it (spec.then_insert), from 0.3 s after the
+  // approach ended.
+  std::optional<InsertionTrialResult> insertion;
 };
 
 absl::StatusOr<ApproachTrialResult> RunApproachTrial(

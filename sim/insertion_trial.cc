@@ -227,7 +227,14 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     }
     lm.StepFor(0.1);
   }
+  return InsertFromHere(lm, spec);
+}
 
+absl::StatusOr<InsertionTrialResult> InsertFromHere(
+    LockstepMotion& lm, const InsertionTrialSpec& spec) {
+  const Scenario& scenario = lm.scenario();
+  absl::StatusOr<SeatedPose> seated = ComputeSeatedPose(scenario);
+  if (!seated.ok()) return seated.status();
   InsertionTrialResult result;
   for (const PinState& pin : lm.physics().PinStates()) {
     result.start_pin_offset_m =

@@ -111,6 +111,14 @@ absl::StatusOr<std::vector<Eigen::Vector3d>> NominalGuidePinsInTool(
 absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     const Scenario& scenario, const InsertionTrialSpec& spec);
 
+// The insertion from wherever `lm` has the workpiece now (RunInsertionTrial
+// once it has brought it to its start; or after an approach, from its
+// contact): the seat depth, payload and pins as the job gives them, the law
+// run to its end and judged by the truth. Of `spec`, the pose fields are
+// not used.
+absl::StatusOr<InsertionTrialResult> InsertFromHere(
+    LockstepMotion& lm, const InsertionTrialSpec& spec);
+
 // The Monte-Carlo draw: the workpiece centre in a disc of
 // `radius_m` across the face, rotations uniform in +-tilt_rad about the
 // face's in-plane axes and +-twist_rad about its normal, redrawn until both
