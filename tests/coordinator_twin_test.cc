@@ -78,6 +78,38 @@ void PrintApproachRecord(const std::string& db, const std::string& job_id) {
   }
 }
 
+// The insertion's record when it did not seat: its first 60 cycles (a
+// release of the approach's load shows there) and its last 20, depth,
+// phase and the law's F, T, V, W in tool.
+void PrintInsertRecord(const std::string& db, const std::string& job_id) {
+  absl::StatusOr<std::unique_ptr<coordinator::JobStore>> store =
+      coordinator::JobStore::Open(db);
+  if (!store.ok()) return;
+  absl::StatusOr<std::string> bytes = (*store)->GetRecord(job_id, "insert");
+  coordinator::InsertRecord record;
+  if (!bytes.ok() || !record.ParseFromString(*bytes)) {
+    std::printf("insert record: none\n");
+    return;
+  }
+  const int n = record.events_size();
+  std::printf("insert record: %d cycles; the first 60 and the last 20, "
+              "depth phase | F | T | V (mm/s) | W (mrad/s), in tool:\n",
+              n);
+  for (int i = 0; i < n; ++i) {
+    if (i >= 60 && i < n - 20) continue;
+    const v1::InsertEvent& e = record.events(i);
+    const v1::Vector3& F = e.f_tool().force();
+    const v1::Vector3& T = e.f_tool().torque();
+    const v1::Vector3& V = e.v_tool().linear();
+    const v1::Vector3& W = e.v_tool().angular();
+    std::printf("  %5d %6.2f mm %-10s | %6.1f %6.1f %6.1f | %5.2f %5.2f "
+                "%5.2f | %6.2f %6.2f %6.2f | %6.2f %6.2f %6.2f\n",
+                i, 1e3 * e.depth_m(), e.phase().c_str(), F.x(), F.y(), F.z(),
+                T.x(), T.y(), T.z(), 1e3 * V.x(), 1e3 * V.y(), 1e3 * V.z(),
+                1e3 * W.x(), 1e3 * W.y(), 1e3 * W.z());
+  }
+}
+
 v1::JobSpec TwinSpec() {
   v1::JobSpec spec;
   spec.set_workpiece_id("twin-workpiece");
@@ -279,6 +311,9 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   }
   PrintApproachRecord(db, job.id());
   const int64_t late_replies = PrintRsiCounters(*motion_, *cellsim_);
+  if (!job.seated() && absl::StrContains(job.failure(), "INSERT: ")) {
+    PrintInsertRecord(db, job.id());
+  }
   const v1::GroundTruth after = Truth();
   // What the law stopped on and where the truth has the workpiece: each
   // hole's face gap, tilt and offset on its pin.
