@@ -50,19 +50,29 @@ std::string TempDb(const std::string& name) {
 // The approach as the job recorded it (one event per 4 ms cycle): how long
 // it ran and its last cycles, so a switch to "contact" away from the pins
 // shows what the law read there.
-void PrintApproachRecord(const std::string& db, const std::string& job_id) {
+// The job's record `name` from the job store at `db` (false, said, if
+// there is none).
+template <typename Record>
+bool LoadRecord(const std::string& db, const std::string& job_id,
+                const std::string& name, Record* record) {
   absl::StatusOr<std::unique_ptr<coordinator::JobStore>> store =
       coordinator::JobStore::Open(db);
   if (!store.ok()) {
-    std::printf("approach record: %s\n", store.status().ToString().c_str());
-    return;
+    std::printf("%s record: %s\n", name.c_str(),
+                store.status().ToString().c_str());
+    return false;
   }
-  absl::StatusOr<std::string> bytes = (*store)->GetRecord(job_id, "approach");
+  absl::StatusOr<std::string> bytes = (*store)->GetRecord(job_id, name);
+  if (!bytes.ok() || !record->ParseFromString(*bytes)) {
+    std::printf("%s record: none\n", name.c_str());
+    return false;
+  }
+  return true;
+}
+
+void PrintApproachRecord(const std::string& db, const std::string& job_id) {
   coordinator::ApproachRecord record;
-  if (!bytes.ok() || !record.ParseFromString(*bytes)) {
-    std::printf("approach record: none\n");
-    return;
-  }
+  if (!LoadRecord(db, job_id, "approach", &record)) return;
   const int n = record.events_size();
   std::printf("approach record: %d cycles (%.2f s); every 50th, those over "
               "10 N and the last 12, remaining / |F| (F in tool):\n",
@@ -82,15 +92,8 @@ void PrintApproachRecord(const std::string& db, const std::string& job_id) {
 // release of the approach's load shows there) and its last 20, depth,
 // phase and the law's F, T, V, W in tool.
 void PrintInsertRecord(const std::string& db, const std::string& job_id) {
-  absl::StatusOr<std::unique_ptr<coordinator::JobStore>> store =
-      coordinator::JobStore::Open(db);
-  if (!store.ok()) return;
-  absl::StatusOr<std::string> bytes = (*store)->GetRecord(job_id, "insert");
   coordinator::InsertRecord record;
-  if (!bytes.ok() || !record.ParseFromString(*bytes)) {
-    std::printf("insert record: none\n");
-    return;
-  }
+  if (!LoadRecord(db, job_id, "insert", &record)) return;
   const int n = record.events_size();
   std::printf("insert record: %d cycles; the first 60 and the last 20, "
               "depth phase | F | T | V (mm/s) | W (mrad/s), in tool:\n",
