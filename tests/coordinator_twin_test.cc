@@ -147,10 +147,9 @@ void ExpectRobotStill(Running& motion, Running& cellsim) {
   }
 }
 
-// Both ends' RSI counters over the run (a loaded machine shows here: late
-// replies, off-cycle telegrams, the twin's real-time factor). Returns the
-// twin's count of replies that came late (-1: not read).
-int64_t PrintRsiCounters(Running& motion, Running& cellsim) {
+// Both ends' RSI counters (a loaded machine shows here: late replies,
+// off-cycle telegrams, the twin's real-time factor).
+void PrintRsiCounters(Running& motion, Running& cellsim) {
   grpc::ClientContext c1, c2;
   v1::RobotState s;
   v1::SimStatus sim;
@@ -159,7 +158,7 @@ int64_t PrintRsiCounters(Running& motion, Running& cellsim) {
            ->GetSimStatus(&c2, {}, &sim)
            .ok()) {
     std::printf("RSI counters: not read\n");
-    return -1;
+    return;
   }
   const v1::RsiLinkStatus& r = s.rsi();
   std::printf("RSI at motion: %llu telegrams, %llu late replies, %llu off "
@@ -175,7 +174,6 @@ int64_t PrintRsiCounters(Running& motion, Running& cellsim) {
               static_cast<unsigned long long>(sim.rsi_packets_sent()),
               static_cast<unsigned long long>(sim.rsi_late_replies()),
               sim.real_time_factor());
-  return static_cast<int64_t>(sim.rsi_late_replies());
 }
 
 v1::JobReport Report(v1::CoordinatorService::Stub& stub, const std::string& id) {
@@ -286,6 +284,7 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   ASSERT_NE(coordinator.channel, nullptr);
   auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
   const absl::Time t0 = absl::Now();
+  const int64_t late_before = TwinLateReplies(*cellsim_);
   v1::Job job = CreateAndStart(*stub, TwinSpec());
   clients::TwinOperator hand(coordinator.channel, cellsim_->channel);
   absl::StatusOr<v1::Job> ended = hand.Run(job.id(), [&](const v1::JobEvent& e) {
@@ -313,7 +312,8 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
     EXPECT_NEAR(std::atof(m.c_str() + at + 8), 30.0, 0.05) << m;
   }
   PrintApproachRecord(db, job.id());
-  const int64_t late_replies = PrintRsiCounters(*motion_, *cellsim_);
+  PrintRsiCounters(*motion_, *cellsim_);
+  const int64_t late_replies = TwinLateReplies(*cellsim_) - late_before;
   if (!job.seated() && absl::StrContains(job.failure(), "INSERT: ")) {
     PrintInsertRecord(db, job.id());
   }

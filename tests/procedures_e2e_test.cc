@@ -72,19 +72,6 @@ v1::GroundTruth Truth(const Running& cellsim) {
   return t;
 }
 
-// The twin's count of RSI replies that came after their cycle, since the
-// scenario loaded (-1: not read).
-int64_t TwinLateReplies(const Running& cellsim) {
-  grpc::ClientContext c;
-  v1::SimStatus s;
-  if (!v1::CellSimService::NewStub(cellsim.channel)
-           ->GetSimStatus(&c, {}, &s)
-           .ok()) {
-    return -1;
-  }
-  return static_cast<int64_t>(s.rsi_late_replies());
-}
-
 const v1::MeasuredPoint* FindPoint(
     const google::protobuf::RepeatedPtrField<v1::MeasuredPoint>& points,
     const std::string& name) {

@@ -14,6 +14,7 @@
 #include "absl/strings/str_replace.h"
 #include "libs/service_kit/client/http_get.h"
 #include "libs/service_kit/grpc_client_env.h"
+#include "visforce/v1/cellsim.grpc.pb.h"
 #include "visforce/v1/motion.grpc.pb.h"
 #include "visforce/v1/tracking.grpc.pb.h"
 
@@ -132,6 +133,17 @@ bool MotionIdle(const Running& motion) {
 }
 
 }  // namespace
+
+int64_t TwinLateReplies(const Running& cellsim) {
+  grpc::ClientContext c;
+  v1::SimStatus s;
+  if (!v1::CellSimService::NewStub(cellsim.channel)
+           ->GetSimStatus(&c, {}, &s)
+           .ok()) {
+    return -1;
+  }
+  return static_cast<int64_t>(s.rsi_late_replies());
+}
 
 bool MotionStreamsFresh(const Running& motion) {
   grpc::ClientContext c;

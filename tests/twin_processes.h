@@ -85,6 +85,9 @@ std::unique_ptr<Twin> StartTwin(const std::string& tag);
 // Motion streams fresh samples from sensor (under 50 ms old) and tracking
 // (under 100 ms): what its guarded moves need.
 bool MotionStreamsFresh(const Running& motion);
+// The twin's count of RSI replies that came after their cycle, since its
+// scenario loaded (cellsim GetSimStatus; -1: not read).
+int64_t TwinLateReplies(const Running& cellsim);
 
 // Coordinator options for a job on the twin, shortened where a step can be
 // without faking it: a 20 s pivot recording cap (metrology stops earlier
