@@ -227,14 +227,13 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
     }
     lm.StepFor(0.1);
   }
-  return InsertFromHere(lm, spec);
+  return InsertFromHere(lm, *seated, spec);
 }
 
 absl::StatusOr<InsertionTrialResult> InsertFromHere(
-    LockstepMotion& lm, const InsertionTrialSpec& spec) {
+    LockstepMotion& lm, const SeatedPose& seated,
+    const InsertionTrialSpec& spec) {
   const Scenario& scenario = lm.scenario();
-  absl::StatusOr<SeatedPose> seated = ComputeSeatedPose(scenario);
-  if (!seated.ok()) return seated.status();
   InsertionTrialResult result;
   for (const PinState& pin : lm.physics().PinStates()) {
     result.start_pin_offset_m =
@@ -253,7 +252,7 @@ absl::StatusOr<InsertionTrialResult> InsertFromHere(
       lm.control().snapshot().commanded, lm.control().cell().X_flange_tool);
   if (!X_now.ok()) return X_now.status();
   absl::StatusOr<Eigen::Isometry3d> X_seat =
-      lm.ToolPoseReadForTrue(seated->X_mount_workpiece);
+      lm.ToolPoseReadForTrue(seated.X_mount_workpiece);
   if (!X_seat.ok()) return X_seat.status();
   result.true_seat_depth_m = (X_seat->translation() - X_now->translation())
                                  .dot(X_now->linear().col(2));

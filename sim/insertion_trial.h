@@ -26,6 +26,7 @@
 #include "libs/motion/motion_types.h"
 #include "sim/lockstep_motion.h"
 #include "sim/scenario.pb.h"
+#include "sim/scenario_loader.h"
 
 namespace visforce::sim {
 
@@ -114,10 +115,12 @@ absl::StatusOr<InsertionTrialResult> RunInsertionTrial(
 // The insertion from wherever `lm` has the workpiece now (RunInsertionTrial
 // once it has brought it to its start; or after an approach, from its
 // contact): the seat depth, payload and pins as the job gives them, the law
-// run to its end and judged by the truth. Of `spec`, the pose fields are
-// not used.
+// run to its end and judged by the truth. `seated` is the scenario's
+// (ComputeSeatedPose of lm.scenario()); of `spec`, the pose fields are not
+// used.
 absl::StatusOr<InsertionTrialResult> InsertFromHere(
-    LockstepMotion& lm, const InsertionTrialSpec& spec);
+    LockstepMotion& lm, const SeatedPose& seated,
+    const InsertionTrialSpec& spec);
 
 // The Monte-Carlo draw: the workpiece centre in a disc of
 // `radius_m` across the face, rotations uniform in +-tilt_rad about the

@@ -148,8 +148,9 @@ void ExpectRobotStill(Running& motion, Running& cellsim) {
 }
 
 // Both ends' RSI counters (a loaded machine shows here: late replies,
-// off-cycle telegrams, the twin's real-time factor).
-void PrintRsiCounters(Running& motion, Running& cellsim) {
+// off-cycle telegrams, the twin's real-time factor). Returns the twin's
+// count of late replies (TwinLateReplies; -1: not read).
+int64_t PrintRsiCounters(Running& motion, Running& cellsim) {
   grpc::ClientContext c1, c2;
   v1::RobotState s;
   v1::SimStatus sim;
@@ -158,7 +159,7 @@ void PrintRsiCounters(Running& motion, Running& cellsim) {
            ->GetSimStatus(&c2, {}, &sim)
            .ok()) {
     std::printf("RSI counters: not read\n");
-    return;
+    return -1;
   }
   const v1::RsiLinkStatus& r = s.rsi();
   std::printf("RSI at motion: %llu telegrams, %llu late replies, %llu off "
@@ -174,6 +175,7 @@ void PrintRsiCounters(Running& motion, Running& cellsim) {
               static_cast<unsigned long long>(sim.rsi_packets_sent()),
               static_cast<unsigned long long>(sim.rsi_late_replies()),
               sim.real_time_factor());
+  return static_cast<int64_t>(sim.rsi_late_replies());
 }
 
 v1::JobReport Report(v1::CoordinatorService::Stub& stub, const std::string& id) {
@@ -285,6 +287,7 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   auto stub = v1::CoordinatorService::NewStub(coordinator.channel);
   const absl::Time t0 = absl::Now();
   const int64_t late_before = TwinLateReplies(*cellsim_);
+  ASSERT_GE(late_before, 0) << "the twin's RSI counters could not be read";
   v1::Job job = CreateAndStart(*stub, TwinSpec());
   clients::TwinOperator hand(coordinator.channel, cellsim_->channel);
   absl::StatusOr<v1::Job> ended = hand.Run(job.id(), [&](const v1::JobEvent& e) {
@@ -312,8 +315,8 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
     EXPECT_NEAR(std::atof(m.c_str() + at + 8), 30.0, 0.05) << m;
   }
   PrintApproachRecord(db, job.id());
-  PrintRsiCounters(*motion_, *cellsim_);
-  const int64_t late_replies = TwinLateReplies(*cellsim_) - late_before;
+  const int64_t late_replies =
+      PrintRsiCounters(*motion_, *cellsim_) - late_before;
   if (!job.seated() && absl::StrContains(job.failure(), "INSERT: ")) {
     PrintInsertRecord(db, job.id());
   }

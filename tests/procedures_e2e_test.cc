@@ -407,6 +407,7 @@ TEST_F(ProceduresOnTwin, HandEyeMatchesTheTruthThenTheTargetDoes) {
   // insertion has ended on torque_limit, and earlier on an RSI link loss);
   // on a machine that kept the 4 ms cycle both must go through.
   const int64_t late_before = TwinLateReplies(twin_->cellsim);
+  ASSERT_GE(late_before, 0) << "the twin's RSI counters could not be read";
   const auto late_since = [&] {
     return TwinLateReplies(twin_->cellsim) - late_before;
   };
