@@ -250,7 +250,8 @@ int main(int argc, char** argv) {
           std::lock_guard<std::mutex> lock(print_mu);
           std::printf(
               "%4zu off %5.2f %5.2f mm r %5.2f %5.2f %5.2f deg pin %.2f mm: "
-              "%s lat %5.1f N T %5.2f N·m (%.1f s %.1f mm %s) push %5.1f N "
+              "%s lat %5.1f N T %5.2f N·m (%.1f s %.1f mm %s, %d free steps; "
+              "resting %.2f) push %5.1f N "
               "(%.1f s %.1f mm %s) t %6.2f s depth %.2f of %.2f mm "
               "(seat %.2f) %s\n",
               offset + i, s.dx_m * 1e3, s.dy_m * 1e3, s.rx_rad / kDeg,
@@ -264,7 +265,9 @@ int main(int argc, char** argv) {
               results[i].peak_torque_at_s,
               results[i].peak_torque_depth_m * 1e3,
               visforce::motion::MotionPhaseName(results[i].peak_torque_phase),
-              results[i].peak_push_n, results[i].peak_push_at_s,
+              results[i].peak_torque_free_steps,
+              results[i].peak_resting_torque_nm, results[i].peak_push_n,
+              results[i].peak_push_at_s,
               results[i].peak_push_depth_m * 1e3,
               visforce::motion::MotionPhaseName(results[i].peak_push_phase),
               results[i].time_s, results[i].depth_m * 1e3,
@@ -282,7 +285,8 @@ int main(int argc, char** argv) {
 
   std::map<std::string, int> outcomes;
   std::vector<double> t_seat, lateral, torque, overshoot, step_force,
-      chatter_cycles, chatter_steps, seat_cop, seat_cop_pin;
+      chatter_cycles, chatter_steps, seat_cop, seat_cop_pin, resting_torque;
+  int peak_in_chatter = 0;
   double simulated = 0;
   const double push = specs.empty() ? 0 : specs[0].params.insertion_force_n;
   for (size_t i = 0; i < specs.size(); ++i) {
@@ -303,6 +307,8 @@ int main(int argc, char** argv) {
     }
     lateral.push_back(r.peak_lateral_n);
     torque.push_back(r.peak_torque_nm);
+    resting_torque.push_back(r.peak_resting_torque_nm);
+    if (r.peak_torque_free_steps > 0) ++peak_in_chatter;
     overshoot.push_back(r.peak_push_n - push);
     step_force.push_back(r.peak_step_force_n);
     chatter_cycles.push_back(100 * r.chatter_cycle_share);
@@ -320,6 +326,10 @@ int main(int argc, char** argv) {
   PrintDistribution("time to seat", t_seat, "s (simulated)");
   PrintDistribution("peak lateral |F|", lateral, "N (truth, 4 ms means)");
   PrintDistribution("peak |T|", torque, "N·m");
+  PrintDistribution("... without chatter", resting_torque,
+                    "N·m (cycles with every step in contact)");
+  std::printf("  %-22s %d of %zu trials\n", "... peak in a chatter",
+              peak_in_chatter, torque.size());
   PrintDistribution("axial overshoot", overshoot, "N above the push");
   PrintDistribution("peak |F| of one step", step_force, "N (0.5 ms steps)");
   PrintDistribution("seated: push's centre", seat_cop,

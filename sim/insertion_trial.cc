@@ -304,6 +304,11 @@ absl::StatusOr<InsertionTrialResult> InsertFromHere(
       result.peak_torque_at_s = at;
       result.peak_torque_depth_m = depth;
       result.peak_torque_phase = phase;
+      result.peak_torque_free_steps = m.cycle_contact_free_steps();
+    }
+    if (m.cycle_contact_free_steps() == 0) {
+      result.peak_resting_torque_nm =
+          std::max(result.peak_resting_torque_nm, w.torque.norm());
     }
     if (-w.force.z() > result.peak_push_n) {
       result.peak_push_n = -w.force.z();

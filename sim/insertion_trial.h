@@ -78,6 +78,12 @@ struct InsertionTrialResult {
   double peak_torque_at_s = 0, peak_torque_depth_m = 0;
   double peak_push_at_s = 0, peak_push_depth_m = 0;
   motion::MotionPhase peak_torque_phase = motion::MotionPhase::kInserting;
+  // The peak |T| cycle's physics steps without contact (the contact
+  // chattering then: bouncing on and off within the 4 ms cycle), and the
+  // peak |T| over the cycles that did not chatter (every step in contact,
+  // or none loaded): how much of the peak a resting contact carries.
+  int peak_torque_free_steps = 0;
+  double peak_resting_torque_nm = 0;
   motion::MotionPhase peak_push_phase = motion::MotionPhase::kInserting;
   // Worst pin lateral offset at the start, m (truth).
   double start_pin_offset_m = 0;
