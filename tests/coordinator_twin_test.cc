@@ -47,9 +47,6 @@ std::string TempDb(const std::string& name) {
   return TempPath(absl::StrCat("job_", name, ".db"));
 }
 
-// The approach as the job recorded it (one event per 4 ms cycle): how long
-// it ran and its last cycles, so a switch to "contact" away from the pins
-// shows what the law read there.
 // The job's record `name` from the job store at `db` (false, said, if
 // there is none).
 template <typename Record>
@@ -70,21 +67,75 @@ bool LoadRecord(const std::string& db, const std::string& job_id,
   return true;
 }
 
+// The approach as the job recorded it (one event per 4 ms cycle): how long
+// it ran, every 50th cycle, those over 10 N and its last 12, so a switch
+// to "contact" away from the pins shows what the law read there. Each with
+// the controller's late-packet count (<Delay D>), marked "late" where it
+// rose within the 3 cycles before. Then the jolts, cycles over 10 N more
+// than 20 mm out, and how many of them came so soon after a late packet
+// (the robot stood for it, then caught up).
 void PrintApproachRecord(const std::string& db, const std::string& job_id) {
   coordinator::ApproachRecord record;
   if (!LoadRecord(db, job_id, "approach", &record)) return;
   const int n = record.events_size();
   std::printf("approach record: %d cycles (%.2f s); every 50th, those over "
-              "10 N and the last 12, remaining / |F| (F in tool):\n",
+              "10 N and the last 12, remaining / |F| (F in tool) / <Delay>:\n",
               n, 0.004 * n);
+  int jolts = 0, jolts_after_late = 0;
   for (int i = 0; i < n; ++i) {
     const v1::ApproachEvent& e = record.events(i);
     const v1::Vector3& F = e.f_tool().force();
     const double f = std::hypot(F.x(), F.y(), F.z());
+    bool late = false;
+    for (int k = std::max(1, i - 2); k <= i; ++k) {
+      late = late || record.events(k).controller_late_telegrams() >
+                         record.events(k - 1).controller_late_telegrams();
+    }
+    if (e.remaining_m() > 0.020 && f > 10) {
+      ++jolts;
+      if (late) ++jolts_after_late;
+    }
     if (i % 50 != 0 && !(f > 10) && i < n - 12) continue;
-    std::printf("  %5d  %6.2f mm  %5.1f N (%6.1f, %6.1f, %6.1f)%s\n", i,
-                1e3 * e.remaining_m(), f, F.x(), F.y(), F.z(),
-                e.contact() ? " contact" : "");
+    std::printf("  %5d  %6.2f mm  %5.1f N (%6.1f, %6.1f, %6.1f)  %lld%s%s\n",
+                i, 1e3 * e.remaining_m(), f, F.x(), F.y(), F.z(),
+                static_cast<long long>(e.controller_late_telegrams()),
+                late ? " late" : "", e.contact() ? " contact" : "");
+  }
+  if (n > 0) {
+    std::printf(
+        "approach: <Delay> %lld -> %lld; %d cycles over 10 N more than 20 mm "
+        "out, %d of them within 3 cycles of a late packet\n",
+        static_cast<long long>(record.events(0).controller_late_telegrams()),
+        static_cast<long long>(
+            record.events(n - 1).controller_late_telegrams()),
+        jolts, jolts_after_late);
+  }
+}
+
+// Each approach event carries its telegram's IPOC (rising in 4 ms steps;
+// the last event repeats the last cycle's with the state at the end) and
+// the controller's <Delay> count (the twin sends it: never -1, never falling
+// within the RSI session).
+void ExpectApproachEventsStamped(const std::string& db,
+                                 const std::string& job_id) {
+  coordinator::ApproachRecord record;
+  ASSERT_TRUE(LoadRecord(db, job_id, "approach", &record));
+  const int n = record.events_size();
+  ASSERT_GT(n, 1);
+  for (int i = 1; i < n; ++i) {
+    const v1::ApproachEvent& a = record.events(i - 1);
+    const v1::ApproachEvent& b = record.events(i);
+    ASSERT_GE(a.controller_late_telegrams(), 0) << i;
+    ASSERT_GE(b.controller_late_telegrams(), a.controller_late_telegrams())
+        << i;
+    const uint64_t from = a.time().source_sequence();
+    const uint64_t to = b.time().source_sequence();
+    if (i < n - 1) {
+      ASSERT_GT(to, from) << i;
+    } else {
+      ASSERT_GE(to, from) << i;
+    }
+    ASSERT_EQ((to - from) % 4, 0u) << i << ": IPOC " << from << " -> " << to;
   }
 }
 
@@ -361,6 +412,7 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
                 HasSubstr("go: predicted pin-tip error"));
     EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_SUCCEEDED);  // PLAN
     ASSERT_NE(job.steps(7).state(), v1::JOB_STATE_CREATED);    // APPROACH ran
+    ExpectApproachEventsStamped(db, job.id());
     if (job.seated()) {
       EXPECT_EQ(job.state(), v1::JOB_STATE_SUCCEEDED) << job.failure();
       for (const v1::PinState& pin : after.pins()) {

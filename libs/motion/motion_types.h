@@ -182,6 +182,9 @@ struct ToolCheck {
 struct MotionRecord {
   uint64_t move_id = 0;
   uint64_t ipoc = 0;
+  // The controller's late-packet count (<Delay D>, this RSI session) on the
+  // cycle's telegram; -1 when it sends none.
+  int64_t controller_late_telegrams = -1;
   MotionKind kind = MotionKind::kNone;
   MotionPhase phase = MotionPhase::kNone;
   Vec3 F_tool{};               // N

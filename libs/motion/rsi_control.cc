@@ -391,6 +391,7 @@ void RsiControl::Step(const drivers::rsi::RobotState& telegram,
       MotionRecord record = step.record;
       record.move_id = move.id;
       record.ipoc = ipoc;
+      record.controller_late_telegrams = telegram.late_telegrams.value_or(-1);
       if (records_.Push(record)) {
         ++snapshot_.records_pushed;
       } else {

@@ -9,6 +9,9 @@
 
 #include <cmath>
 #include <functional>
+#include <memory>
+#include <optional>
+#include <vector>
 
 #include "libs/motion/moves.h"
 #include "sim/devices/robot_controller.h"
@@ -243,6 +246,56 @@ TEST(RsiControl, MissedCyclesDuringAMoveFaultAndFreezeTheSetpoint) {
   cell.RunMove();
   EXPECT_EQ(cell.control_.snapshot().move.result, MoveResult::kDone);
   EXPECT_LT(MaxAbsDiff(cell.robot_.actual(), kInitial), 2.5e-4);
+}
+
+// A law that holds the setpoint and records every cycle, as the guided
+// laws (Approach, Insert) do.
+class RecordingHold : public MotionLaw {
+ public:
+  explicit RecordingHold(const Joints& start) : start_(start) {}
+  MotionKind kind() const override { return MotionKind::kApproach; }
+  const Joints& start_joints() const override { return start_; }
+  bool cartesian() const override { return false; }
+  MotionPhase phase() const override { return MotionPhase::kGuided; }
+  LawStep Step(const CycleState& state) override {
+    LawStep out;
+    out.setpoint = state.commanded;
+    out.has_record = true;
+    return out;
+  }
+
+ private:
+  Joints start_;
+};
+
+// Each record carries its telegram's IPOC and the controller's late-packet
+// count (<Delay D>): a reply the controller missed shows in the next
+// cycle's record, where the robot stood for it and then caught up.
+TEST(RsiControl, EachRecordCarriesTheControllersLatePacketCount) {
+  Cell cell;
+  ASSERT_TRUE(cell.Cycle().ok());
+  std::unique_ptr<MotionLaw> retired;
+  ASSERT_NE(cell.control_.Start(std::make_unique<RecordingHold>(
+                                    cell.control_.snapshot().commanded),
+                                &retired),
+            0u);
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(cell.Cycle().ok());
+  ASSERT_TRUE(cell.Cycle(/*answer=*/false).ok());  // the controller's 1st
+  for (int i = 0; i < 2; ++i) ASSERT_TRUE(cell.Cycle().ok());
+  ASSERT_TRUE(cell.Cycle(/*answer=*/false).ok());  // ... and its 2nd
+  ASSERT_TRUE(cell.Cycle().ok());
+  std::vector<MotionRecord> records;
+  while (std::optional<MotionRecord> r = cell.control_.records().Pop()) {
+    records.push_back(*r);
+  }
+  ASSERT_EQ(records.size(), 6u);
+  const std::vector<int64_t> expected = {0, 0, 0, 1, 1, 2};
+  for (size_t i = 0; i < records.size(); ++i) {
+    EXPECT_EQ(records[i].controller_late_telegrams, expected[i]) << i;
+  }
+  // The cycle after a missed reply comes 8 ms on.
+  EXPECT_EQ(records[3].ipoc - records[2].ipoc, 8u);
+  EXPECT_EQ(records[4].ipoc - records[3].ipoc, 4u);
 }
 
 TEST(RsiControl, ARestartedRsiSessionReBasesTheCorrection) {

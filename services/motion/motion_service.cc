@@ -1081,6 +1081,8 @@ absl::Status MotionServiceImpl::DoApproach(
     e.set_remaining_m(r.remaining_m);
     e.set_lateral_error_m(r.lateral_error_m);
     e.set_holding_load(r.holding_load);
+    e.mutable_time()->set_source_sequence(r.ipoc);
+    e.set_controller_late_telegrams(r.controller_late_telegrams);
     geometry::Wrench F;
     F.force = ToVector3d(r.F_tool);
     F.torque = ToVector3d(r.T_tool);
@@ -1188,6 +1190,7 @@ absl::Status MotionServiceImpl::DoInsert(
         e.set_phase(MotionPhaseName(r.phase));
         e.set_wrench_age_s(r.wrench_age_s);
         e.mutable_time()->set_source_sequence(r.ipoc);
+        e.set_controller_late_telegrams(r.controller_late_telegrams);
         writer->Write(e);
       });
   (ended->result == MoveResult::kDone ? moves_done_total_ : moves_failed_total_)
