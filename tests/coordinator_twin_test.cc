@@ -71,15 +71,17 @@ bool LoadRecord(const std::string& db, const std::string& job_id,
 // it ran, every 50th cycle, those over 10 N and its last 12, so a switch
 // to "contact" away from the pins shows what the law read there. Each with
 // the controller's late-packet count (<Delay D>), marked "late" where it
-// rose within the 3 cycles before. Then the jolts, cycles over 10 N more
-// than 20 mm out, and how many of them came so soon after a late packet
-// (the robot stood for it, then caught up).
+// rose within the 3 cycles before. Then the jolts, cycles moving (the
+// setpoint advancing) over 10 N more than 20 mm out, and how many of them
+// came so soon after a late packet (the robot stood for it, then caught
+// up).
 void PrintApproachRecord(const std::string& db, const std::string& job_id) {
   coordinator::ApproachRecord record;
   if (!LoadRecord(db, job_id, "approach", &record)) return;
   const int n = record.events_size();
   std::printf("approach record: %d cycles (%.2f s); every 50th, those over "
-              "10 N and the last 12, remaining / |F| (F in tool) / <Delay>:\n",
+              "10 N and the last 12, remaining / |F| (F in tool) / the "
+              "setpoint's v_z / <Delay>:\n",
               n, 0.004 * n);
   int jolts = 0, jolts_after_late = 0;
   for (int i = 0; i < n; ++i) {
@@ -91,20 +93,22 @@ void PrintApproachRecord(const std::string& db, const std::string& job_id) {
       late = late || record.events(k).controller_late_telegrams() >
                          record.events(k - 1).controller_late_telegrams();
     }
-    if (e.remaining_m() > 0.020 && f > 10) {
+    if (e.remaining_m() > 0.020 && e.v_tool().linear().z() > 0 && f > 10) {
       ++jolts;
       if (late) ++jolts_after_late;
     }
     if (i % 50 != 0 && !(f > 10) && i < n - 12) continue;
-    std::printf("  %5d  %6.2f mm  %5.1f N (%6.1f, %6.1f, %6.1f)  %lld%s%s\n",
+    std::printf("  %5d  %6.2f mm  %5.1f N (%6.1f, %6.1f, %6.1f)  v_z %6.2f "
+                "mm/s  %lld%s%s\n",
                 i, 1e3 * e.remaining_m(), f, F.x(), F.y(), F.z(),
+                1e3 * e.v_tool().linear().z(),
                 static_cast<long long>(e.controller_late_telegrams()),
                 late ? " late" : "", e.contact() ? " contact" : "");
   }
   if (n > 0) {
     std::printf(
-        "approach: <Delay> %lld -> %lld; %d cycles over 10 N more than 20 mm "
-        "out, %d of them within 3 cycles of a late packet\n",
+        "approach: <Delay> %lld -> %lld; %d cycles moving over 10 N more "
+        "than 20 mm out, %d of them within 3 cycles of a late packet\n",
         static_cast<long long>(record.events(0).controller_late_telegrams()),
         static_cast<long long>(
             record.events(n - 1).controller_late_telegrams()),

@@ -1087,6 +1087,10 @@ absl::Status MotionServiceImpl::DoApproach(
     F.force = ToVector3d(r.F_tool);
     F.torque = ToVector3d(r.T_tool);
     *e.mutable_f_tool() = geometry::ToProto(F, "tool");
+    geometry::Twist V;
+    V.linear = ToVector3d(r.V_tool);
+    V.angular = ToVector3d(r.W_tool);
+    *e.mutable_v_tool() = geometry::ToProto(V, "tool");
     return e;
   };
   std::optional<MotionRecord> last;
