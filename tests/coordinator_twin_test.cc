@@ -117,15 +117,21 @@ void PrintApproachRecord(const std::string& db, const std::string& job_id) {
 }
 
 // Each approach event carries its telegram's IPOC (rising in 4 ms steps;
-// the last event repeats the last cycle's with the state at the end) and
-// the controller's <Delay> count (the twin sends it: never -1, never falling
-// within the RSI session).
+// the last event repeats the last cycle's with the state at the end), the
+// controller's <Delay> count (the twin sends it: never -1, never falling
+// within the RSI session) and the setpoint's velocity in tool (along z at
+// most the approach's 20 mm/s, which it reaches before the last 30 mm).
 void ExpectApproachEventsStamped(const std::string& db,
                                  const std::string& job_id) {
   coordinator::ApproachRecord record;
   ASSERT_TRUE(LoadRecord(db, job_id, "approach", &record));
   const int n = record.events_size();
   ASSERT_GT(n, 1);
+  double fastest = 0;
+  for (const v1::ApproachEvent& e : record.events()) {
+    fastest = std::max(fastest, e.v_tool().linear().z());
+  }
+  EXPECT_NEAR(fastest, 0.020, 1e-5);
   for (int i = 1; i < n; ++i) {
     const v1::ApproachEvent& a = record.events(i - 1);
     const v1::ApproachEvent& b = record.events(i);
