@@ -15,22 +15,11 @@ add_subdirectory(physics)
 add_subdirectory(devices)
 add_subdirectory(wire)
 
-# The controller's axes to the real-time physics by its own clock, pure.
-visforce_library(visforce_sim_axis_playback
-  SOURCES axis_playback.cc
-  HEADERS axis_playback.h
-  DEPS visforce_geometry)
-
-visforce_test(axis_playback_test
-  SOURCES axis_playback_test.cc
-  DEPS visforce_sim_axis_playback)
-
 # The cell in real time: physics thread + the three wire emulators.
 visforce_library(visforce_sim_realtime_cell
   SOURCES realtime_cell.cc
   HEADERS realtime_cell.h
-  DEPS visforce_sim_axis_playback visforce_sim_physics visforce_sim_wire
-       visforce_sim_devices
+  DEPS visforce_sim_physics visforce_sim_wire visforce_sim_devices
        visforce_service_kit_core absl::synchronization absl::strings
        Threads::Threads)
 

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <optional>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -45,8 +44,6 @@ RealtimeCell::RealtimeCell(const Scenario& scenario,
                            devices::FtSensor ft, devices::Tracker tracker)
     : scenario_(scenario),
       physics_(std::move(physics)),
-      playback_(scenario.robot().rsi_cycle_s(),
-                scenario.robot().rsi_cycle_s() + kChunkS),
       truth_({CellPhysics::kBodies.begin(), CellPhysics::kBodies.end()}),
       robot_model_(std::move(robot)),
       ft_model_(std::move(ft)),
@@ -172,18 +169,14 @@ void RealtimeCell::Run() {
         std::min(std::chrono::duration<double>(now - last).count(),
                  kMaxChunkS);
     last = now;
-    // The robot's actual axes (the KUKA emulator's servo model) at its
-    // controller time.
-    const devices::RobotControllerStatus robot = rsi_->robot();
+    // The robot's actual axes (the KUKA emulator's servo model).
+    const geometry::Joints q = rsi_->robot().actual;
     {
       absl::MutexLock lock(&mu_);
-      // Played back by the controller's clock: ramp over this chunk to
-      // where the servo had the axes then (AxisPlayback).
-      playback_.Push(robot.time_s, robot.actual, physics_->time_s());
-      const std::optional<geometry::Joints> q =
-          playback_.At(physics_->time_s() + wall_s);
-      if (q.has_value() && *q != physics_->target_joints()) {
-        physics_->SetJoints(*q, std::max(wall_s, physics_->step_s()))
+      // A new reading of the axes: ramp to it over one RSI cycle, the time
+      // the robot took to get there (the chunk's wall time jitters).
+      if (q != physics_->target_joints()) {
+        physics_->SetJoints(q, scenario_.robot().rsi_cycle_s())
             .IgnoreError();  // finite by construction
       }
       if (probe_motion_) {

@@ -3,11 +3,9 @@
 // around it.
 //
 // Physics thread: every kChunkS of wall time it reads the robot's actual
-// joints from the KUKA emulator's controller, with the controller's time,
-// and ramps the physics servo over the chunk to where they were at the
-// physics' time less a fixed delay (sim/axis_playback.h: by the
-// controller's clock, not by when the chunk saw them; the arm's low-pass,
-// kArmSmoothingHz, smooths what is left of the steps),
+// joints from the KUKA emulator's controller and, when they changed, ramps
+// the physics servo to them over one RSI cycle (CellPhysics::SetJoints; the
+// arm's low-pass, kArmSmoothingHz, smooths what is left of the steps),
 // applies the probe motion
 // and steps the physics by the wall time elapsed (at most kMaxChunkS per
 // iteration). When stepping is slower than real time, simulated time falls
@@ -35,7 +33,6 @@
 #include "absl/functional/function_ref.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
-#include "sim/axis_playback.h"
 #include "sim/physics/cell_physics.h"
 #include "sim/scenario.pb.h"
 #include "sim/wire/kuka_rsi_emulator.h"
@@ -116,8 +113,6 @@ class RealtimeCell {
   std::unique_ptr<CellPhysics> physics_ ABSL_PT_GUARDED_BY(mu_);
   ProbeMotion probe_motion_ ABSL_GUARDED_BY(mu_);
   double real_time_factor_ ABSL_GUARDED_BY(mu_) = 0;
-  // The controller's axes to the physics, a cycle and a chunk behind.
-  AxisPlayback playback_ ABSL_GUARDED_BY(mu_);
   wire::SnapshotTruthSource truth_;
   std::optional<devices::RobotController> robot_model_;
   std::optional<devices::FtSensor> ft_model_;
