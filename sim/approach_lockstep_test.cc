@@ -126,14 +126,16 @@ TEST(ApproachLockstep, ClosedLoopBeatsOpenLoopWellInsideTheCaptureRadius) {
 // The job's two steps on one twin: the approach from the 50 mm stand-off,
 // closed loop on the tracker, to its contact with the pins, then the
 // insertion from there with the seat depth the job would give it
-// (sim/insertion_trial.h InsertFromHere). The approach's stop leaves a
-// bore pressed on its pin's cone (the switch trips at 30 N and the stiff
-// cone keeps rising for the two cycles of the stop: 29-50 N, up to 8.7 N·m
-// at the tool with the pins 0.29 m out), and the robot holds it there
-// until the insertion starts: its first cycle carries that load, which it
-// releases first. Seated by the truth; the true |F| under the abort limit;
-// and from the release on (true |F_xy| under 30 N and |T| under 3 N·m)
-// within the 40 N lateral and 4 N·m.
+// (sim/insertion_trial.h InsertFromHere). The approach's switch trips at
+// 30 N on a bore pressed on its pin's cone, and the stiff cone keeps rising
+// for the cycles of the stop (25-43 N; 29-50 N frozen). Frozen there, the robot held the
+// load on by its servo's lag until the insertion started: its first cycle
+// read 4.2-10.5 N·m (median 7.5, seeds 21-32) at the tool with the pins
+// 0.29 m out, which it released first. Stepped back by the lag
+// (ApproachParams::contact_step_back_s), 2.0-6.7 N·m (median 4.0).
+// Seated by the truth; the true |F| under the abort limit; and from the
+// release on (true |F_xy| under 30 N and |T| under 3 N·m) within the
+// issue's 40 N lateral and 4 N·m.
 TEST(ApproachLockstep, ThenTheInsertionSeatsFromItsContact) {
   const Scenario scenario = PaperDefault();
   for (uint64_t seed : {21, 22, 23, 24}) {
@@ -172,6 +174,7 @@ TEST(ApproachLockstep, ThenTheInsertionSeatsFromItsContact) {
     EXPECT_LT(in.peak_force_n, spec.then_insert->params.abort_force_n)
         << "seed " << seed;
     EXPECT_TRUE(released) << "seed " << seed;
+    EXPECT_LT(start_torque, 6.0) << "seed " << seed;
     EXPECT_LE(lateral, 40.0) << "seed " << seed;
     EXPECT_LE(torque, 4.0) << "seed " << seed;
   }
@@ -230,7 +233,9 @@ TEST(ApproachLockstep, ContactIsDetectedWithinTwoCycles) {
   ASSERT_GE(r->sensor_crossed_cycle, 0);
   EXPECT_LE(r->end_cycle - r->sensor_crossed_cycle, 2);
   EXPECT_GE(r->end_cycle - r->sensor_crossed_cycle, 0);
-  // Stopped: the setpoint froze at 1 mm/s; 8 ms of servo lag is 8 um.
+  // Stopped: at 1 mm/s the setpoint steps back 12 um, the robot trailing
+  // it by 8 ms of servo lag (8 um): it comes to rest within 20 um of where
+  // it was when the law ended (4.6 um on with the setpoint frozen there).
   EXPECT_LT(r->coast_m, 0.02e-3);
   std::printf(
       "contact: at the pins at cycle %lld, in the sensor at %lld, "

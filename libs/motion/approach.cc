@@ -216,10 +216,24 @@ LawStep ApproachLaw::Step(const CycleState& s) {
     }
   }
   if (force > p_.contact_force_n) {
-    // Contact: the setpoint freezes on this cycle; Insert takes over.
+    // Contact: the setpoint stops on this cycle, stepped back along the
+    // axis by the distance the robot trails it (contact_step_back_s at
+    // the axial speed), so that the robot comes to rest about where it was
+    // when the contact was seen instead of pressing on into the pins by
+    // its servo's lag; Insert takes over from there.
     phase_ = MotionPhase::kContact;
     r.phase = phase_;
     out.result = MoveResult::kDone;
+    if (have_twist_ && v_axial_ > 0 && p_.contact_step_back_s > 0) {
+      Eigen::Vector3d v_tool, w_tool;
+      const double back_m = v_axial_ * p_.contact_step_back_s;
+      // Near a singularity the setpoint freezes where it is instead.
+      if (Advance(s, -(back_m / dt) * z_, Eigen::Vector3d::Zero(), dt, &out,
+                  &v_tool, &w_tool)) {
+        r.V_tool = ToVec3(v_tool);
+      }
+    }
+    v_axial_ = 0;
     return out;
   }
   if (time_s_ > p_.timeout_s) {
@@ -403,6 +417,12 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
     return absl::InvalidArgumentError(absl::StrCat(
         "slow_speed_mps: ", p.slow_speed_mps, " m/s is above max_speed_mps (",
         p.max_speed_mps, " m/s)"));
+  }
+  if (!(p.contact_step_back_s >= 0 && p.contact_step_back_s <= 0.1)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "contact_step_back_s: ", p.contact_step_back_s,
+        " s must lie in [0, 0.1] (the servo's lag plus a cycle; 0 freezes "
+        "the setpoint at the contact)"));
   }
   if (p.contact_force_n >= p.abort_force_n) {
     return absl::InvalidArgumentError(absl::StrCat(

@@ -41,8 +41,11 @@
 //
 // Ends
 //   done   (phase kContact) — the gravity-compensated contact |F| exceeds
-//          contact_force_n: the setpoint freezes on the cycle that sees it
-//          (Insert takes over from there). Beyond slow_distance_m (phase
+//          contact_force_n: the setpoint stops on the cycle that sees it,
+//          stepped back along the axis by contact_step_back_s at the axial
+//          speed (below: so that the robot rests about where the contact
+//          began, not pressed on into the pins by its lag; Insert takes
+//          over from there). Beyond slow_distance_m (phase
 //          kGuided), where the pins are out of reach, the setpoint freezes
 //          the same way but the approach holds, as at the start, until the
 //          wrench settles, then goes on from rest: a jolt of the payload at
@@ -98,6 +101,19 @@ struct ApproachParams {
   bool closed_loop = true;
 
   double contact_force_n = 30.0;  // the paper's switching threshold
+  // On contact the setpoint steps back along the axis by the axial speed
+  // times this (0: it freezes where it is), to about where the robot was
+  // when the telegram that saw the contact left the controller: the robot
+  // trails its setpoint by the servo's lag (~8 ms on the twin's KR C4) and
+  // moves on for the cycle the reply takes (4 ms). On the stiff contact
+  // each micrometre of that is ~8 N more on the pins for Insert to
+  // release: on the lockstep twin (sim/approach_lockstep_test, seeds
+  // 21-32) frozen, the insertion's first cycle read 4.2-10.5 N·m (median
+  // 7.5) and the contact peaked at 29-50 N; stepped back 12 ms (12 um at
+  // 1 mm/s), 2.0-6.7 N·m (median 4.0) and 25-43 N. (20 ms: 0-4.3 N·m,
+  // mostly under the response thresholds, but seed 21's face then landed
+  // on a corner at the seat at 4.02 N·m: the insertion's seat tail.)
+  double contact_step_back_s = 0.012;
   double max_speed_mps = 0.02;
   double slow_speed_mps = 0.001;
   double slow_distance_m = 0.030;  // covers the pins' length + uncertainty

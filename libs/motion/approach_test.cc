@@ -66,6 +66,9 @@ TEST_F(PrepareApproachTest, BadParametersAreNamed) {
   params_.contact_force_n = 200;
   EXPECT_THAT(Prepare().message(), HasSubstr("contact_force_n: 200"));
   params_ = good;
+  params_.contact_step_back_s = -0.01;
+  EXPECT_THAT(Prepare().message(), HasSubstr("contact_step_back_s: -0.01"));
+  params_ = good;
   params_.max_tracking_gap_s = 0;
   EXPECT_THAT(Prepare().message(), HasSubstr("max_tracking_gap_s: 0"));
   params_ = good;
@@ -169,10 +172,40 @@ TEST_F(ApproachSettleTest, AJoltBeyondTheSlowZoneIsWaitedOutThenItGoesOn) {
     out = Run(**law, 1, 0.0);
   }
   ASSERT_EQ((*law)->phase(), MotionPhase::kSlow);
+  out = Run(**law, 50, 0.0);  // braked to the slow speed
   const Joints slow = commanded_;
+  ASSERT_NEAR(out.record.V_tool[2], params_.slow_speed_mps, 1e-9);
   out = Run(**law, 1, 40.0);
   EXPECT_EQ(out.result, MoveResult::kDone);
   EXPECT_EQ((*law)->phase(), MotionPhase::kContact);
+  // The setpoint stops there, stepped back along the axis by the 1 mm/s
+  // for contact_step_back_s (12 ms: 12 um), and not across it.
+  const Eigen::Isometry3d X_slow = *kin_.Forward(slow, cell_.X_flange_tool);
+  const Eigen::Isometry3d X_end =
+      *kin_.Forward(commanded_, cell_.X_flange_tool);
+  const Eigen::Vector3d z = params_.X_base_tool_target.linear().col(2);
+  const Eigen::Vector3d d = X_end.translation() - X_slow.translation();
+  EXPECT_NEAR(d.dot(z), -params_.slow_speed_mps * params_.contact_step_back_s,
+              0.5e-6);
+  EXPECT_LT((d - d.dot(z) * z).norm(), 0.5e-6);
+  EXPECT_LT(Eigen::AngleAxisd(X_end.linear() * X_slow.linear().transpose())
+                .angle(),
+            1e-6);
+}
+
+// contact_step_back_s 0: the setpoint freezes on the contact's cycle.
+TEST_F(ApproachSettleTest, WithoutAStepBackTheContactFreezesTheSetpoint) {
+  params_.contact_step_back_s = 0;
+  auto law = PrepareApproach(cell_, snapshot_, params_);
+  ASSERT_TRUE(law.ok()) << law.status();
+  LawStep out = Run(**law, 1, 0.0);
+  for (int i = 0; i < 20000 && (*law)->phase() != MotionPhase::kSlow; ++i) {
+    out = Run(**law, 1, 0.0);
+  }
+  ASSERT_EQ((*law)->phase(), MotionPhase::kSlow);
+  const Joints slow = commanded_;
+  out = Run(**law, 1, 40.0);
+  EXPECT_EQ(out.result, MoveResult::kDone);
   EXPECT_EQ(commanded_, slow);
 }
 
