@@ -140,7 +140,8 @@ absl::StatusOr<ApproachTrialResult> RunApproachTrial(
       result.move.result == motion::MoveResult::kDone) {
     InsertionTrialSpec insert = *spec.then_insert;
     insert.seed = scenario.seed();
-    absl::StatusOr<InsertionTrialResult> inserted = InsertFromHere(lm, *seated, insert);
+    absl::StatusOr<InsertionTrialResult> inserted =
+        InsertFromHere(lm, *seated, insert);
     if (!inserted.ok()) return inserted.status();
     result.insertion = *inserted;
   }

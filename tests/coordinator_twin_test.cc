@@ -75,9 +75,7 @@ bool LoadRecord(const std::string& db, const std::string& job_id,
 // setpoint advancing) over 10 N more than 20 mm out, and how many of them
 // came so soon after a late packet (the robot stood for it, then caught
 // up).
-void PrintApproachRecord(const std::string& db, const std::string& job_id) {
-  coordinator::ApproachRecord record;
-  if (!LoadRecord(db, job_id, "approach", &record)) return;
+void PrintApproachRecord(const coordinator::ApproachRecord& record) {
   const int n = record.events_size();
   std::printf("approach record: %d cycles (%.2f s); every 50th, those over "
               "10 N and the last 12, remaining / |F| (F in tool) / the "
@@ -121,10 +119,7 @@ void PrintApproachRecord(const std::string& db, const std::string& job_id) {
 // controller's <Delay> count (the twin sends it: never -1, never falling
 // within the RSI session) and the setpoint's velocity in tool (along z at
 // most the approach's 20 mm/s, which it reaches before the last 30 mm).
-void ExpectApproachEventsStamped(const std::string& db,
-                                 const std::string& job_id) {
-  coordinator::ApproachRecord record;
-  ASSERT_TRUE(LoadRecord(db, job_id, "approach", &record));
+void ExpectApproachEventsStamped(const coordinator::ApproachRecord& record) {
   const int n = record.events_size();
   ASSERT_GT(n, 1);
   double fastest = 0;
@@ -375,7 +370,9 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
     ASSERT_NE(at, std::string::npos) << m;
     EXPECT_NEAR(std::atof(m.c_str() + at + 8), 30.0, 0.05) << m;
   }
-  PrintApproachRecord(db, job.id());
+  coordinator::ApproachRecord approach;
+  const bool have_approach = LoadRecord(db, job.id(), "approach", &approach);
+  if (have_approach) PrintApproachRecord(approach);
   const int64_t late_replies =
       PrintRsiCounters(*motion_, *cellsim_) - late_before;
   if (!job.seated() && absl::StrContains(job.failure(), "INSERT: ")) {
@@ -422,7 +419,8 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
                 HasSubstr("go: predicted pin-tip error"));
     EXPECT_EQ(job.steps(6).state(), v1::JOB_STATE_SUCCEEDED);  // PLAN
     ASSERT_NE(job.steps(7).state(), v1::JOB_STATE_CREATED);    // APPROACH ran
-    ExpectApproachEventsStamped(db, job.id());
+    ASSERT_TRUE(have_approach);
+    ExpectApproachEventsStamped(approach);
     if (job.seated()) {
       EXPECT_EQ(job.state(), v1::JOB_STATE_SUCCEEDED) << job.failure();
       for (const v1::PinState& pin : after.pins()) {

@@ -8,9 +8,9 @@
 // (stale IPOC, unparsable) is counted and left for the controller to count
 // as late. After RSI stops (max_late_replies, Stop flag, joint limit,
 // RequestStop) no more telegrams are sent, as on a KR C4, until
-// RestartRsi(). The robot's joint state is read with robot(), or pushed on
-// every cycle through options.on_cycle (the cellsim binary feeds its physics
-// from there).
+// RestartRsi(). The robot's joint state is read with robot() (the cellsim
+// binary's physics thread, sim/realtime_cell.cc, reads it every 2 ms
+// chunk), or pushed on every cycle through options.on_cycle.
 #ifndef VISFORCE_SIM_WIRE_KUKA_RSI_EMULATOR_H_
 #define VISFORCE_SIM_WIRE_KUKA_RSI_EMULATOR_H_
 
