@@ -72,7 +72,8 @@ bool LoadRecord(const std::string& db, const std::string& job_id,
 // to "contact" away from the pins shows what the law read there. Each with
 // the controller's late-packet count (<Delay D>), marked "late" where it
 // rose within the 3 cycles before. Then the jolts, cycles moving (the
-// setpoint advancing) over 10 N more than 20 mm out, and how many of them
+// setpoint advancing) over 10 N more than 20 mm before the pins were
+// touched, and how many of them
 // came so soon after a late packet (the robot stood for it, then caught
 // up).
 void PrintApproachRecord(const coordinator::ApproachRecord& record) {
@@ -81,6 +82,13 @@ void PrintApproachRecord(const coordinator::ApproachRecord& record) {
               "10 N and the last 12, remaining / |F| (F in tool) / the "
               "setpoint's v_z / <Delay>:\n",
               n, 0.004 * n);
+  // Where the pins were touched: the remaining distance of the last
+  // cycle still moving in (the seat lies 16-21 mm beyond it, so "out"
+  // counts from here, not from the target).
+  double touched_m = 0;
+  for (const v1::ApproachEvent& e : record.events()) {
+    if (e.v_tool().linear().z() > 0) touched_m = e.remaining_m();
+  }
   int jolts = 0, jolts_after_late = 0;
   for (int i = 0; i < n; ++i) {
     const v1::ApproachEvent& e = record.events(i);
@@ -91,7 +99,8 @@ void PrintApproachRecord(const coordinator::ApproachRecord& record) {
       late = late || record.events(k).controller_late_telegrams() >
                          record.events(k - 1).controller_late_telegrams();
     }
-    if (e.remaining_m() > 0.020 && e.v_tool().linear().z() > 0 && f > 10) {
+    if (e.remaining_m() - touched_m > 0.020 && e.v_tool().linear().z() > 0 &&
+        f > 10) {
       ++jolts;
       if (late) ++jolts_after_late;
     }
@@ -106,7 +115,8 @@ void PrintApproachRecord(const coordinator::ApproachRecord& record) {
   if (n > 0) {
     std::printf(
         "approach: <Delay> %lld -> %lld; %d cycles moving over 10 N more "
-        "than 20 mm out, %d of them within 3 cycles of a late packet\n",
+        "than 20 mm before the contact, %d of them within 3 cycles of a "
+        "late packet\n",
         static_cast<long long>(record.events(0).controller_late_telegrams()),
         static_cast<long long>(
             record.events(n - 1).controller_late_telegrams()),
@@ -142,6 +152,39 @@ void ExpectApproachEventsStamped(const coordinator::ApproachRecord& record) {
     }
     ASSERT_EQ((to - from) % 4, 0u) << i << ": IPOC " << from << " -> " << to;
   }
+}
+
+// How the insertion started: the load the approach's stop left on the
+// pins, in its first cycle, the most over its first 30 ms (while the
+// release takes hold) and how many cycles the release took (|F| under
+// 30 N and |T| under 3 N·m).
+void PrintInsertStart(const std::string& db, const std::string& job_id) {
+  coordinator::InsertRecord record;
+  if (!LoadRecord(db, job_id, "insert", &record)) return;
+  const auto load = [&](int i) {
+    const v1::Vector3& F = record.events(i).f_tool().force();
+    const v1::Vector3& T = record.events(i).f_tool().torque();
+    return std::pair{std::hypot(F.x(), F.y(), F.z()),
+                     std::hypot(T.x(), T.y(), T.z())};
+  };
+  const int n = record.events_size();
+  if (n == 0) return;
+  double f_max = 0, t_max = 0;
+  int released = -1;
+  for (int i = 0; i < n; ++i) {
+    const auto [f, t] = load(i);
+    if (i < 8) {
+      f_max = std::max(f_max, f);
+      t_max = std::max(t_max, t);
+    }
+    if (f < 30 && t < 3) {
+      released = i;
+      break;
+    }
+  }
+  std::printf("insertion start: first cycle %.1f N, %.2f N·m; over 30 ms "
+              "up to %.1f N, %.2f N·m; under 30 N and 3 N·m from cycle %d\n",
+              load(0).first, load(0).second, f_max, t_max, released);
 }
 
 // The insertion's record when it did not seat: its first 60 cycles (a
@@ -375,6 +418,7 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   if (have_approach) PrintApproachRecord(approach);
   const int64_t late_replies =
       PrintRsiCounters(*motion_, *cellsim_) - late_before;
+  PrintInsertStart(db, job.id());
   if (!job.seated() && absl::StrContains(job.failure(), "INSERT: ")) {
     PrintInsertRecord(db, job.id());
   }
