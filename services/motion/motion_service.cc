@@ -1062,6 +1062,11 @@ absl::Status MotionServiceImpl::DoApproach(
       cycle_s_, 1.0);
   if (!gap.ok()) return gap.status();
   params.max_tracking_gap_s = *gap;
+  absl::StatusOr<double> step_back = service_kit::RequestSeconds(
+      request.contact_step_back(), "contact_step_back",
+      params.contact_step_back_s, 0.0, 0.1);
+  if (!step_back.ok()) return step_back.status();
+  params.contact_step_back_s = *step_back;
   absl::StatusOr<HandEye> hand_eye =
       GetHandEye(request.hand_eye_calibration_id());
   if (!hand_eye.ok()) return hand_eye.status();

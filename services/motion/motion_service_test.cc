@@ -395,6 +395,11 @@ TEST_F(MotionServiceScenarioToolTest,
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(s.error_message(), HasSubstr("max_tracking_gap"));
   request.clear_max_tracking_gap();
+  request.mutable_contact_step_back()->set_nanos(200'000'000);  // 0.2 s
+  s = approach(request);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(s.error_message(), HasSubstr("contact_step_back"));
+  request.clear_contact_step_back();
   // No calibration service in this test: no hand-eye to close the loop.
   s = approach(request);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
