@@ -128,11 +128,11 @@ TEST(ApproachLockstep, ClosedLoopBeatsOpenLoopWellInsideTheCaptureRadius) {
 // insertion from there with the seat depth the job would give it
 // (sim/insertion_trial.h InsertFromHere). The approach's switch trips at
 // 30 N on a bore pressed on its pin's cone, and the stiff cone keeps rising
-// for the cycles of the stop (25-43 N; 29-50 N frozen). Frozen there, the robot held the
-// load on by its servo's lag until the insertion started: its first cycle
-// read 4.2-10.5 N·m (median 7.5, seeds 21-32) at the tool with the pins
-// 0.29 m out, which it released first. Stepped back by the lag
-// (ApproachParams::contact_step_back_s), 2.0-6.7 N·m (median 4.0).
+// for the cycles of the stop (25-43 N; 29-50 N frozen). Frozen there, the
+// robot held the load on by its servo's lag until the insertion started:
+// its first cycle read 4.2-10.5 N·m (median 7.5, seeds 21-32) at the tool
+// with the pins 0.29 m out, which it released first. Stepped back by the
+// lag (ApproachParams::contact_step_back_s), 2.0-6.7 N·m (median 4.0).
 // Seated by the truth; the true |F| under the abort limit; and from the
 // release on (true |F_xy| under 30 N and |T| under 3 N·m) within the
 // issue's 40 N lateral and 4 N·m.
