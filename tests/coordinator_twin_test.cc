@@ -158,9 +158,7 @@ void ExpectApproachEventsStamped(const coordinator::ApproachRecord& record) {
 // pins, in its first cycle, the most over its first 30 ms (while the
 // release takes hold) and how many cycles the release took (|F| under
 // 30 N and |T| under 3 N·m).
-void PrintInsertStart(const std::string& db, const std::string& job_id) {
-  coordinator::InsertRecord record;
-  if (!LoadRecord(db, job_id, "insert", &record)) return;
+void PrintInsertStart(const coordinator::InsertRecord& record) {
   const auto load = [&](int i) {
     const v1::Vector3& F = record.events(i).f_tool().force();
     const v1::Vector3& T = record.events(i).f_tool().torque();
@@ -190,9 +188,7 @@ void PrintInsertStart(const std::string& db, const std::string& job_id) {
 // The insertion's record when it did not seat: its first 60 cycles (a
 // release of the approach's load shows there) and its last 20, depth,
 // phase and the law's F, T, V, W in tool.
-void PrintInsertRecord(const std::string& db, const std::string& job_id) {
-  coordinator::InsertRecord record;
-  if (!LoadRecord(db, job_id, "insert", &record)) return;
+void PrintInsertRecord(const coordinator::InsertRecord& record) {
   const int n = record.events_size();
   std::printf("insert record: %d cycles; the first 60 and the last 20, "
               "depth phase | F | T | V (mm/s) | W (mrad/s), in tool:\n",
@@ -418,9 +414,12 @@ TEST_F(CoordinatorTwin, RunsTheWholeJobFromHandEyeToTheInsertion) {
   if (have_approach) PrintApproachRecord(approach);
   const int64_t late_replies =
       PrintRsiCounters(*motion_, *cellsim_) - late_before;
-  PrintInsertStart(db, job.id());
-  if (!job.seated() && absl::StrContains(job.failure(), "INSERT: ")) {
-    PrintInsertRecord(db, job.id());
+  coordinator::InsertRecord insert;
+  if (LoadRecord(db, job.id(), "insert", &insert)) {
+    PrintInsertStart(insert);
+    if (!job.seated() && absl::StrContains(job.failure(), "INSERT: ")) {
+      PrintInsertRecord(insert);
+    }
   }
   const v1::GroundTruth after = Truth();
   // What the law stopped on and where the truth has the workpiece: each

@@ -418,11 +418,13 @@ absl::StatusOr<std::unique_ptr<MotionLaw>> PrepareApproach(
         "slow_speed_mps: ", p.slow_speed_mps, " m/s is above max_speed_mps (",
         p.max_speed_mps, " m/s)"));
   }
-  if (!(p.contact_step_back_s >= 0 && p.contact_step_back_s <= 0.1)) {
+  if (!(p.contact_step_back_s >= 0 &&
+        p.contact_step_back_s <= ApproachParams::kMaxContactStepBackS)) {
     return absl::InvalidArgumentError(absl::StrCat(
-        "contact_step_back_s: ", p.contact_step_back_s,
-        " s must lie in [0, 0.1] (the servo's lag plus a cycle; 0 freezes "
-        "the setpoint at the contact)"));
+        "contact_step_back_s: ", p.contact_step_back_s, " s must lie in [0, ",
+        ApproachParams::kMaxContactStepBackS,
+        "] (the servo's lag plus a cycle; 0 freezes the setpoint at the "
+        "contact)"));
   }
   if (p.contact_force_n >= p.abort_force_n) {
     return absl::InvalidArgumentError(absl::StrCat(

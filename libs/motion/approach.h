@@ -114,6 +114,7 @@ struct ApproachParams {
   // mostly under the response thresholds, but seed 21's face then landed
   // on a corner at the seat at 4.02 N·m: the insertion's seat tail.)
   double contact_step_back_s = 0.012;
+  static constexpr double kMaxContactStepBackS = 0.1;
   double max_speed_mps = 0.02;
   double slow_speed_mps = 0.001;
   double slow_distance_m = 0.030;  // covers the pins' length + uncertainty

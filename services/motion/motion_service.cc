@@ -1064,7 +1064,7 @@ absl::Status MotionServiceImpl::DoApproach(
   params.max_tracking_gap_s = *gap;
   absl::StatusOr<double> step_back = service_kit::RequestSeconds(
       request.contact_step_back(), "contact_step_back",
-      params.contact_step_back_s, 0.0, 0.1);
+      params.contact_step_back_s, 0.0, ApproachParams::kMaxContactStepBackS);
   if (!step_back.ok()) return step_back.status();
   params.contact_step_back_s = *step_back;
   absl::StatusOr<HandEye> hand_eye =
