@@ -14,6 +14,12 @@
 //
 // --floor_only: just the floor, to run beside the services (scripts/bench
 // runs it beside the demo's job).
+//
+// The floor also lists its stalls, wake-ups over 6 ms apart (the cycle plus
+// motion's 2 ms reply budget), with the wall-clock time each ended: a stall
+// of a SCHED_FIFO loop that only sleeps is the machine's (a VM's stolen
+// time, which this guest's /proc/stat may not count), and motion's
+// GetState gives the time of its longest reply turnaround to set beside it.
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
@@ -27,6 +33,8 @@
 #include <time.h>
 
 #include "absl/synchronization/mutex.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "libs/drivers/rsi/rsi_server.h"
 #include "sim/devices/robot_controller.h"
 #include "sim/wire/kuka_rsi_emulator.h"
@@ -40,10 +48,17 @@ namespace devices = visforce::sim::devices;
 
 double Ms(double s) { return s * 1e3; }
 
+constexpr double kStallS = 0.006;  // the cycle plus the 2 ms reply budget
+
+struct Stall {
+  absl::Time ended;  // wall clock at the late wake-up
+  double interval_s;
+};
+
 // The floor: 4 ms absolute deadlines on CLOCK_MONOTONIC, the interval
-// between wake-ups kept.
+// between wake-ups kept, and each interval over kStallS with its time.
 void FloorLoop(double seconds, bool realtime, wire::IntervalWindow* out,
-               std::string* priority) {
+               std::vector<Stall>* stalls, std::string* priority) {
   if (realtime) {
     const absl::Status s = wire::TryRealtimePriority(80);
     *priority = s.ok() ? "yes" : std::string(s.message());
@@ -66,8 +81,14 @@ void FloorLoop(double seconds, bool realtime, wire::IntervalWindow* out,
     }
     timespec now{};
     clock_gettime(CLOCK_MONOTONIC, &now);
-    out->Add(static_cast<double>(now.tv_sec - last.tv_sec) +
-             1e-9 * static_cast<double>(now.tv_nsec - last.tv_nsec));
+    const double interval =
+        static_cast<double>(now.tv_sec - last.tv_sec) +
+        1e-9 * static_cast<double>(now.tv_nsec - last.tv_nsec);
+    out->Add(interval);
+    // Reserved up front: no allocation in the loop below a few thousand.
+    if (interval > kStallS && stalls->size() < stalls->capacity()) {
+      stalls->push_back({absl::Now(), interval});
+    }
     last = now;
   }
 }
@@ -79,7 +100,7 @@ double Within1ms(const wire::IntervalWindow& w) {
 // The floor's two lines: its priority, then its intervals (the share within
 // 4 +- 0.5 ms too: the tolerance of motion's rsi_off_cycle_telegrams_total).
 void PrintFloor(const wire::IntervalWindow& floor,
-                const std::string& priority) {
+                std::vector<Stall> stalls, const std::string& priority) {
   std::printf("  floor (a loop sleeping to absolute 4 ms deadlines), "
               "SCHED_FIFO: %s\n",
               priority.c_str());
@@ -89,6 +110,22 @@ void PrintFloor(const wire::IntervalWindow& floor,
       100 * Within1ms(floor), 100 * floor.ShareWithin(0.0035, 0.0045),
       Ms(floor.Percentile(0.5)), Ms(floor.Percentile(0.99)),
       Ms(floor.Percentile(0.999)), Ms(floor.Max()), floor.total());
+  double lost_s = 0;
+  for (const Stall& st : stalls) lost_s += st.interval_s - 0.004;
+  std::printf(
+      "  floor stalls    %zu wake-ups over %.0f ms apart, %.1f ms lost "
+      "beyond the cycle in all%s\n",
+      stalls.size(), Ms(kStallS), Ms(lost_s),
+      stalls.empty() ? "" : "; the longest:");
+  std::sort(stalls.begin(), stalls.end(), [](const Stall& a, const Stall& b) {
+    return a.interval_s > b.interval_s;
+  });
+  for (size_t i = 0; i < stalls.size() && i < 5; ++i) {
+    std::printf("    %.3f ms, ended %s UTC\n", Ms(stalls[i].interval_s),
+                absl::FormatTime("%Y-%m-%d %H:%M:%E3S", stalls[i].ended,
+                                 absl::UTCTimeZone())
+                    .c_str());
+  }
 }
 
 }  // namespace
@@ -115,12 +152,15 @@ int main(int argc, char** argv) {
 
   // 1. The floor, on its own thread (the priority is per thread).
   wire::IntervalWindow floor(1 << 20);
+  std::vector<Stall> stalls;
+  stalls.reserve(4096);
   std::string floor_priority;
-  std::thread([&] { FloorLoop(seconds, realtime, &floor, &floor_priority); })
-      .join();
+  std::thread([&] {
+    FloorLoop(seconds, realtime, &floor, &stalls, &floor_priority);
+  }).join();
   if (floor_only) {
     std::printf("RSI interval bench: the floor alone, %.1f s\n", seconds);
-    PrintFloor(floor, floor_priority);
+    PrintFloor(floor, stalls, floor_priority);
     return 0;
   }
 
@@ -185,7 +225,7 @@ int main(int argc, char** argv) {
   const wire::KukaRsiCounters c = (*emulator)->counters();
   std::printf("RSI interval bench: %.1f s each, cycle 4 ms, loopback\n",
               seconds);
-  PrintFloor(floor, floor_priority);
+  PrintFloor(floor, stalls, floor_priority);
   std::printf("  RSI sender, SCHED_FIFO: %s\n",
               !realtime    ? "not requested"
               : c.realtime ? "yes"

@@ -4,6 +4,7 @@
 #include "services/motion/motion_service.h"
 
 #include <gmock/gmock.h>
+#include <google/protobuf/util/time_util.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
@@ -12,6 +13,8 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "libs/geometry/proto_conversions.h"
 #include "libs/service_kit/client/captured_log.h"
 #include "libs/service_kit/grpc_client_env.h"
@@ -281,6 +284,13 @@ TEST_F(MotionServiceTest, StateCarriesTheTelegramAndTheLinkCounters) {
   EXPECT_EQ(s.rsi().stop_replies(), 0u);
   EXPECT_THAT(s.rsi().controller_address(), HasSubstr("127.0.0.1:"));
   EXPECT_GT(s.rsi().max_turnaround_s(), 0);
+  // When that longest reply's telegram came: during this test's run.
+  ASSERT_TRUE(s.rsi().has_max_turnaround_time());
+  const absl::Time at = absl::FromUnixNanos(
+      google::protobuf::util::TimeUtil::TimestampToNanoseconds(
+          s.rsi().max_turnaround_time()));
+  EXPECT_LE(at, absl::Now());
+  EXPECT_GE(at, absl::Now() - absl::Minutes(5));
   EXPECT_GE(s.rsi().last_telegram_age_s(), 0);
 }
 

@@ -156,6 +156,7 @@ void RsiServer::HandleDatagram(absl::Span<const uint8_t> data,
   ++counters_.replies;
   if (turnaround > counters_.max_turnaround) {
     counters_.max_turnaround = turnaround;
+    counters_.max_turnaround_at = received;
   }
   if (turnaround > options_.reply_budget) ++counters_.late_replies;
 }

@@ -81,6 +81,9 @@ struct RsiServerCounters {
   // Arrival interval off the cycle by more than 0.5 ms (CycleMonitor).
   uint64_t off_cycle_telegrams = 0;
   absl::Duration max_turnaround = absl::ZeroDuration();
+  // When the telegram with that longest turnaround arrived (wall clock),
+  // to set beside what else stalled then (a VM's stolen time, say).
+  absl::Time max_turnaround_at = absl::InfinitePast();
   uint64_t last_ipoc = 0;
   int64_t controller_late_telegrams = 0;  // last <Delay D>
   std::string last_error;

@@ -3,6 +3,7 @@
 #include <string>
 #include <thread>
 
+#include "absl/time/clock.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
@@ -123,7 +124,9 @@ TEST(RsiServer, HandlerErrorsAndBadCorrectionsStopTheRobot) {
   ASSERT_TRUE(server.ok());
   FakeController robot;
   robot.server = *udp::Endpoint::Parse("127.0.0.1", (*server)->port());
+  absl::Time late_sent;  // just before the telegram answered 20 ms late
   for (uint64_t ipoc = 4; ipoc <= 12; ipoc += 4) {
+    if (ipoc == 12) late_sent = absl::Now();
     absl::StatusOr<SensorReply> reply = robot.Exchange(Telegram(ipoc, 0));
     ASSERT_TRUE(reply.ok()) << reply.status();
     EXPECT_EQ(reply->ipoc, ipoc);
@@ -134,6 +137,10 @@ TEST(RsiServer, HandlerErrorsAndBadCorrectionsStopTheRobot) {
   EXPECT_EQ(c.handler_errors, 2u);
   EXPECT_GE(c.late_replies, 1u);
   EXPECT_GE(c.max_turnaround, absl::Milliseconds(20));
+  // The longest turnaround is stamped with its telegram's arrival: after
+  // it was sent, and at least the 20 ms before its reply came back.
+  EXPECT_GE(c.max_turnaround_at, late_sent);
+  EXPECT_LE(c.max_turnaround_at, absl::Now() - absl::Milliseconds(20));
 }
 
 TEST(RsiServer, RejectsBadOptions) {
