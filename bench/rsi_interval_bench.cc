@@ -85,7 +85,8 @@ void FloorLoop(double seconds, bool realtime, wire::IntervalWindow* out,
         static_cast<double>(now.tv_sec - last.tv_sec) +
         1e-9 * static_cast<double>(now.tv_nsec - last.tv_nsec);
     out->Add(interval);
-    // Reserved up front: no allocation in the loop below a few thousand.
+    // The list is reserved up front so the loop never allocates; stalls
+    // past its capacity are left out of it (not of the window).
     if (interval > kStallS && stalls->size() < stalls->capacity()) {
       stalls->push_back({absl::Now(), interval});
     }
