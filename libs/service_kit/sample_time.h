@@ -6,9 +6,16 @@
 
 #include <cstdint>
 
+#include <google/protobuf/timestamp.pb.h>
+
+#include "absl/time/time.h"
 #include "visforce/v1/common.pb.h"
 
 namespace visforce::service_kit {
+
+// A wall-clock time as a protobuf Timestamp, to the nanosecond: the one
+// conversion for the times a service stamps on what it received.
+google::protobuf::Timestamp ToProtoTimestamp(absl::Time t);
 
 // `receive_monotonic_s` is MonotonicSeconds() when the sample arrived; the
 // wall time is estimated as the wall clock now minus the sample's age on

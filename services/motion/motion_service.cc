@@ -4,8 +4,6 @@
 #include <string>
 #include <utility>
 
-#include <google/protobuf/util/time_util.h>
-
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "libs/drivers/rsi/kuka_frame.h"
@@ -616,8 +614,7 @@ v1::RobotState MotionServiceImpl::StateLocked(
   rsi.set_max_turnaround_s(absl::ToDoubleSeconds(c.max_turnaround));
   if (c.max_turnaround_at != absl::InfinitePast()) {
     *rsi.mutable_max_turnaround_time() =
-        google::protobuf::util::TimeUtil::NanosecondsToTimestamp(
-            absl::ToUnixNanos(c.max_turnaround_at));
+        service_kit::ToProtoTimestamp(c.max_turnaround_at);
   }
   rsi.set_realtime(server_ != nullptr && server_->realtime());
   rsi.set_last_telegram_age_s(s.telegrams > 0 ? now - published_.receive_s
